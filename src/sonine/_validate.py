@@ -1,0 +1,133 @@
+"""Parameter checks shared by the API and the CLI.
+
+Every check raises :class:`ParameterError` with one line that names the
+parameter and its allowed range; the CLI prints that line and exits with 2.
+"""
+
+from __future__ import annotations
+
+import math
+from decimal import Decimal, InvalidOperation
+
+import numpy as np
+
+__all__ = [
+    "SonineError",
+    "ParameterError",
+    "check_restitution",
+    "check_dim",
+    "check_particles",
+    "check_positive",
+    "parse_eps",
+]
+
+
+class SonineError(Exception):
+    """An error a user can act on; the CLI prints its one-line message and exits 2."""
+
+
+class ParameterError(SonineError, ValueError):
+    """A parameter outside its allowed range; the message is one line."""
+
+
+def _finite_float(name: str, value) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(x):
+        raise ParameterError(f"{name} must be a finite number, got {value!r}")
+    return x
+
+
+def check_restitution(value, name: str = "eps") -> float:
+    """Coefficient of restitution: a finite number in (0, 1]."""
+    x = _finite_float(name, value)
+    if not 0.0 < x <= 1.0:
+        raise ParameterError(f"{name} (restitution) must lie in (0, 1], got {value!r}")
+    return x
+
+
+def check_dim(value, name: str = "dim") -> int:
+    """Spatial dimension: 2 (disks) or 3 (spheres)."""
+    try:
+        d = int(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be 2 or 3, got {value!r}") from None
+    if d != value and str(d) != str(value).strip():
+        raise ParameterError(f"{name} must be 2 or 3, got {value!r}")
+    if d not in (2, 3):
+        raise ParameterError(f"{name} must be 2 or 3, got {value!r}")
+    return d
+
+
+def check_particles(value, name: str = "particles", maximum: int | None = None) -> int:
+    """Particle count: an integer >= 2 (accepts 1e5-style floats that are integers)."""
+    x = _finite_float(name, value)
+    if x != int(x):
+        raise ParameterError(f"{name} must be an integer >= 2, got {value!r}")
+    n = int(x)
+    if n < 2:
+        raise ParameterError(f"{name} must be an integer >= 2, got {value!r}")
+    if maximum is not None and n > maximum:
+        raise ParameterError(
+            f"{name} must be an integer in [2, {maximum}] (memory of this machine), got {value!r}"
+        )
+    return n
+
+
+def check_positive(value, name: str, allow_zero: bool = False) -> float:
+    """A finite number > 0 (or >= 0 with ``allow_zero``)."""
+    x = _finite_float(name, value)
+    if x < 0 or (x == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ParameterError(f"{name} must be a finite number {bound}, got {value!r}")
+    return x
+
+
+def _decimal(name: str, text: str) -> Decimal:
+    try:
+        d = Decimal(text.strip())
+    except InvalidOperation:
+        raise ParameterError(f"{name} must be a number in (0, 1], got {text!r}") from None
+    if not d.is_finite():
+        raise ParameterError(f"{name} must be a finite number in (0, 1], got {text!r}")
+    return d
+
+
+def parse_eps(text: str, name: str = "eps") -> np.ndarray:
+    """Parse ``--eps``: a value, a comma list, or an inclusive ``start:stop:step`` range.
+
+    Ranges are built in decimal arithmetic and converted once, so
+    ``0.1:1.0:0.01`` is exactly the 91 floats 0.10, 0.11, ..., 1.00 with no
+    drift.  Every value must lie in (0, 1].
+    """
+    text = str(text).strip()
+    if not text:
+        raise ParameterError(f"{name} must be a value, a comma list or start:stop:step in (0, 1]")
+    values: list[Decimal] = []
+    for part in text.split(","):
+        part = part.strip()
+        if ":" in part:
+            fields = part.split(":")
+            if len(fields) != 3 or not all(f.strip() for f in fields):
+                raise ParameterError(
+                    f"{name} range must be start:stop:step with values in (0, 1], got {part!r}"
+                )
+            start, stop, step = (_decimal(name, f) for f in fields)
+            if step <= 0 or stop < start:
+                raise ParameterError(
+                    f"{name} range start:stop:step needs step > 0 and stop >= start, got {part!r}"
+                )
+            count = int((stop - start) / step)
+            grid = [start + i * step for i in range(count + 1)]
+            if stop - grid[-1] != 0:
+                raise ParameterError(
+                    f"{name} range {part!r}: stop is not start + an integer number of steps"
+                )
+            values.extend(grid)
+        else:
+            values.append(_decimal(name, part))
+    for raw in values:
+        check_restitution(str(raw), name)
+    return np.array([float(v) for v in values])

@@ -1,0 +1,60 @@
+"""Shared pieces of the command line: options, error handling, output."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+import click
+import numpy as np
+
+from sonine._validate import ParameterError, parse_eps
+
+__all__ = ["EpsGrid", "json_option", "quiet_option", "dim_option", "print_json", "to_jsonable"]
+
+
+class EpsGrid(click.ParamType):
+    """``--eps``: a value, a comma list or an inclusive start:stop:step range in (0, 1]."""
+
+    name = "eps"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, np.ndarray):
+            return value
+        try:
+            return parse_eps(value)
+        except ParameterError as err:
+            raise click.BadParameter(str(err), ctx=ctx, param=param) from None
+
+
+json_option = click.option("--json", "as_json", is_flag=True, help="Print machine-readable JSON on stdout.")
+quiet_option = click.option("--quiet", is_flag=True, help="No progress bar.")
+dim_option = click.option(
+    "--dim", type=click.IntRange(2, 3), default=3, show_default=True,
+    help="Spatial dimension: 2 (disks) or 3 (spheres).",
+)
+
+
+def to_jsonable(value):
+    """Convert numpy scalars/arrays and non-finite floats (-> null) for JSON output."""
+    if isinstance(value, dict):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return to_jsonable(value.tolist())
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        x = float(value)
+        return x if math.isfinite(x) else None
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
+
+
+def print_json(obj) -> None:
+    """Write ``obj`` as JSON (NaN/inf become null) to stdout."""
+    json.dump(to_jsonable(obj), sys.stdout, indent=2, allow_nan=False)
+    sys.stdout.write("\n")
