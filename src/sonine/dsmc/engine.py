@@ -1,0 +1,430 @@
+r"""The DSMC engine: state set-up, warm-up, sampling loop -> :class:`SimulationResult`.
+
+``simulate`` runs the homogeneous cooling state of N inelastic hard spheres
+(d = 3) or disks (d = 2) with constant restitution eps (SPEC sections 1, 4):
+
+1. v_k ~ Maxwellian (a numpy Generator seeded from the run's SeedSequence),
+   total momentum removed, T = sum v^2 / (d N) set to 1.
+2. Warm-up of ``warmup_cpp`` collisions per particle (cpp), renormalising
+   (momentum removed, T -> 1) after every cpp.
+3. Sampling over ``collisions_per_particle`` cpp: after every
+   ``sample_interval_cpp`` the state is renormalised and a snapshot of
+   <c^{2k}>, k = 0..10, c^2 = v^2 / (2T) (eq:ckT), and of the speed histogram
+   is taken.
+4. a_0..a_10 from the mean moments (eq:ckak), batch-means errors, tau_int.
+
+Time is counted in collisions per particle: cpp = 2 (accepted collisions) / N.
+Because the collision rule has no velocity scale, rescaling at
+renormalisation does not change the scaled dynamics.  Sampling at fixed
+collision counts (the jump chain) rather than at fixed scaled times changes the
+stationary averages by O(1/N) only, the order of the finite-N effects of DSMC
+itself.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from sonine._jit import njit
+from sonine._validate import ParameterError, check_dim, check_particles, check_positive, check_restitution
+from sonine._version import __version__
+from sonine.dsmc import kernels
+from sonine.dsmc.estimators import (
+    batch_layout,
+    batch_means,
+    coefficient_errors,
+    integrated_autocorrelation_time,
+    speed_edges,
+)
+from sonine.dsmc.rng import seed_words, xoshiro_state
+from sonine.theory.polynomials import coefficients_from_moments
+
+__all__ = ["simulate", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]
+
+#: Highest moment order sampled: <c^{2k}> for k = 0..KMAX.
+KMAX = 10
+
+#: Default warm-up in collisions per particle (safe for every eps in (0, 1]; see the module notes).
+DEFAULT_WARMUP_CPP = 100.0
+
+#: Names of the collision backends.
+BACKENDS = ("fast", "reference")
+
+_BACKEND_CODE = {"fast": 0, "reference": 1}
+
+#: Target number of accepted collisions per compiled chunk (between progress calls).
+_CHUNK_COLLISIONS = 2_000_000
+
+#: Temperature after renormalisation (m = 1).
+_TEMPERATURE = 1.0
+
+
+@njit
+def _run_intervals(backend, v, per_interval, eps, rng_state, aux, counts,
+                   moments_out, hist_out, hist_row, sample):
+    """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample)."""
+    for k in range(per_interval.shape[0]):
+        if backend == 0:
+            kernels.collide_fast(v, per_interval[k], eps, rng_state, aux, counts)
+        else:
+            kernels.collide_reference(v, per_interval[k], eps, rng_state, aux, counts)
+        _, vmax2 = kernels.renormalise(v, 1.0)
+        aux[0] = vmax2
+        if sample:
+            kernels.sample_moments(v, moments_out.shape[1] - 1, moments_out[k], hist_out[hist_row[k]],
+                                   aux[1])
+
+
+def max_particles(dim: int) -> int:
+    """Largest particle count whose state fits in the available memory (with a 3x margin)."""
+    try:
+        with open("/proc/meminfo") as fh:
+            info = {line.split(":")[0]: line.split()[1] for line in fh}
+        available = int(info.get("MemAvailable", info["MemTotal"])) * 1024
+    except (OSError, KeyError, ValueError, IndexError):
+        available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return max(2, min(available // (3 * 8 * dim + 16), 2**32 - 1))
+
+
+def _seed_sequence(seed):
+    """(SeedSequence, seed to store, spawn key) for int | Generator | SeedSequence."""
+    if isinstance(seed, np.random.SeedSequence):
+        return seed, seed.entropy, tuple(int(k) for k in seed.spawn_key)
+    if isinstance(seed, np.random.Generator):
+        hi, lo = (int(x) for x in seed.integers(0, 2**63, size=2, dtype=np.int64))
+        entropy = (hi << 63) | lo
+        return np.random.SeedSequence(entropy), entropy, ()
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ParameterError(
+            f"seed must be a non-negative integer, a numpy Generator or a SeedSequence, got {seed!r}"
+        )
+    if seed < 0:
+        raise ParameterError(f"seed must be a non-negative integer, got {seed!r}")
+    return np.random.SeedSequence(int(seed)), int(seed), ()
+
+
+def _auto_batches(n_samples: int) -> int:
+    """Default number of batches: 20 blocks when there are >= 400 snapshots, fewer otherwise."""
+    if n_samples >= 400:
+        return 20
+    if n_samples >= 40:
+        return max(2, n_samples // 20)
+    return 2 if n_samples >= 4 else 1
+
+
+def _ensure_compiled() -> float:
+    """Compile (or load from the on-disk cache) every kernel once; returns the seconds spent."""
+    global _COMPILED
+    if _COMPILED:
+        return 0.0
+    t0 = time.perf_counter()
+    for d in (2, 3):
+        v = np.random.default_rng(0).standard_normal((8, d))
+        rng_state = xoshiro_state([1, 2, 3, 4])
+        aux = np.array([kernels.max_speed2(v), 50.0])
+        counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+        mom = np.zeros((1, KMAX + 1))
+        hist = np.zeros((1, 601), dtype=np.int64)
+        for b in (0, 1):
+            _run_intervals(b, v, np.array([4], dtype=np.int64), 0.5, rng_state, aux, counts,
+                           mom, hist, np.zeros(1, dtype=np.int64), True)
+    _COMPILED = True
+    return time.perf_counter() - t0
+
+
+_COMPILED = False
+
+
+def _nan_to_none(x):
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, list):
+        return [_nan_to_none(y) for y in x]
+    return x
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    r"""Outcome of one :func:`simulate` run.  Reduced speed c = v / sqrt(2T); time in cpp.
+
+    Arrays are indexed by k = 0..10: ``moments[k]`` = mean <c^{2k}>,
+    ``coefficients[k]`` = a_k (a_0 = 1, a_1 = 0 to round-off), with
+    batch-means ``coefficient_errors`` and ``tau_int`` (cpp, NaN for k < 2).
+    ``histogram_counts[b]`` counts (particle, snapshot) pairs with
+    edges[b] <= c < edges[b+1]; c >= edges[-1] goes to ``histogram_overflow``;
+    ``histogram_batch_counts`` is the same per batch.
+    ``accepted_collisions`` / ``rejected_pairs`` include the warm-up.
+    ``wall_seconds`` excludes the JIT compile / cache load (``compile_seconds``).
+    """
+
+    restitution: float
+    dim: int
+    particles: int
+    seed: object
+    seed_spawn_key: tuple
+    backend: str
+    warmup_cpp: float
+    collisions_per_particle: float
+    sample_interval_cpp: float
+    samples: int
+    batches: int
+    moments: np.ndarray
+    coefficients: np.ndarray
+    coefficient_errors: np.ndarray
+    batch_moments: np.ndarray
+    tau_int: np.ndarray
+    histogram_edges: np.ndarray
+    histogram_counts: np.ndarray
+    histogram_overflow: int
+    histogram_batch_counts: np.ndarray
+    accepted_collisions: int
+    rejected_pairs: int
+    majorant_exceedances: int
+    wall_seconds: float
+    compile_seconds: float
+    collisions_per_second: float
+    version: str = __version__
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def acceptance_fraction(self) -> float:
+        """Accepted / proposed pairs."""
+        total = self.accepted_collisions + self.rejected_pairs
+        return self.accepted_collisions / total if total else math.nan
+
+    @property
+    def batch_length_cpp(self) -> float:
+        """Length of one batch in cpp."""
+        return (self.samples // max(self.batches, 1)) * self.sample_interval_cpp
+
+    def summary(self) -> dict:
+        """The ``sonine run --json`` object (issue 5), key for key."""
+        out = {
+            "eps": self.restitution,
+            "dim": self.dim,
+            "particles": self.particles,
+            "seed": self.seed,
+            "warmup_cpp": self.warmup_cpp,
+            "collisions_per_particle": self.collisions_per_particle,
+            "samples": self.samples,
+        }
+        for k in range(2, 7):
+            out[f"a{k}"] = float(self.coefficients[k])
+            out[f"a{k}_err"] = float(self.coefficient_errors[k])
+        out["tau_a2"] = float(self.tau_int[2])
+        out["accepted_collisions"] = int(self.accepted_collisions)
+        out["rejected_pairs"] = int(self.rejected_pairs)
+        out["majorant_exceedances"] = int(self.majorant_exceedances)
+        out["wall_seconds"] = float(self.wall_seconds)
+        out["collisions_per_second"] = float(self.collisions_per_second)
+        out["version"] = self.version
+        return out
+
+    def to_dict(self) -> dict:
+        """A JSON-able dict (arrays as lists, NaN as None); inverse of :meth:`from_dict`."""
+        out = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, np.ndarray):
+                value = _nan_to_none(value.tolist())
+            elif isinstance(value, tuple):
+                value = list(value)
+            elif isinstance(value, float):
+                value = _nan_to_none(value)
+            elif isinstance(value, (np.integer,)):
+                value = int(value)
+            out[f.name] = value
+        return out
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SimulationResult":
+        """Rebuild a result from :meth:`to_dict` output."""
+        kwargs = dict(data)
+        float_arrays = ("moments", "coefficients", "coefficient_errors", "batch_moments", "tau_int",
+                        "histogram_edges")
+        int_arrays = ("histogram_counts", "histogram_batch_counts")
+        for name in float_arrays:
+            arr = kwargs[name]
+            kwargs[name] = np.array(
+                [np.nan if x is None else x for x in arr] if arr and not isinstance(arr[0], list)
+                else [[np.nan if x is None else x for x in row] for row in arr],
+                dtype=float,
+            )
+        for name in int_arrays:
+            kwargs[name] = np.array(kwargs[name], dtype=np.int64)
+        kwargs["seed_spawn_key"] = tuple(kwargs.get("seed_spawn_key", ()))
+        for name in ("wall_seconds", "compile_seconds", "collisions_per_second"):
+            if kwargs.get(name) is None:
+                kwargs[name] = math.nan
+        kwargs.setdefault("extra", {})
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in kwargs.items() if k in names})
+
+
+def _intervals(total: int, step: int) -> np.ndarray:
+    """Split ``total`` collisions into intervals of ``step`` (the last one shorter)."""
+    if total <= 0:
+        return np.zeros(0, dtype=np.int64)
+    n_full, rest = divmod(total, step)
+    out = np.full(n_full + (1 if rest else 0), step, dtype=np.int64)
+    if rest:
+        out[-1] = rest
+    return out
+
+
+def simulate(
+    restitution: float = 0.5,
+    dim: int = 3,
+    particles: int = 100_000,
+    collisions_per_particle: float = 2000,
+    seed=1,
+    warmup_cpp: float | None = None,
+    sample_interval_cpp: float = 1.0,
+    batches: int | None = None,
+    backend: str = "fast",
+    histogram: bool = True,
+    progress=None,
+) -> SimulationResult:
+    r"""Simulate the homogeneous cooling state by DSMC and measure a_2..a_10.
+
+    Parameters
+    ----------
+    restitution : eps in (0, 1], the constant coefficient of normal restitution (eq:eps).
+    dim : 2 (disks) or 3 (spheres).
+    particles : N >= 2 (limited by the available memory).
+    collisions_per_particle : length of the sampling stage in cpp (> 0), warm-up excluded.
+    seed : int >= 0, numpy Generator or SeedSequence; the same seed and parameters
+        give bit-identical results on the same machine.
+    warmup_cpp : warm-up in cpp (default :data:`DEFAULT_WARMUP_CPP`).
+    sample_interval_cpp : cpp between snapshots, in (0, 1]; rounded to a whole number of
+        collisions, 2 m / N with m = round(interval N / 2) >= 1.
+    batches : number of batch-means blocks (default: 20 for >= 400 snapshots, fewer for short runs).
+    backend : "fast" (exact |g.e| law, one word per proposal) or "reference"
+        (plain random pairs, e uniform, acceptance |g.e| / 2 max|v|).
+    histogram : record the speed histogram (edges :func:`~sonine.dsmc.estimators.speed_edges`).
+    progress : optional callable(done_cpp, total_cpp, accepted_collisions), called between chunks.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    eps = check_restitution(restitution, "restitution")
+    d = check_dim(dim)
+    n = check_particles(particles, maximum=max_particles(d))
+    cpp = check_positive(collisions_per_particle, "collisions_per_particle")
+    warm = DEFAULT_WARMUP_CPP if warmup_cpp is None else check_positive(warmup_cpp, "warmup_cpp",
+                                                                         allow_zero=True)
+    interval = check_positive(sample_interval_cpp, "sample_interval_cpp")
+    if interval > 1.0:
+        raise ParameterError(f"sample_interval_cpp must lie in (0, 1], got {sample_interval_cpp!r}")
+    if backend not in BACKENDS:
+        raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    ss, seed_repr, spawn_key = _seed_sequence(seed)
+
+    per_sample = max(1, int(round(interval * n / 2)))
+    interval = 2.0 * per_sample / n
+    n_samples = int(math.floor(cpp / interval + 1e-9))
+    if n_samples < 1:
+        raise ParameterError(
+            f"collisions_per_particle must be at least one sampling interval ({interval:g} cpp), got {cpp!r}"
+        )
+    if batches is None:
+        n_batches = _auto_batches(n_samples)
+    else:
+        n_batches = int(batches)
+        if n_batches != batches or not 1 <= n_batches <= n_samples:
+            raise ParameterError(f"batches must be an integer in [1, {n_samples}], got {batches!r}")
+    batch_index = batch_layout(n_samples, n_batches)
+
+    compile_seconds = _ensure_compiled()
+    t_start = time.perf_counter()
+
+    words = seed_words(ss, 8)
+    rng_state = xoshiro_state(words[:4])
+    init = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words[4:].tolist())))
+    v = np.ascontiguousarray(init.standard_normal((n, d)))
+    del init
+    edges = speed_edges() if histogram else np.zeros(0)
+    nbins = max(edges.size - 1, 0)
+    aux = np.zeros(2)
+    aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
+    _, aux[0] = kernels.renormalise(v, _TEMPERATURE)
+    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+    code = _BACKEND_CODE[backend]
+
+    warm_steps = _intervals(int(round(warm * n / 2)), max(1, int(round(n / 2))))
+    sample_steps = np.full(n_samples, per_sample, dtype=np.int64)
+    warm_actual = 2.0 * float(warm_steps.sum()) / n
+    total_cpp = warm_actual + n_samples * interval
+    moments = np.zeros((n_samples, KMAX + 1))
+    hist = np.zeros((n_batches, nbins + 1 if histogram else 0), dtype=np.int64)
+    dummy_mom = np.zeros((1, KMAX + 1))
+    dummy_hist = np.zeros((1, 0), dtype=np.int64)
+    dummy_row = np.zeros(1, dtype=np.int64)
+
+    done = 0
+    for steps, is_sample in ((warm_steps, False), (sample_steps, True)):
+        chunk = max(1, _CHUNK_COLLISIONS // max(1, int(steps[0]) if steps.size else 1))
+        for start in range(0, steps.size, chunk):
+            part = steps[start:start + chunk]
+            if is_sample:
+                _run_intervals(code, v, part, eps, rng_state, aux, counts,
+                               moments[start:start + chunk], hist, batch_index[start:start + chunk], True)
+            else:
+                _run_intervals(code, v, part, eps, rng_state, aux, counts,
+                               dummy_mom, dummy_hist, dummy_row, False)
+            done += int(part.sum())
+            if progress is not None:
+                progress(2.0 * done / n, total_cpp, int(counts[kernels.ACCEPTED]))
+    wall = time.perf_counter() - t_start
+
+    mean_moments = moments.mean(axis=0)
+    coeffs = coefficients_from_moments(mean_moments, d)
+    bm = batch_means(moments, batch_index, n_batches)
+    errs = coefficient_errors(bm, d)
+    per_snapshot = coefficients_from_moments(moments, d)
+    tau = np.full(KMAX + 1, np.nan)
+    for k in range(2, KMAX + 1):
+        tau[k] = integrated_autocorrelation_time(per_snapshot[:, k]) * interval
+    if histogram:
+        hist_counts = hist[:, :nbins].sum(axis=0)
+        overflow = int(hist[:, nbins].sum())
+        hist_batch = hist[:, :nbins].copy()
+    else:
+        hist_counts = np.zeros(0, dtype=np.int64)
+        overflow = 0
+        hist_batch = np.zeros((n_batches, 0), dtype=np.int64)
+    accepted = int(counts[kernels.ACCEPTED])
+    return SimulationResult(
+        restitution=eps,
+        dim=d,
+        particles=n,
+        seed=seed_repr,
+        seed_spawn_key=spawn_key,
+        backend=backend,
+        warmup_cpp=warm_actual,
+        collisions_per_particle=n_samples * interval,
+        sample_interval_cpp=interval,
+        samples=n_samples,
+        batches=n_batches,
+        moments=mean_moments,
+        coefficients=coeffs,
+        coefficient_errors=errs,
+        batch_moments=bm,
+        tau_int=tau,
+        histogram_edges=edges,
+        histogram_counts=hist_counts,
+        histogram_overflow=overflow,
+        histogram_batch_counts=hist_batch,
+        accepted_collisions=accepted,
+        rejected_pairs=int(counts[kernels.REJECTED]),
+        majorant_exceedances=int(counts[kernels.EXCEEDED]),
+        wall_seconds=wall,
+        compile_seconds=compile_seconds,
+        collisions_per_second=accepted / wall if wall > 0 else math.nan,
+    )
