@@ -1,0 +1,156 @@
+"""``sonine sweep`` (run or resume a sweep into a store) and ``sonine export`` (its table)."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+
+from pathlib import Path
+
+import click
+
+from sonine._validate import ParameterError, SonineError, check_particles, check_positive
+from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option
+
+__all__ = ["sweep", "export"]
+
+
+class _Number(click.ParamType):
+    """A finite float given as e.g. ``2000`` or ``1e5``; checked further by the API."""
+
+    name = "number"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, (int, float)):
+            return value
+        try:
+            x = float(value)
+        except ValueError:
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(x):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        return x
+
+
+NUMBER = _Number()
+
+
+@click.command()
+@click.option("--eps", "eps", type=EpsGrid(), required=True,
+              help="Restitution values: a value, a comma list or start:stop:step, e.g. 0.1:1.0:0.01.")
+@dim_option
+@click.option("--particles", type=NUMBER, required=True, help="Particles per run, N >= 2 (1e5 accepted).")
+@click.option("--collisions", type=NUMBER, required=True,
+              help="Sampling length per run in collisions per particle (warm-up excluded).")
+@click.option("--replicas", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Independent runs per eps.")
+@click.option("--seed", type=click.IntRange(min=0), default=1, show_default=True,
+              help="Root seed; run (eps, r) uses SeedSequence([seed, round(eps*1e6), r]).")
+@click.option("--store", "store", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="SQLite results store; created if missing, resumed if it exists.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Local worker processes [default: all cores].")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+              help="Run the tasks on this Dask scheduler instead of local processes.")
+@click.option("--warmup", "warmup", type=NUMBER, default=None,
+              help="Warm-up per run in cpp [default: the engine's, see `sonine run --help`].")
+@quiet_option
+@json_option
+def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, quiet, as_json):
+    """Run, or resume, a sweep: one DSMC run per (eps, replica), each committed to STORE as it ends.
+
+    Rerunning the same command runs only the missing tasks; adding eps values
+    or replicas later leaves the finished ones untouched.  The stored results
+    are bit-identical whatever the worker count.  A second sweep on the same
+    store while one runs is refused.
+    """
+    from sonine.sweep import run_sweep
+
+    if workers is not None and scheduler is not None:
+        raise ParameterError("--workers and --scheduler exclude each other")
+    particles = check_particles(particles)
+    collisions = check_positive(collisions, "collisions")
+    if warmup is not None:
+        warmup = check_positive(warmup, "warmup", allow_zero=True)
+    summary = run_sweep(
+        eps, dim, particles, collisions, replicas, seed, store,
+        workers=workers, scheduler=scheduler, warmup_cpp=warmup, quiet=quiet or as_json,
+    )
+    if as_json:
+        print_json(summary)
+        return
+    click.echo(
+        f"{summary['store']}: {summary['tasks_done_before'] + summary['tasks_run']}/{summary['tasks_total']} "
+        f"tasks done ({summary['tasks_run']} now, {summary['tasks_done_before']} before) "
+        f"in {summary['wall_seconds']:.1f} s, {summary['collisions_per_second']:.3g} collisions/s; "
+        f"`sonine export --store {summary['store']} --json` shows the table"
+    )
+
+
+def _csv_value(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ""
+    return str(value)
+
+
+def write_csv(table: list[dict], path: Path) -> None:
+    """Write the aggregated table to ``path`` (atomically: a temporary file, then rename)."""
+    from sonine.sweep.aggregate import COLUMNS
+
+    names: list[str] = []
+    for row in table:
+        for key in row:
+            if key not in names:
+                names.append(key)
+    if not names:
+        names = list(COLUMNS)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(names)
+            for row in table:
+                writer.writerow([_csv_value(row.get(name)) for name in names])
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+@click.command()
+@click.option("--store", "store", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="The sweep's SQLite results store.")
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the aggregated table (one row per eps) to this CSV file.")
+@json_option
+def export(store, csv_path, as_json):
+    """Export a store's aggregated table: per eps, a2..a6 +- error over the replicas, chi^2, timings.
+
+    Safe while a sweep is writing the store (it reads a consistent snapshot).
+    """
+    from sonine.sweep import open_store
+
+    if csv_path is None and not as_json:
+        raise click.UsageError("give --csv FILE, --json, or both")
+    if csv_path is not None and not csv_path.parent.is_dir():
+        raise ParameterError(f"--csv: the directory of {csv_path} does not exist")
+    if csv_path is not None and csv_path.resolve() == store.resolve():
+        raise ParameterError("--csv must not be the store itself")
+    with open_store(store, mode="r") as db:
+        table = db.aggregate()
+    if csv_path is not None:
+        try:
+            write_csv(table, csv_path)
+        except OSError as err:
+            raise SonineError(f"--csv: cannot write {csv_path}: {err.strerror}") from None
+    if as_json:
+        print_json(table)
+    elif not table:
+        click.echo(f"{store}: no finished tasks yet", err=True)
+
+

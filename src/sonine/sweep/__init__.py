@@ -1,0 +1,41 @@
+"""Many DSMC runs: task identity and seeds, the SQLite results store, execution, aggregation.
+
+    run_sweep(eps, dim, particles, collisions_per_particle, replicas, seed, store,
+              workers=None, executor=None, scheduler=None, warmup_cpp=None, quiet=False) -> dict
+    open_store(path, mode="r") -> Store   # .params .aggregate() .histograms(eps) .rows()
+"""
+
+from sonine.sweep.aggregate import P_INCONSISTENT, aggregate_rows, combine_replicas
+from sonine.sweep.runner import SweepTaskError, default_workers, run_sweep, run_task
+from sonine.sweep.store import (
+    NotAStoreError,
+    Store,
+    StoreDamagedError,
+    StoreError,
+    StoreLockedError,
+    StoreMismatchError,
+    open_store,
+)
+from sonine.sweep.tasks import SweepParams, Task, eps_key, make_tasks, task_seed
+
+__all__ = [
+    "run_sweep",
+    "run_task",
+    "open_store",
+    "Store",
+    "StoreError",
+    "NotAStoreError",
+    "StoreDamagedError",
+    "StoreLockedError",
+    "StoreMismatchError",
+    "SweepTaskError",
+    "SweepParams",
+    "Task",
+    "eps_key",
+    "make_tasks",
+    "task_seed",
+    "aggregate_rows",
+    "combine_replicas",
+    "P_INCONSISTENT",
+    "default_workers",
+]

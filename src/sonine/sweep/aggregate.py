@@ -1,0 +1,142 @@
+r"""Combine the replicas of a sweep into a_k +- standard error per eps.
+
+For each eps with R finished replicas i = 1..R, each giving a_k^(i) with a
+within-run batch-means error s_k^(i) (SPEC section 4):
+
+* ``a{k}``: the mean  \bar a_k = (1/R) sum_i a_k^(i);
+* ``a{k}_err``: the standard error from the spread between replicas,
+  std(a_k^(i), ddof=1) / sqrt(R).  For R = 1 there is no spread, and the
+  batch-means error is used instead (``err_source`` = "batch", else "replicas");
+* ``a{k}_err_batch``: the same standard error from the within-run errors,
+  sqrt(sum_i s_k^(i)^2) / R, the cross-check of ``a{k}_err``;
+* ``chi2_a{k}``: the reduced chi^2 of the replicas about their
+  (inverse-variance weighted) mean, sum_i (a_k^(i) - \hat a_k)^2 / s_k^(i)^2 / (R - 1),
+  which is chi^2_{R-1}/(R-1) distributed (mean 1) if the batch-means errors are
+  right and the replicas agree; ``chi2_p_a{k}`` is its upper-tail p-value;
+* ``inconsistent``: True when any of a2..a6 has p < 1e-3 (``P_INCONSISTENT``);
+  ``inconsistent_coefficients`` names them.  The p-value treats the s_k^(i)
+  as exact; they are themselves estimated from a finite number of batches,
+  which widens the true distribution, so the flag is conservative in that
+  direction only.  It is reported, never used to drop data.
+
+Timing fields carry ``seconds`` or ``time`` in their names.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+from scipy.special import chdtrc
+
+__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "COLUMNS"]
+
+#: chi^2 p-value below which an eps is flagged inconsistent.
+P_INCONSISTENT = 1e-3
+#: The coefficients every table carries and the flag checks.
+REQUIRED_K = range(2, 7)
+
+
+def combine_replicas(values, batch_errors) -> dict:
+    """Mean, replica-spread error, batch-means error and reduced chi^2 of one coefficient.
+
+    values, batch_errors: arrays of shape (R,).  Returns a dict with keys
+    ``mean, err, err_batch, chi2, chi2_p, err_source``; chi2 and chi2_p are
+    NaN for R = 1 or when a batch error is not a positive finite number.
+    """
+    a = np.asarray(values, dtype=float)
+    s = np.asarray(batch_errors, dtype=float)
+    r = a.size
+    if r == 0:
+        raise ValueError("combine_replicas needs at least one replica")
+    mean = float(np.mean(a))
+    err_batch = float(math.sqrt(np.sum(s**2)) / r)
+    chi2 = chi2_p = math.nan
+    if r >= 2:
+        err = float(np.std(a, ddof=1) / math.sqrt(r))
+        source = "replicas"
+        if np.all(np.isfinite(s)) and np.all(s > 0):
+            w = 1.0 / s**2
+            centre = np.sum(w * a) / np.sum(w)
+            total = float(np.sum(w * (a - centre) ** 2))
+            chi2 = total / (r - 1)
+            chi2_p = float(chdtrc(r - 1, total))  # chi^2 survival function
+    else:
+        err = err_batch
+        source = "batch"
+    return {"mean": mean, "err": err, "err_batch": err_batch, "chi2": chi2, "chi2_p": chi2_p, "err_source": source}
+
+
+def _params_fields(params: dict) -> dict:
+    return {
+        "dim": params["dim"],
+        "particles": params["particles"],
+        "collisions_per_particle": params["collisions_per_particle"],
+    }
+
+
+def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) -> list[dict]:
+    """One dict per eps, sorted by eps, from stored task rows (:meth:`Store.rows`).
+
+    Keys, in order: eps, dim, particles, collisions_per_particle, replicas,
+    err_source, then a{k}, a{k}_err, a{k}_err_batch, chi2_a{k}, chi2_p_a{k}
+    for k = 2..kmax (kmax: the highest coefficient the runs give), then
+    inconsistent, inconsistent_coefficients, chi2_p_min, tau_a2..tau_a6 (cpp),
+    samples, warmup_cpp, sample_interval_cpp, seed, accepted_collisions,
+    rejected_pairs, majorant_exceedances, acceptance, wall_seconds (sum over
+    replicas), last_finished_time_utc, version.
+    """
+    by_eps: dict[int, list[dict]] = {}
+    for row in rows:
+        by_eps.setdefault(row["eps_key"], []).append(row)
+    table = []
+    for key in sorted(by_eps):
+        group = sorted(by_eps[key], key=lambda row: row["replica"])
+        coefficients = np.stack([np.asarray(row["coefficients"], dtype=float) for row in group])
+        errors = np.stack([np.asarray(row["coefficient_errors"], dtype=float) for row in group])
+        top = coefficients.shape[1] - 1 if kmax is None else min(kmax, coefficients.shape[1] - 1)
+        entry = {"eps": group[0]["eps"], **_params_fields(params), "replicas": len(group)}
+        entry["err_source"] = "replicas" if len(group) >= 2 else "batch"
+        flagged = []
+        p_values = []
+        for k in range(2, top + 1):
+            c = combine_replicas(coefficients[:, k], errors[:, k])
+            entry[f"a{k}"] = c["mean"]
+            entry[f"a{k}_err"] = c["err"]
+            entry[f"a{k}_err_batch"] = c["err_batch"]
+            entry[f"chi2_a{k}"] = c["chi2"]
+            entry[f"chi2_p_a{k}"] = c["chi2_p"]
+            if k in REQUIRED_K and math.isfinite(c["chi2_p"]):
+                p_values.append(c["chi2_p"])
+                if c["chi2_p"] < P_INCONSISTENT:
+                    flagged.append(f"a{k}")
+        entry["inconsistent"] = bool(flagged)
+        entry["inconsistent_coefficients"] = ",".join(flagged)
+        entry["chi2_p_min"] = min(p_values) if p_values else math.nan
+        tau = [np.asarray(row["tau_int"], dtype=float) for row in group if row.get("tau_int") is not None]
+        for k in REQUIRED_K:
+            entry[f"tau_a{k}"] = float(np.mean([t[k] for t in tau])) if tau else math.nan
+        accepted = sum(int(row["accepted_collisions"]) for row in group)
+        rejected = sum(int(row["rejected_pairs"]) for row in group)
+        entry.update(
+            samples=sum(int(row["samples"]) for row in group),
+            warmup_cpp=group[0].get("warmup_cpp"),
+            sample_interval_cpp=group[0].get("sample_interval_cpp", params.get("sample_interval_cpp")),
+            seed=params.get("seed"),
+            accepted_collisions=accepted,
+            rejected_pairs=rejected,
+            majorant_exceedances=sum(int(row["majorant_exceedances"]) for row in group),
+            acceptance=accepted / (accepted + rejected) if accepted + rejected else math.nan,
+            wall_seconds=float(sum(row["wall_seconds"] or 0.0 for row in group)),
+            last_finished_time_utc=max(row["finished_utc"] for row in group),
+            version=",".join(sorted({row["version"] for row in group})),
+        )
+        table.append(entry)
+    return table
+
+
+#: The leading columns of every exported table (more follow for higher k).
+COLUMNS = ["eps", "dim", "particles", "collisions_per_particle", "replicas", "err_source"] + [
+    name for k in REQUIRED_K for name in (f"a{k}", f"a{k}_err", f"a{k}_err_batch", f"chi2_a{k}", f"chi2_p_a{k}")
+]

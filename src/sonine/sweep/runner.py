@@ -1,0 +1,433 @@
+"""Executor-injected execution of a sweep: local processes or a Dask cluster.
+
+The parent process owns the store: it submits one call of :func:`run_task`
+per missing (eps, replica) to a :class:`concurrent.futures.Executor` and
+commits each result the moment it arrives.  The executor is
+
+* a local :class:`~concurrent.futures.ProcessPoolExecutor` (``workers``
+  processes, default all cores; ``workers=1`` runs in-process),
+* ``distributed.Client(scheduler).get_executor()`` for ``scheduler=
+  "tcp://HOST:PORT"`` (a Dask cluster), or
+* any Executor the caller injects (``executor=``).
+
+The code path after that choice is the same, and since every task carries its
+own SeedSequence the stored results are bit-identical whatever runs them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import os
+import re
+import signal
+import socket
+import sys
+import time
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+
+from sonine._validate import ParameterError, SonineError
+from sonine._version import __version__
+from sonine.sweep.store import Store, StoreError, open_store
+from sonine.sweep.tasks import SweepParams, Task, eps_from_key, make_tasks, normalize_eps
+
+__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers"]
+
+#: Result fields that differ between identical runs; kept out of the stored ``result`` text.
+_TIMING_KEYS = {"wall_seconds", "compile_seconds", "collisions_per_second", "version"}
+#: Result fields not stored: per-batch histograms (the replicas' spread gives the histogram errors).
+_DROPPED_KEYS = {"histogram_batch_counts"}
+_SCHEDULER_RE = re.compile(r"^(tcp|tls|ucx|ws|wss)://[^\s/:]+:\d{1,5}$")
+
+
+class SweepTaskError(SonineError):
+    """A task of the sweep failed; the tasks finished before it are stored."""
+
+
+def default_workers() -> int:
+    """The number of cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - macOS
+        return max(1, os.cpu_count() or 1)
+
+
+# ---------------------------------------------------------------- one task
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating,)):
+        return float(value)
+    if isinstance(value, (np.random.SeedSequence, np.random.Generator)):
+        return repr(value)
+    return value
+
+
+_RESULT_FIELDS = (
+    "restitution", "dim", "particles", "seed", "warmup_cpp", "collisions_per_particle",
+    "sample_interval_cpp", "samples", "moments", "coefficients", "coefficient_errors",
+    "batch_moments", "tau_int", "histogram_edges", "histogram_counts", "accepted_collisions",
+    "rejected_pairs", "majorant_exceedances", "wall_seconds", "collisions_per_second", "version",
+)
+
+
+def outcome_from_result(task: Task, result) -> dict:
+    """What a worker sends back for one task: the canonical result text and its timings.
+
+    ``result`` is a :class:`sonine.dsmc.SimulationResult` (or anything with its
+    attributes).  The stored text is ``json.dumps`` of its ``to_dict()`` without
+    the timings and the per-batch histograms, with sorted keys and the seed replaced by the task's
+    SeedSequence entropy [root, eps_key, replica]; float64 values round-trip
+    exactly through ``repr``.
+    """
+    if hasattr(result, "to_dict"):
+        data = dict(result.to_dict())
+    else:
+        data = {name: getattr(result, name) for name in _RESULT_FIELDS if hasattr(result, name)}
+    data = _jsonable(data)
+    timings = {key: data.pop(key, None) for key in list(data) if key in _TIMING_KEYS or "seconds" in key}
+    for key in _DROPPED_KEYS:
+        data.pop(key, None)
+    data["seed"] = task.seed_entropy
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True)
+    coefficients = np.asarray(data["coefficients"], dtype=float)
+    errors = np.asarray(data["coefficient_errors"], dtype=float)
+    summary = {
+        "samples": data["samples"],
+        "accepted_collisions": data["accepted_collisions"],
+        "rejected_pairs": data["rejected_pairs"],
+        "majorant_exceedances": data["majorant_exceedances"],
+        "warmup_cpp": data.get("warmup_cpp"),
+    }
+    for k in range(2, 7):
+        summary[f"a{k}"] = float(coefficients[k])
+        summary[f"a{k}_err"] = float(errors[k])
+    return {
+        "result": text,
+        "summary": summary,
+        "wall_seconds": timings.get("wall_seconds"),
+        "collisions_per_second": timings.get("collisions_per_second"),
+        "version": timings.get("version") or __version__,
+        "host": socket.gethostname(),
+    }
+
+
+def run_task(task: Task, simulate=None) -> dict:
+    """Run one task (in a worker) and return :func:`outcome_from_result` of it.
+
+    Calls ``sonine.dsmc.simulate(task.eps, dim, particles, collisions_per_particle,
+    seed=SeedSequence([root, eps_key, replica]), warmup_cpp, sample_interval_cpp,
+    backend, histogram=True)``.  ``simulate`` replaces the engine (a test hook).
+    """
+    if simulate is None:
+        from sonine.dsmc import simulate
+    p = task.params
+    result = simulate(
+        restitution=task.eps,
+        dim=p.dim,
+        particles=p.particles,
+        collisions_per_particle=p.collisions_per_particle,
+        seed=task.seed_sequence(),
+        warmup_cpp=p.warmup_cpp,
+        sample_interval_cpp=p.sample_interval_cpp,
+        backend=p.backend,
+        histogram=True,
+    )
+    return outcome_from_result(task, result)
+
+
+# ---------------------------------------------------------------- executors
+
+
+def _worker_init() -> None:
+    """Local worker set-up: die with the parent (Linux), leave Ctrl-C to the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+            if os.getppid() == 1:  # the parent died before prctl took effect
+                os._exit(1)
+        except (OSError, AttributeError):  # pragma: no cover - no prctl
+            pass
+
+
+def _local_pool(workers: int) -> ProcessPoolExecutor:
+    # spawn: a clean interpreter per worker (no fork of a threaded parent)
+    return ProcessPoolExecutor(
+        max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init
+    )
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Shut a local pool down now: cancel queued tasks and end running workers."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        try:
+            proc.terminate()
+        except Exception:  # noqa: BLE001 - already gone
+            pass
+
+
+def _dask_client(address: str):
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SonineError("--scheduler needs dask.distributed: pip install 'sonine[dask]'") from None
+    try:
+        return Client(address, timeout="20s", set_as_default=False)
+    except (OSError, TimeoutError) as err:
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise SonineError(f"cannot connect to the Dask scheduler at {address}: {message}") from None
+
+
+# ---------------------------------------------------------------- the sweep
+
+
+def _check_count(value, name: str, minimum: int = 1) -> int:
+    if isinstance(value, bool):
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}") from None
+    if not math.isfinite(x) or x != int(x) or x < minimum:
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(x)
+
+
+class _Progress:
+    """tqdm bar on stderr: tasks done, ETA, and collisions/s of this run."""
+
+    def __init__(self, total: int, initial: int, quiet: bool):
+        self.bar = None
+        self.collisions = 0
+        self.start = time.perf_counter()
+        if not quiet:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=total, initial=initial, unit="task", desc="sweep", file=sys.stderr,
+                dynamic_ncols=True, smoothing=0.05,
+            )
+
+    def update(self, collisions: int) -> None:
+        self.collisions += collisions
+        if self.bar is not None:
+            rate = self.collisions / max(time.perf_counter() - self.start, 1e-9)
+            self.bar.set_postfix_str(f"{rate:.3g} collisions/s", refresh=False)
+            self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _describe(task: Task) -> str:
+    return f"eps={task.eps:g} replica {task.replica}"
+
+
+def _run_tasks(store: Store, tasks: list[Task], executor: Executor | None, simulate, progress: _Progress) -> int:
+    """Run ``tasks`` and commit each result as it arrives; return how many were stored."""
+    stored = 0
+    if executor is None:  # in-process, one after the other
+        for task in tasks:
+            try:
+                outcome = run_task(task, simulate)
+            except SonineError as err:
+                raise SweepTaskError(f"task {_describe(task)} failed: {err}") from err
+            except Exception as err:  # noqa: BLE001 - reported as one line
+                raise SweepTaskError(f"task {_describe(task)} failed: {type(err).__name__}: {err}") from err
+            store.add(task, outcome)
+            stored += 1
+            progress.update(outcome["summary"]["accepted_collisions"])
+        return stored
+
+    args = () if simulate is None else (simulate,)
+    pending = {executor.submit(run_task, task, *args): task for task in tasks}
+    failure: tuple[Task, BaseException] | None = None
+    try:
+        for future in as_completed(list(pending)):
+            task = pending.pop(future)
+            if future.cancelled():
+                continue
+            err = future.exception()
+            if err is not None:
+                if failure is None:
+                    failure = (task, err)
+                    for other in pending:  # let running tasks finish, drop queued ones
+                        other.cancel()
+                continue
+            outcome = future.result()
+            store.add(task, outcome)
+            stored += 1
+            progress.update(outcome["summary"]["accepted_collisions"])
+    except BaseException:
+        for other in pending:
+            other.cancel()
+        raise
+    if failure is not None:
+        task, err = failure
+        text = str(err).splitlines()[0] if str(err) else ""
+        what = text if isinstance(err, SonineError) else f"{type(err).__name__}: {text}"
+        raise SweepTaskError(
+            f"task {_describe(task)} failed: {what} ({stored} tasks of this run are stored; rerun to resume)"
+        ) from err
+    return stored
+
+
+def run_sweep(
+    eps,
+    dim: int,
+    particles: int,
+    collisions_per_particle: float,
+    replicas: int,
+    seed,
+    store,
+    workers: int | None = None,
+    executor: Executor | None = None,
+    scheduler: str | None = None,
+    warmup_cpp: float | None = None,
+    quiet: bool = False,
+    *,
+    sample_interval_cpp: float = 1.0,
+    backend: str = "fast",
+    _simulate=None,
+) -> dict:
+    """Run (or resume) a sweep: one DSMC run per (eps, replica), stored in an SQLite file.
+
+    eps: values in (0, 1], multiples of 1e-6 (a list, a number, or a string
+    as for ``--eps``: ``"0.1:1.0:0.01"``); dim: 2 or 3; particles: N >= 2;
+    collisions_per_particle: sampling length in cpp; replicas: independent runs
+    per eps (>= 1); seed: the root seed (int >= 0, SeedSequence or Generator);
+    store: path of the results store (created if missing).
+
+    Each task's stream is ``SeedSequence([seed, round(eps*1e6), replica])``,
+    so results do not depend on the eps list, on the worker count or on
+    resuming.  Tasks already in the store are skipped.  Where they run:
+    ``executor`` (any concurrent.futures.Executor, left open), else
+    ``scheduler="tcp://HOST:PORT"`` (a Dask cluster), else ``workers``
+    local processes (default: all cores; 1 runs in this process).
+
+    Returns a summary dict: store, tasks_total, tasks_done_before, tasks_run,
+    wall_seconds, accepted_collisions, collisions_per_second, workers, scheduler.
+    Raises :class:`sonine.SonineError` subclasses (one-line messages) for bad
+    input, an unusable or busy store, or a failed task.
+    """
+    params = SweepParams(
+        dim=dim,
+        particles=particles,
+        collisions_per_particle=collisions_per_particle,
+        seed=seed,
+        warmup_cpp=warmup_cpp,
+        sample_interval_cpp=sample_interval_cpp,
+        backend=backend,
+    )
+    params.check_engine_limits()
+    keys = normalize_eps(eps)
+    replicas = _check_count(replicas, "replicas")
+    chosen = [name for name, value in (("workers", workers), ("executor", executor), ("scheduler", scheduler))
+              if value is not None]
+    if len(chosen) > 1:
+        raise ParameterError(f"give at most one of workers, executor and scheduler, got {' and '.join(chosen)}")
+    if workers is not None:
+        workers = _check_count(workers, "workers")
+    if scheduler is not None and not _SCHEDULER_RE.match(str(scheduler)):
+        raise ParameterError(f"scheduler must be an address like tcp://HOST:PORT, got {scheduler!r}")
+    if executor is not None and not isinstance(executor, Executor):
+        raise ParameterError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
+    if not isinstance(store, Store):
+        store_path = Path(store)
+    else:
+        raise ParameterError("store must be a path (run_sweep opens and locks it itself)")
+
+    start = time.perf_counter()
+    client = None
+    if scheduler is not None:
+        client = _dask_client(scheduler)
+    try:
+        db = open_store(store_path, mode="a", params=params)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
+
+    pool = None
+    invocation = None
+    status = "failed"
+    stored = 0
+    try:
+        done_before = db.done()
+        wanted = {(k, r) for k in keys for r in range(replicas)}
+        tasks = make_tasks(keys, replicas, params, done=done_before)
+        n_workers: int | None
+        if client is not None:
+            executor_used = client.get_executor(pure=False)
+            n_workers = len(client.scheduler_info().get("workers", {}))
+            where = f"dask {scheduler}"
+        elif executor is not None:
+            executor_used, n_workers, where = executor, None, f"executor {type(executor).__name__}"
+        else:
+            n_workers = min(workers or default_workers(), max(len(tasks), 1))
+            executor_used = None if n_workers == 1 else "pool"
+            where = f"{n_workers} local worker{'s' if n_workers != 1 else ''}"
+        invocation = db.begin_invocation(keys, replicas, where)
+        progress = _Progress(total=len(wanted), initial=len(wanted) - len(tasks), quiet=quiet)
+        try:
+            if tasks:
+                if executor_used == "pool":
+                    pool = _local_pool(n_workers)
+                    executor_used = pool
+                stored = _run_tasks(db, tasks, executor_used, _simulate, progress)
+            status = "complete"
+        except KeyboardInterrupt:
+            status = "interrupted"
+            raise
+        finally:
+            progress.close()
+            if pool is not None:
+                if status == "complete":
+                    pool.shutdown(wait=True)
+                else:
+                    _stop_pool(pool)
+    finally:
+        try:
+            if invocation is not None:
+                db.end_invocation(invocation, stored, status)
+        except StoreError:  # pragma: no cover - the store was closed under us
+            pass
+        db.close()
+        if client is not None:
+            client.close()
+
+    wall = time.perf_counter() - start
+    return {
+        "store": str(store_path),
+        "eps": [eps_from_key(k) for k in keys],
+        "replicas": replicas,
+        "tasks_total": len(wanted),
+        "tasks_done_before": len(wanted) - len(tasks),
+        "tasks_run": stored,
+        "workers": n_workers,
+        "scheduler": scheduler,
+        "wall_seconds": wall,
+        "accepted_collisions": progress.collisions,
+        "collisions_per_second": progress.collisions / wall if wall > 0 else float("nan"),
+        "status": status,
+    }

@@ -1,0 +1,599 @@
+"""The crash-safe results store of a sweep: one SQLite file (standard library).
+
+Layout (schema version 1)::
+
+    PRAGMA application_id = 0x534F4E49 ('SONI'), PRAGMA user_version = 1, WAL journal
+
+    meta(key TEXT PRIMARY KEY, value TEXT)      -- JSON values:
+        application    "sonine"
+        schema_version 1
+        params         {"dim", "particles", "collisions_per_particle", "seed",
+                        "warmup_cpp", "sample_interval_cpp", "backend"}
+        created_utc, created_version
+
+    tasks(eps_key, replica) PRIMARY KEY        -- one row per finished task
+        eps, seed (JSON [root, eps_key, replica]), the physics parameters,
+        samples, accepted_collisions, rejected_pairs, majorant_exceedances,
+        a2..a6 and a2_err..a6_err (batch-means errors) for quick SQL looks,
+        result         canonical JSON of the engine's result without timings:
+                       moments, coefficients, coefficient_errors, batch_moments,
+                       tau_int, histogram_edges, histogram_counts, counts, ...
+        result_sha256  sha256 of ``result``
+        version, finished_utc, host, wall_seconds, collisions_per_second
+
+    invocations(id) -- one row per ``sonine sweep`` run: when, where, what
+
+``result`` holds only what the same seed and parameters reproduce bit for bit
+(floats are written with ``repr``, which round-trips float64 exactly), so two
+stores made with any worker counts, at once or resumed, have equal ``result``
+texts.  Timings and provenance live in their own columns.
+
+Safety:
+
+* each finished task is one transaction (WAL, ``synchronous=FULL``), so a
+  sweep killed at any moment (kill -9 included) loses only running tasks;
+* a new store is built under a temporary name and renamed into place, so a
+  crash while creating it leaves no half-made store behind;
+* one writer at a time: an exclusive ``flock`` on ``<store>.lock``, which the
+  kernel releases when the holder dies, so a killed sweep leaves no stale lock;
+* a file is checked before anything is written: a file that is not an SQLite
+  database, an SQLite file of another application, a damaged store, or a store
+  of other physics parameters raises a :class:`StoreError` and is left as it
+  was, byte for byte.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import json
+import os
+import socket
+import sqlite3
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from sonine._validate import SonineError
+from sonine._version import __version__
+from sonine.sweep.tasks import SweepParams, Task, eps_from_key, eps_key
+
+try:  # POSIX only; the lock needs flock
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None
+
+__all__ = [
+    "APPLICATION_ID",
+    "SCHEMA_VERSION",
+    "Store",
+    "StoreError",
+    "NotAStoreError",
+    "StoreDamagedError",
+    "StoreLockedError",
+    "StoreMismatchError",
+    "open_store",
+    "utc_now",
+]
+
+APPLICATION_ID = 0x534F4E49  # 'SONI'
+SCHEMA_VERSION = 1
+_SQLITE_MAGIC = b"SQLite format 3\x00"
+_KMAX_COLUMNS = range(2, 7)
+
+_SCHEMA = """
+CREATE TABLE meta (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
+CREATE TABLE tasks (
+    eps_key                 INTEGER NOT NULL,
+    replica                 INTEGER NOT NULL,
+    eps                     REAL    NOT NULL,
+    seed                    TEXT    NOT NULL,
+    dim                     INTEGER NOT NULL,
+    particles               INTEGER NOT NULL,
+    collisions_per_particle REAL    NOT NULL,
+    warmup_cpp              REAL,
+    sample_interval_cpp     REAL    NOT NULL,
+    backend                 TEXT    NOT NULL,
+    samples                 INTEGER NOT NULL,
+    accepted_collisions     INTEGER NOT NULL,
+    rejected_pairs          INTEGER NOT NULL,
+    majorant_exceedances    INTEGER NOT NULL,
+    a2 REAL, a2_err REAL, a3 REAL, a3_err REAL, a4 REAL, a4_err REAL,
+    a5 REAL, a5_err REAL, a6 REAL, a6_err REAL,
+    result                  TEXT    NOT NULL,
+    result_sha256           TEXT    NOT NULL,
+    version                 TEXT    NOT NULL,
+    finished_utc            TEXT    NOT NULL,
+    host                    TEXT,
+    wall_seconds            REAL,
+    collisions_per_second   REAL,
+    PRIMARY KEY (eps_key, replica)
+);
+CREATE TABLE invocations (
+    id           INTEGER PRIMARY KEY,
+    started_utc  TEXT NOT NULL,
+    finished_utc TEXT,
+    host         TEXT,
+    pid          INTEGER,
+    version      TEXT,
+    eps          TEXT,
+    replicas     INTEGER,
+    workers      TEXT,
+    tasks_run    INTEGER,
+    status       TEXT
+);
+"""
+
+
+class StoreError(SonineError):
+    """A store that cannot be used as asked; nothing was written to it."""
+
+
+class NotAStoreError(StoreError):
+    """The file is not a sonine store (not SQLite, or another application's database)."""
+
+
+class StoreDamagedError(StoreError):
+    """The file claims to be a sonine store but SQLite finds it damaged."""
+
+
+class StoreLockedError(StoreError):
+    """Another sweep holds the store's writer lock."""
+
+
+class StoreMismatchError(StoreError):
+    """The store was made with other physics parameters than those asked for."""
+
+
+def utc_now() -> str:
+    """The current UTC time, ISO 8601 with microseconds and a 'Z'."""
+    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+
+
+# ---------------------------------------------------------------- file checks
+
+
+def _check_header(path: Path) -> None:
+    """Refuse, from the raw 100-byte header, files that are not sonine stores.
+
+    Reading the header ourselves means a foreign file is never even opened by
+    SQLite (which could create -wal/-shm files beside it).
+    """
+    try:
+        with open(path, "rb") as fh:
+            header = fh.read(100)
+    except IsADirectoryError:
+        raise StoreError(f"store {path} is a directory, not a file") from None
+    except OSError as err:
+        raise StoreError(f"cannot read store {path}: {err.strerror}") from None
+    if not header:
+        raise NotAStoreError(f"{path} is an empty file, not a sonine store; refusing to touch it")
+    if len(header) < 100 or not header.startswith(_SQLITE_MAGIC):
+        raise NotAStoreError(f"{path} is not an SQLite database, so not a sonine store; refusing to touch it")
+    (app_id,) = struct.unpack(">I", header[68:72])
+    if app_id != APPLICATION_ID:
+        raise NotAStoreError(
+            f"{path} is an SQLite database of another application (application_id {app_id:#x}), "
+            "not a sonine store; refusing to touch it"
+        )
+
+
+def _read_meta(conn: sqlite3.Connection, path: Path) -> dict:
+    try:
+        rows = conn.execute("SELECT key, value FROM meta").fetchall()
+    except sqlite3.DatabaseError as err:
+        if "no such table" in str(err):
+            raise NotAStoreError(f"{path} has no sonine metadata, not a sonine store; refusing to touch it") from None
+        raise
+    meta = {}
+    for key, value in rows:
+        meta[key] = json.loads(value)
+    if meta.get("application") != "sonine":
+        raise NotAStoreError(f"{path} has no sonine metadata, not a sonine store; refusing to touch it")
+    version = meta.get("schema_version")
+    if version != SCHEMA_VERSION:
+        raise StoreError(
+            f"store {path} has schema version {version!r}; this sonine {__version__} reads version {SCHEMA_VERSION}"
+        )
+    if "params" not in meta:
+        raise StoreDamagedError(f"store {path} is damaged (its parameters are missing); it was not modified")
+    return meta
+
+
+def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
+    if readonly:
+        uri = "file:" + _uri_path(path) + "?mode=ro"
+        conn = sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30.0)
+    else:
+        conn = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
+    return conn
+
+
+def _uri_path(path: Path) -> str:
+    from urllib.parse import quote
+
+    return quote(str(path.resolve()), safe="/")
+
+
+def _open_checked(path: Path, readonly: bool) -> tuple[sqlite3.Connection, dict]:
+    """Open an existing store and check it; raise a StoreError (file untouched) if it is unusable."""
+    _check_header(path)
+    conn = None
+    try:
+        conn = _connect(path, readonly)
+        check = conn.execute("PRAGMA quick_check").fetchall()
+        if check != [("ok",)]:
+            first = str(check[0][0]).splitlines()[0] if check else "unknown"
+            raise StoreDamagedError(f"store {path} is damaged (sqlite quick_check: {first}); it was not modified")
+        meta = _read_meta(conn, path)
+        columns = {row[1] for row in conn.execute("PRAGMA table_info(tasks)")}
+        if not {"eps_key", "replica", "result"} <= columns:
+            raise StoreDamagedError(f"store {path} is damaged (its tasks table is missing); it was not modified")
+    except StoreError:
+        if conn is not None:
+            conn.close()
+        raise
+    except sqlite3.DatabaseError as err:
+        if conn is not None:
+            conn.close()
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise StoreDamagedError(f"store {path} is damaged (sqlite: {message}); it was not modified") from None
+    return conn, meta
+
+
+# ---------------------------------------------------------------- the lock
+
+
+class _WriterLock:
+    """An exclusive, non-blocking ``flock`` on ``<store>.lock`` holding 'pid host utc'.
+
+    The kernel drops the lock when the holder exits or is killed, so there is
+    no stale lock to clean up.  The lock file itself is left in place (removing
+    it would race with a process that has just opened it).
+    """
+
+    def __init__(self, store_path: Path):
+        self.store_path = store_path
+        self.path = store_path.with_name(store_path.name + ".lock")
+        self.fd: int | None = None
+
+    def acquire(self) -> None:
+        if fcntl is None:  # pragma: no cover - Windows
+            raise StoreError("the store's writer lock needs a POSIX system (fcntl.flock)")
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            holder = os.pread(fd, 200, 0).decode("utf-8", "replace").split()
+            os.close(fd)
+            who = f"pid {holder[0]} on {holder[1]}, since {holder[2]}" if len(holder) >= 3 else "another process"
+            raise StoreLockedError(
+                f"store {self.store_path} is in use by another sweep ({who}); "
+                "wait for it to finish or stop it"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()} {socket.gethostname()} {utc_now()}\n".encode(), 0)
+        self.fd = fd
+
+    def release(self) -> None:
+        if self.fd is not None:
+            try:
+                os.ftruncate(self.fd, 0)
+                fcntl.flock(self.fd, fcntl.LOCK_UN)
+            finally:
+                os.close(self.fd)
+                self.fd = None
+
+
+# ---------------------------------------------------------------- the store
+
+
+def _decode_result(text: str) -> dict:
+    """The stored result JSON with its arrays as numpy arrays."""
+    data = json.loads(text)
+    for name in ("moments", "coefficients", "coefficient_errors", "batch_moments", "tau_int", "histogram_edges"):
+        if data.get(name) is not None:
+            data[name] = np.asarray(data[name], dtype=float)
+    for name in ("histogram_counts", "histogram_overflow"):
+        if isinstance(data.get(name), list):
+            data[name] = np.asarray(data[name], dtype=np.int64)
+    return data
+
+
+class Store:
+    """An open sonine store.  Use :func:`open_store`; close it (or use ``with``).
+
+    Read API (for reports): :attr:`params`, :attr:`meta`, :meth:`rows`,
+    :meth:`aggregate`, :meth:`histograms`, :meth:`eps_values`, :meth:`done`,
+    :meth:`result_texts`.  Writing (:meth:`add`) needs mode ``"a"``, which holds
+    the writer lock.
+    """
+
+    def __init__(self, path: Path, conn: sqlite3.Connection, meta: dict, lock: _WriterLock | None):
+        self.path = path
+        self._conn = conn
+        self.meta = meta
+        self._lock = lock
+
+    # -- life cycle
+    @property
+    def writable(self) -> bool:
+        return self._lock is not None
+
+    def close(self) -> None:
+        if self._conn is not None:
+            self._conn.close()
+            self._conn = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    def _db(self) -> sqlite3.Connection:
+        if self._conn is None:
+            raise StoreError(f"store {self.path} is closed")
+        return self._conn
+
+    # -- metadata
+    @property
+    def params(self) -> dict:
+        """The sweep's physics parameters (dim, particles, collisions_per_particle, seed, warmup_cpp, ...)."""
+        return dict(self.meta["params"])
+
+    @property
+    def sweep_params(self) -> SweepParams:
+        return SweepParams.from_dict(self.meta["params"])
+
+    # -- reading
+    def __len__(self) -> int:
+        return self._db().execute("SELECT COUNT(*) FROM tasks").fetchone()[0]
+
+    def done(self) -> set[tuple[int, int]]:
+        """The finished tasks as {(eps_key, replica)}."""
+        return set(self._db().execute("SELECT eps_key, replica FROM tasks").fetchall())
+
+    def eps_values(self) -> list[float]:
+        """The eps values with at least one finished task, sorted."""
+        keys = self._db().execute("SELECT DISTINCT eps_key FROM tasks ORDER BY eps_key").fetchall()
+        return [eps_from_key(k) for (k,) in keys]
+
+    def result_texts(self) -> dict[tuple[int, int], str]:
+        """{(eps_key, replica): stored result JSON}: the bit-exact content of a store."""
+        rows = self._db().execute("SELECT eps_key, replica, result FROM tasks").fetchall()
+        return {(k, r): text for k, r, text in rows}
+
+    def rows(self, eps=None) -> Iterator[dict]:
+        """The stored task results (sorted by eps, then replica), optionally one eps only.
+
+        Each dict holds the row's columns (eps, replica, seed, version,
+        finished_utc, host, wall_seconds, collisions_per_second, ...) and the
+        engine's result fields (moments, coefficients, coefficient_errors,
+        batch_moments, tau_int, histogram_edges, histogram_counts, samples,
+        accepted_collisions, ...) with arrays as numpy arrays.
+        """
+        query = (
+            "SELECT eps_key, replica, seed, version, finished_utc, host, wall_seconds, "
+            "collisions_per_second, result_sha256, result FROM tasks"
+        )
+        args: tuple = ()
+        if eps is not None:
+            query += " WHERE eps_key = ?"
+            args = (eps_key(eps),)
+        query += " ORDER BY eps_key, replica"
+        for key, replica, seed, version, finished, host, wall, rate, digest, text in self._db().execute(query, args):
+            row = _decode_result(text)
+            row.update(
+                eps=eps_from_key(key),
+                eps_key=key,
+                replica=replica,
+                seed=json.loads(seed),
+                version=version,
+                finished_utc=finished,
+                host=host,
+                wall_seconds=wall,
+                collisions_per_second=rate,
+                result_sha256=digest,
+            )
+            yield row
+
+    def aggregate(self) -> list[dict]:
+        """One dict per eps (sorted): replicas combined into a_k +- error; see :mod:`sonine.sweep.aggregate`."""
+        from sonine.sweep.aggregate import aggregate_rows
+
+        return aggregate_rows(self.rows(), self.params)
+
+    def histograms(self, eps) -> tuple[np.ndarray, np.ndarray]:
+        """(edges, counts) of the velocity histograms of all replicas at ``eps``.
+
+        ``edges`` has shape (nbins + 1,); ``counts`` is int64 of shape
+        (replicas, nbins), one row per replica in replica order.  The binning
+        (variable and units) is the engine's: see SimulationResult.
+        """
+        rows = list(self.rows(eps))
+        if not rows:
+            raise StoreError(f"store {self.path} has no finished task at eps={float(eps):g}")
+        edges = rows[0].get("histogram_edges")
+        if edges is None or rows[0].get("histogram_counts") is None:
+            raise StoreError(f"store {self.path} holds no velocity histograms (the runs recorded none)")
+        for row in rows[1:]:
+            if not np.array_equal(row["histogram_edges"], edges):
+                raise StoreError(f"store {self.path}: the histogram bins differ between replicas at eps={float(eps):g}")
+        counts = np.stack([np.asarray(row["histogram_counts"], dtype=np.int64) for row in rows])
+        return np.asarray(edges, dtype=float), counts
+
+    # -- writing
+    def add(self, task: Task, outcome: dict) -> None:
+        """Commit one finished task (one transaction).  ``outcome`` comes from ``runner.run_task``."""
+        if not self.writable:
+            raise StoreError(f"store {self.path} is open read-only")
+        p = task.params
+        res = outcome["summary"]
+        text = outcome["result"]
+        values = {
+            "eps_key": task.eps_key,
+            "replica": task.replica,
+            "eps": task.eps,
+            "seed": json.dumps(task.seed_entropy),
+            "dim": p.dim,
+            "particles": p.particles,
+            "collisions_per_particle": p.collisions_per_particle,
+            "warmup_cpp": res.get("warmup_cpp"),
+            "sample_interval_cpp": p.sample_interval_cpp,
+            "backend": p.backend,
+            "samples": int(res["samples"]),
+            "accepted_collisions": int(res["accepted_collisions"]),
+            "rejected_pairs": int(res["rejected_pairs"]),
+            "majorant_exceedances": int(res["majorant_exceedances"]),
+            "result": text,
+            "result_sha256": hashlib.sha256(text.encode()).hexdigest(),
+            "version": outcome["version"],
+            "finished_utc": utc_now(),
+            "host": outcome.get("host"),
+            "wall_seconds": outcome.get("wall_seconds"),
+            "collisions_per_second": outcome.get("collisions_per_second"),
+        }
+        for k in _KMAX_COLUMNS:
+            values[f"a{k}"] = res.get(f"a{k}")
+            values[f"a{k}_err"] = res.get(f"a{k}_err")
+        names = ", ".join(values)
+        marks = ", ".join("?" for _ in values)
+        db = self._db()
+        db.execute("BEGIN IMMEDIATE")
+        try:
+            db.execute(f"INSERT INTO tasks ({names}) VALUES ({marks})", tuple(values.values()))
+            db.execute("COMMIT")
+        except BaseException:
+            db.execute("ROLLBACK")
+            raise
+
+    def begin_invocation(self, eps_keys, replicas: int, workers: str) -> int:
+        db = self._db()
+        db.execute("BEGIN IMMEDIATE")
+        cur = db.execute(
+            "INSERT INTO invocations (started_utc, host, pid, version, eps, replicas, workers, tasks_run, status) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, 0, 'running')",
+            (utc_now(), socket.gethostname(), os.getpid(), __version__,
+             json.dumps([eps_from_key(k) for k in eps_keys]), replicas, workers),
+        )
+        db.execute("COMMIT")
+        return cur.lastrowid
+
+    def end_invocation(self, invocation: int, tasks_run: int, status: str) -> None:
+        db = self._db()
+        db.execute("BEGIN IMMEDIATE")
+        db.execute(
+            "UPDATE invocations SET finished_utc = ?, tasks_run = ?, status = ? WHERE id = ?",
+            (utc_now(), tasks_run, status, invocation),
+        )
+        db.execute("COMMIT")
+
+
+def _create(path: Path, params: SweepParams) -> None:
+    """Build a new store under a temporary name, then move it into place."""
+    tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
+    if tmp.exists():
+        tmp.unlink()
+    conn = sqlite3.connect(str(tmp), isolation_level=None)
+    try:
+        conn.execute("PRAGMA journal_mode=WAL")
+        conn.execute(f"PRAGMA application_id={APPLICATION_ID}")
+        conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
+        conn.execute("BEGIN IMMEDIATE")
+        for statement in _SCHEMA.split(";"):
+            if statement.strip():
+                conn.execute(statement)
+        meta = {
+            "application": "sonine",
+            "schema_version": SCHEMA_VERSION,
+            "params": params.to_dict(),
+            "created_utc": utc_now(),
+            "created_version": __version__,
+        }
+        conn.executemany("INSERT INTO meta (key, value) VALUES (?, ?)", [(k, json.dumps(v)) for k, v in meta.items()])
+        conn.execute("COMMIT")
+    finally:
+        conn.close()
+    try:
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            raise StoreError(f"store {path} appeared while it was being created; run the sweep again") from None
+        except OSError:  # a file system without hard links
+            if path.exists():
+                raise StoreError(f"store {path} appeared while it was being created; run the sweep again") from None
+            os.rename(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
+    want = wanted.to_dict()
+    diffs = [f"{key}: store {stored.get(key)!r}, asked {want[key]!r}" for key in want if stored.get(key) != want[key]]
+    if diffs:
+        raise StoreMismatchError(
+            f"store {path} holds a sweep with other parameters ({'; '.join(diffs)}); "
+            "use another store or the store's parameters"
+        )
+
+
+def open_store(path, mode: str = "r", params: SweepParams | None = None) -> Store:
+    """Open a sonine store.
+
+    mode ``"r"``: read an existing store (no lock; safe while a sweep writes it).
+    mode ``"a"``: open for a sweep with ``params``: create the store if it does
+    not exist, otherwise check that it is a sonine store made with the same
+    parameters; take the writer lock.  Any problem raises a :class:`StoreError`
+    with a one-line message and leaves the file as it was.
+    """
+    path = Path(path)
+    if mode == "r":
+        if not path.exists():
+            raise StoreError(f"store {path} does not exist")
+        conn, meta = _open_checked(path, readonly=True)
+        return Store(path, conn, meta, None)
+    if mode != "a":
+        raise ValueError(f"mode must be 'r' or 'a', got {mode!r}")
+    if not isinstance(params, SweepParams):
+        raise TypeError("open_store(mode='a') needs params=SweepParams(...)")
+    if not path.parent.is_dir():
+        raise StoreError(f"the directory of store {path} does not exist")
+    if path.exists() or path.is_symlink():  # check before writing anything, even the lock file
+        conn, meta = _open_checked(path, readonly=True)
+        conn.close()
+        _check_params(path, meta["params"], params)
+    lock = _WriterLock(path)
+    lock.acquire()
+    try:
+        if not path.exists():
+            _create(path, params)
+        conn, meta = _open_checked(path, readonly=False)
+        try:
+            _check_params(path, meta["params"], params)
+            conn.execute("PRAGMA synchronous=FULL")
+            mode_now = conn.execute("PRAGMA journal_mode").fetchone()[0]
+            if mode_now.lower() != "wal":
+                raise StoreDamagedError(f"store {path} is not in WAL mode ({mode_now}); it was not modified")
+        except BaseException:
+            conn.close()
+            raise
+    except BaseException:
+        lock.release()
+        raise
+    return Store(path, conn, meta, lock)

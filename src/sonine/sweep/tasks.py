@@ -1,0 +1,214 @@
+"""Task identity and seeds of a sweep.
+
+A sweep is the product of a restitution grid and a number of replicas.  Each
+(eps, replica) pair is one *task*: one independent DSMC run.  A task is named
+by the integer ``eps_key = round(eps * 10**6)`` (eps in units of 1e-6) and its
+replica index, never by its position in a list, and its random stream is
+
+    numpy.random.SeedSequence([root_seed, eps_key, replica])
+
+so adding eps values or replicas to a sweep later changes no finished task,
+and the stored results do not depend on the worker count or the order in
+which tasks run (HOOMD-style counter-based seeding, STYLE habit 5).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from sonine._validate import (
+    ParameterError,
+    check_dim,
+    check_particles,
+    check_positive,
+    check_restitution,
+    parse_eps,
+)
+
+__all__ = [
+    "EPS_SCALE",
+    "SweepParams",
+    "Task",
+    "eps_key",
+    "eps_from_key",
+    "normalize_eps",
+    "root_seed",
+    "make_tasks",
+    "task_seed",
+]
+
+#: eps is identified by round(eps * EPS_SCALE): a grid resolution of 1e-6.
+EPS_SCALE = 1_000_000
+
+
+def eps_key(eps) -> int:
+    """The integer identity of a restitution value: round(eps * 10**6).
+
+    eps must lie in (0, 1] and be a multiple of 1e-6 (to within 1e-9 of a
+    grid point, so that float drift as in ``numpy.arange(0.1, 1, 0.01)`` is
+    absorbed); a value between grid points would share a seed with its
+    neighbour and is refused.
+    """
+    x = check_restitution(eps)
+    scaled = x * EPS_SCALE
+    key = round(scaled)
+    if abs(scaled - key) > 1e-3:
+        raise ParameterError(f"eps must be a multiple of 1e-6 in (0, 1], got {eps!r}")
+    return int(key)
+
+
+def eps_from_key(key: int) -> float:
+    """The canonical float of an eps key (the float nearest key / 10**6)."""
+    return float(key) / EPS_SCALE
+
+
+def normalize_eps(eps) -> list[int]:
+    """Parse eps (a str as for ``--eps``, a number or an iterable) into sorted unique keys.
+
+    Repeated values are refused: a sweep lists each eps once.
+    """
+    if isinstance(eps, str):
+        values = parse_eps(eps).tolist()
+    elif isinstance(eps, (int, float, np.integer, np.floating)):
+        values = [eps]
+    else:
+        try:
+            values = list(np.asarray(eps, dtype=object).ravel())
+        except Exception:  # noqa: BLE001 - anything that is not a list of numbers
+            raise ParameterError(f"eps must be a number or a list of numbers in (0, 1], got {eps!r}") from None
+    if not values:
+        raise ParameterError("eps must list at least one value in (0, 1]")
+    keys = [eps_key(v) for v in values]
+    if len(set(keys)) != len(keys):
+        seen, dup = set(), None
+        for k in keys:
+            if k in seen:
+                dup = k
+                break
+            seen.add(k)
+        raise ParameterError(f"eps lists {eps_from_key(dup):g} more than once")
+    return sorted(keys)
+
+
+def root_seed(seed) -> int:
+    """The sweep's root seed as a non-negative int, which is stored with the sweep.
+
+    Accepts an int >= 0, a :class:`numpy.random.SeedSequence` (its integer
+    entropy; it must not be a spawned child) or a :class:`numpy.random.Generator`
+    (one 63-bit draw from it, so the same Generator state gives the same sweep).
+    """
+    if isinstance(seed, np.random.Generator):
+        return int(seed.integers(0, 2**63))
+    if isinstance(seed, np.random.SeedSequence):
+        if seed.spawn_key or not isinstance(seed.entropy, (int, np.integer)):
+            raise ParameterError(
+                "seed: a SeedSequence for a sweep must have integer entropy and no spawn key"
+            )
+        return int(seed.entropy)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        if isinstance(seed, float) and math.isfinite(seed) and seed == int(seed) and seed >= 0:
+            return int(seed)
+        raise ParameterError(f"seed must be an integer >= 0, a SeedSequence or a Generator, got {seed!r}")
+    if seed < 0:
+        raise ParameterError(f"seed must be an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+@dataclass(frozen=True)
+class SweepParams:
+    """The physics parameters shared by every task of a store.
+
+    dim: 2 or 3; particles: N >= 2; collisions_per_particle: sampling length
+    in collisions per particle (> 0); warmup_cpp: warm-up length in cpp, or
+    None for the engine's default; sample_interval_cpp: cpp between samples;
+    backend: the engine backend; seed: the root seed (int >= 0).
+    """
+
+    dim: int
+    particles: int
+    collisions_per_particle: float
+    seed: int
+    warmup_cpp: float | None = None
+    sample_interval_cpp: float = 1.0
+    backend: str = "fast"
+
+    def __post_init__(self):
+        object.__setattr__(self, "dim", check_dim(self.dim))
+        object.__setattr__(self, "particles", check_particles(self.particles))
+        object.__setattr__(
+            self, "collisions_per_particle", check_positive(self.collisions_per_particle, "collisions_per_particle")
+        )
+        object.__setattr__(self, "seed", root_seed(self.seed))
+        if self.warmup_cpp is not None:
+            object.__setattr__(self, "warmup_cpp", check_positive(self.warmup_cpp, "warmup_cpp", allow_zero=True))
+        interval = check_positive(self.sample_interval_cpp, "sample_interval_cpp")
+        if interval > 1.0:
+            raise ParameterError(f"sample_interval_cpp must lie in (0, 1], got {self.sample_interval_cpp!r}")
+        object.__setattr__(self, "sample_interval_cpp", interval)
+        if self.backend not in ("fast", "reference"):
+            raise ParameterError(f"backend must be 'fast' or 'reference', got {self.backend!r}")
+
+    def check_engine_limits(self) -> None:
+        """The engine's limits on this machine (memory, one sampling interval), checked
+        before a sweep starts so that bad input writes nothing."""
+        from sonine.dsmc import max_particles
+
+        check_particles(self.particles, maximum=max_particles(self.dim))
+        per_sample = max(1, int(round(self.sample_interval_cpp * self.particles / 2)))
+        interval = 2.0 * per_sample / self.particles
+        if math.floor(self.collisions_per_particle / interval + 1e-9) < 1:
+            raise ParameterError(
+                "collisions_per_particle must be at least one sampling interval "
+                f"({interval:g} cpp), got {self.collisions_per_particle!r}"
+            )
+
+    def to_dict(self) -> dict:
+        """JSON-able dict (the store's ``params`` metadata)."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> SweepParams:
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class Task:
+    """One DSMC run of a sweep: (eps, replica) under the sweep's parameters."""
+
+    eps_key: int
+    replica: int
+    params: SweepParams
+
+    @property
+    def eps(self) -> float:
+        return eps_from_key(self.eps_key)
+
+    @property
+    def seed_entropy(self) -> list[int]:
+        """The entropy of this task's SeedSequence: [root_seed, eps_key, replica]."""
+        return [self.params.seed, self.eps_key, self.replica]
+
+    def seed_sequence(self) -> np.random.SeedSequence:
+        return task_seed(self.params.seed, self.eps_key, self.replica)
+
+
+def task_seed(seed: int, key: int, replica: int) -> np.random.SeedSequence:
+    """SeedSequence([seed, eps_key, replica]): independent of list positions."""
+    return np.random.SeedSequence([int(seed), int(key), int(replica)])
+
+
+def make_tasks(keys, replicas: int, params: SweepParams, done=frozenset()) -> list[Task]:
+    """The tasks of ``keys`` x ``range(replicas)`` not in ``done``.
+
+    Ordered replica-major (all eps of replica 0 first), so an interrupted
+    sweep covers the whole grid with fewer replicas rather than part of it.
+    """
+    return [
+        Task(k, r, params)
+        for r in range(replicas)
+        for k in keys
+        if (k, r) not in done
+    ]
