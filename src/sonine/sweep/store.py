@@ -206,18 +206,16 @@ def _read_meta(conn: sqlite3.Connection, path: Path) -> dict:
 
 
 def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
+    """A connection; a reader's is ``query_only`` (it cannot change data).
+
+    Readers use an ordinary read-write connection made query-only rather than
+    ``mode=ro``: then the last connection to close removes the -wal and -shm
+    files as usual, instead of leaving them beside the store.
+    """
+    conn = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
     if readonly:
-        uri = "file:" + _uri_path(path) + "?mode=ro"
-        conn = sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30.0)
-    else:
-        conn = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
+        conn.execute("PRAGMA query_only=1")
     return conn
-
-
-def _uri_path(path: Path) -> str:
-    from urllib.parse import quote
-
-    return quote(str(path.resolve()), safe="/")
 
 
 def _open_checked(path: Path, readonly: bool) -> tuple[sqlite3.Connection, dict]:
