@@ -1,0 +1,258 @@
+r"""Named predictions of kinetic theory for the homogeneous cooling state, d = 2 and 3.
+
+All functions are vectorised over ``eps`` (restitution in (0, 1], or [0, 1]
+where stated) and return plain floats/arrays.  Conventions: reduced speed
+c = v / sqrt(2T/m), f = phi [1 + sum a_p S_p(c^2)] (eq:Sonexp), a_1 = 0.
+At eps = 1 the Maxwellian is the exact solution: every coefficient is exactly 0
+there and the tail exponent is infinite.
+
+The coefficients of the paper's linear forms (eq:mu4lin, eq:T2) are taken from
+the exact evaluator :mod:`sonine.theory.collision`, which confirms mu_2, T1,
+T2, D1 as printed and corrects T3, D2 and B (SPEC section 6).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import gammaln
+
+from sonine._validate import ParameterError, check_dim
+from sonine.theory.collision import collision_matrix, collision_prefactor
+from sonine.theory.hierarchy import _System, newton, solve_hierarchy, solve_linearised
+
+__all__ = [
+    "a2_van_noije_ernst",
+    "a2_nonlinear",
+    "nonlinear_a2_cubic",
+    "a2_a3_closed_form",
+    "a2_a3_linear",
+    "a2_a3_nonlinear",
+    "cooling_rate",
+    "tail_exponent",
+    "tail_exponent_bp06",
+    "theory_table",
+    "TABLE_KEYS",
+]
+
+#: Keys of every row of :func:`theory_table` (``order`` adds a2_order_K .. aK_order_K).
+TABLE_KEYS = (
+    "eps", "dim", "a2_vne", "a2_nonlinear", "a2_bp06", "a3_bp06",
+    "a2_bp06_nonlinear", "a3_bp06_nonlinear", "mu2", "tail_b",
+)
+
+
+def _eps(eps, allow_zero: bool = True) -> np.ndarray:
+    e = np.asarray(eps, dtype=float)
+    lower_ok = (e >= 0.0) if allow_zero else (e > 0.0)
+    if not np.all(np.isfinite(e) & lower_ok & (e <= 1.0)):
+        bound = "[0, 1]" if allow_zero else "(0, 1]"
+        raise ParameterError(f"eps (restitution) must lie in {bound}")
+    return e
+
+
+def a2_van_noije_ernst(eps, dim: int = 3):
+    r"""Linear a2 with a3 = 0 (van Noije & Ernst 1998; SPEC section 3):
+
+        a2 = 16 (1 - eps)(1 - 2 eps^2) / [9 + 24 d - eps (41 - 8 d) + 30 eps^2 (1 - eps)].
+
+    It is the p = 4 equation of (eq:mu2mup) with mu_2, mu_4 of (eq:mu4lin) at a3 = 0
+    and (eq:c4c6), linearised in a2.  Valid for 0 <= eps <= 1, d = 2, 3.
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    return 16 * (1 - e) * (1 - 2 * e**2) / (9 + 24 * d - e * (41 - 8 * d) + 30 * e**2 * (1 - e))
+
+
+def nonlinear_a2_cubic(eps, dim: int = 3) -> np.ndarray:
+    r"""Coefficients (c3, c2, c1, c0) of the non-linear a2 cubic, shape eps.shape + (4,).
+
+    With f = phi (1 + a2 S2): d mu_4 - 4 mu_2 <c^4> = K_d (c3 a2^3 + c2 a2^2 + c1 a2 + c0),
+    mu_p = K_d (M_p(0,0) + 2 a2 M_p(0,2) + a2^2 M_p(2,2)) exactly (eq:mupviaDelta) and
+    <c^4> = d(d+2)/4 (1 + a2) (eq:c4c6).  In d = 3 it is 3(1+eps)/2048 times
+    90(eps-1) a2^3 + (30eps^3 - 30eps^2 + 2001eps - 1873) a2^2
+    + (-1920eps^3 + 1920eps^2 - 1088eps + 5184) a2 - 1024(2eps^3 - 2eps^2 - eps + 1)
+    (Brilliantov & Poeschel 2000; SPEC section 6).
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    m2 = collision_matrix(2, 2, d, e)
+    m4 = collision_matrix(4, 2, d, e)
+    n = d * (d + 2)
+    c3 = -n * m2[..., 2, 2]
+    c2 = d * m4[..., 2, 2] - n * (m2[..., 2, 2] + 2 * m2[..., 0, 2])
+    c1 = 2 * d * m4[..., 0, 2] - n * (2 * m2[..., 0, 2] + m2[..., 0, 0])
+    c0 = d * m4[..., 0, 0] - n * m2[..., 0, 0]
+    return np.stack([c3, c2, c1, c0], axis=-1)
+
+
+def a2_nonlinear(eps, dim: int = 3):
+    r"""Non-linear a2 (Brilliantov & Poeschel 2000): the physical root of the cubic.
+
+    The p = 4 equation of (eq:mu2mup) with f = phi (1 + a2 S2), keeping every a2^2
+    term of mu_2, mu_4 and of mu_2 <c^4> (see :func:`nonlinear_a2_cubic`).  The
+    physical root is the one continuous with the linear a2 (it tends to 0 as
+    eps -> 1); it is found by Newton's method from :func:`a2_van_noije_ernst`,
+    which lies within 0.02 of it while the other two roots stay beyond |a2| > 1.5.
+    Exactly 0 at eps = 1.  Valid for 0 <= eps <= 1.
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    c3, c2, c1, c0 = np.moveaxis(nonlinear_a2_cubic(e, d), -1, 0)
+    a = np.asarray(a2_van_noije_ernst(e, d), dtype=float)
+    for _ in range(50):
+        f = ((c3 * a + c2) * a + c1) * a + c0
+        df = (3 * c3 * a + 2 * c2) * a + c1
+        step = f / df
+        a = a - step
+        if np.all(np.abs(step) <= 1e-15 * (1 + np.abs(a))):
+            break
+    return np.where(e == 1.0, 0.0, a)
+
+
+def a2_a3_closed_form(eps):
+    r"""The paper's linear a2-a3 theory in d = 3, (eq:a3lin) with b(eps) of (eq:beps):
+
+        a2 = -16/b (240e^8 - 480e^7 + 3312e^6 - 7424e^5 + 3510e^4 - 364e^3 + 895e^2 + 1934e - 1623),
+        a3 = -128/b (80e^8 - 160e^7 + 816e^6 - 1600e^5 + 154e^4 + 1548e^3 - 669e^2 - 386e + 217),
+        b  = 2800e^8 - 5600e^7 + 34800e^6 - 84480e^5 - 4410e^4 + 25716e^3 + 112155e^2 - 172458e + 214357.
+
+    Returns (a2, a3).  Valid for 0 <= eps <= 1, d = 3 only.
+    """
+    e = _eps(eps)
+    b = np.polynomial.polynomial.polyval(e, [214357, -172458, 112155, 25716, -4410, -84480, 34800, -5600, 2800])
+    p2 = np.polynomial.polynomial.polyval(e, [-1623, 1934, 895, -364, 3510, -7424, 3312, -480, 240])
+    p3 = np.polynomial.polynomial.polyval(e, [217, -386, -669, 1548, 154, -1600, 816, -160, 80])
+    return -16 * p2 / b, -128 * p3 / b
+
+
+def a2_a3_linear(eps, dim: int = 3):
+    r"""The paper's linear a2-a3 theory for any d: returns (a2, a3).
+
+    (eq:mu4lin) with the verified coefficients (exact mu_2, T1..T3, D1..D3; the
+    corrected T3, D2, B of SPEC section 6), (eq:c4c6), inserted into (eq:mu2mup)
+    for p = 4, 6; the products mu_2 <c^p> expanded and every a2^2, a2 a3, a3^2
+    dropped; the 2x2 linear system solved.  Equals (eq:a3lin) for d = 3.
+    Exactly 0 at eps = 1.  Valid for 0 <= eps <= 1, d = 2, 3.
+    """
+    a = solve_linearised(_eps(eps), check_dim(dim), 3)
+    return a[..., 0], a[..., 1]
+
+
+def a2_a3_nonlinear(eps, dim: int = 3):
+    r"""Non-linear a2-a3 theory: (a2, a3) from the full quadratic mu_2, mu_4, mu_6.
+
+    Solves d mu_p = p mu_2 <c^p> (eq:mu2mup), p = 4, 6, with f = phi(1 + a2 S2 + a3 S3),
+    the exact quadratic forms mu_p (eq:mupviaDelta) and the products kept, by
+    Newton's method (analytic Jacobian) started from :func:`a2_a3_linear`.  It is
+    the order-3 hierarchy of :mod:`sonine.theory.hierarchy`.  NaN where Newton
+    does not converge (it does for every eps in [0, 1] in d = 2 and 3).
+    Exactly 0 at eps = 1.
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    a0 = np.stack(a2_a3_linear(e, d), axis=-1)
+    a, ok, _res = newton(_System.build(e, d, 3), a0)
+    a = np.where(ok[..., None], a, np.nan)
+    a = np.where((e == 1.0)[..., None], 0.0, a)
+    return a[..., 0], a[..., 1]
+
+
+def cooling_rate(eps, dim: int = 3, a2=0.0, a3=0.0, *, quadratic: bool = False):
+    r"""Reduced cooling rate mu_2 (eq:dTdt, eq:mu4lin):
+
+        mu_2 = K_d (1 - eps^2) (1 + 3 a2/16 + a3/64),   K_d = pi^{d/2} / (sqrt(2 pi) Gamma(d/2)),
+
+    the linear form of (eq:mu4lin), verified exact to first order.  With
+    ``quadratic=True`` the full quadratic form in (a2, a3) of (eq:mupviaDelta)
+    is used instead.  dT/dt is proportional to -mu_2.  Valid for 0 <= eps <= 1.
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    a2 = np.asarray(a2, dtype=float)
+    a3 = np.asarray(a3, dtype=float)
+    if not quadratic:
+        return collision_prefactor(d) * (1 - e**2) * (1 + 3 * a2 / 16 + a3 / 64)
+    shape = np.broadcast_shapes(e.shape, a2.shape, a3.shape)
+    a = np.zeros(shape + (4,))
+    a[..., 0], a[..., 2], a[..., 3] = 1.0, a2, a3
+    m2 = collision_matrix(2, 3, d, np.broadcast_to(e, shape))
+    return collision_prefactor(d) * np.einsum("...k,...kl,...l->...", a, m2, a)
+
+
+def tail_exponent(eps, dim: int = 3, mu2=None):
+    r"""Exponent b of the high-energy tail f ~ B exp(-b c), (eq:tail):
+
+        b = pi^{(d-1)/2} d / (Gamma((d+1)/2) mu_2).
+
+    ``mu2`` defaults to the Maxwellian cooling rate K_d (1 - eps^2), which gives
+    b = 3 pi / (sqrt(2 pi)(1 - eps^2)) in d = 3.  Infinite at eps = 1 (no tail).
+    Valid for 0 <= eps <= 1.
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    mu = cooling_rate(e, d) if mu2 is None else np.asarray(mu2, dtype=float)
+    pref = np.exp(0.5 * (d - 1) * np.log(np.pi) - gammaln(0.5 * (d + 1))) * d
+    with np.errstate(divide="ignore"):
+        b = pref / mu
+    return np.where(e == 1.0, np.inf, b)
+
+
+def tail_exponent_bp06(eps, dim: int = 3):
+    r"""Tail exponent (eq:tail) with the mu_2 of the linear a2-a3 theory (eq:a3lin, eq:mu4lin).
+
+    b = pi^{(d-1)/2} d / (Gamma((d+1)/2) mu_2(a2, a3)), mu_2 = :func:`cooling_rate` at
+    (a2, a3) = :func:`a2_a3_linear`.  Infinite at eps = 1.
+    """
+    d = check_dim(dim)
+    e = _eps(eps)
+    a2, a3 = a2_a3_linear(e, d)
+    return tail_exponent(e, d, mu2=cooling_rate(e, d, a2, a3))
+
+
+def _py(x) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def theory_table(eps, dim: int = 3, order: int | None = None) -> list[dict]:
+    r"""One dict per eps with the paper's theories (keys :data:`TABLE_KEYS`).
+
+    ``a2_vne``: (van Noije & Ernst); ``a2_nonlinear``: cubic root;
+    ``a2_bp06``, ``a3_bp06``: the linear a2-a3 theory (eq:a3lin);
+    ``a2_bp06_nonlinear``, ``a3_bp06_nonlinear``: its non-linear variant;
+    ``mu2``: reduced cooling rate (eq:mu4lin) of the linear a2-a3 theory;
+    ``tail_b``: (eq:tail) with the Maxwellian mu_2 (None at eps = 1).
+    With ``order=K`` (2 <= K <= 10) also ``a2_order_K`` .. ``aK_order_K``, the
+    non-linear hierarchy of :func:`sonine.theory.hierarchy.solve_hierarchy`
+    (None where the branch does not exist).  eps in (0, 1].
+    """
+    d = check_dim(dim)
+    e = np.atleast_1d(_eps(eps, allow_zero=False)).astype(float)
+    if e.ndim != 1:
+        raise ParameterError("eps must be a value or a one-dimensional list")
+    vne = a2_van_noije_ernst(e, d)
+    nl = a2_nonlinear(e, d)
+    b2, b3 = a2_a3_linear(e, d)
+    n2, n3 = a2_a3_nonlinear(e, d)
+    mu2 = cooling_rate(e, d, b2, b3)
+    tail = tail_exponent(e, d)
+    columns = {
+        "a2_vne": vne, "a2_nonlinear": nl, "a2_bp06": b2, "a3_bp06": b3,
+        "a2_bp06_nonlinear": n2, "a3_bp06_nonlinear": n3,
+    }
+    extra = {}
+    if order is not None:
+        sol = solve_hierarchy(e, d, order)
+        for k in range(2, sol.order + 1):
+            extra[f"a{k}_order_{sol.order}"] = np.where(sol.valid, sol.coefficient(k), np.nan)
+    rows = []
+    for i, x in enumerate(e):
+        row = {"eps": float(x), "dim": d}
+        for key, col in columns.items():
+            row[key] = 0.0 if x == 1.0 else _py(col[i])
+        row["mu2"] = _py(mu2[i])
+        row["tail_b"] = None if x == 1.0 else _py(tail[i])
+        for key, col in extra.items():
+            row[key] = _py(col[i])
+        rows.append(row)
+    return rows
