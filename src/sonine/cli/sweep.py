@@ -10,7 +10,7 @@ from pathlib import Path
 
 import click
 
-from sonine._validate import ParameterError, SonineError, check_particles, check_positive
+from sonine._validate import ParameterError, SonineError, check_positive
 from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option
 
 __all__ = ["sweep", "export"]
@@ -69,8 +69,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
 
     if workers is not None and scheduler is not None:
         raise ParameterError("--workers and --scheduler exclude each other")
-    particles = check_particles(particles)
-    collisions = check_positive(collisions, "collisions")
+    collisions = check_positive(collisions, "collisions")  # named as the flag; the API checks the rest
     if warmup is not None:
         warmup = check_positive(warmup, "warmup", allow_zero=True)
     summary = run_sweep(

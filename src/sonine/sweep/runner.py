@@ -191,7 +191,9 @@ def _dask_client(address: str):
     except ImportError:
         raise SonineError("--scheduler needs dask.distributed: pip install 'sonine[dask]'") from None
     try:
-        return Client(address, timeout="20s", set_as_default=False)
+        # connect timeout: dask's distributed.comm.timeouts.connect (default 30 s;
+        # environment: DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT)
+        return Client(address, set_as_default=False)
     except (OSError, TimeoutError) as err:
         message = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise SonineError(f"cannot connect to the Dask scheduler at {address}: {message}") from None

@@ -156,7 +156,11 @@ class SweepParams:
         before a sweep starts so that bad input writes nothing."""
         from sonine.dsmc import max_particles
 
-        check_particles(self.particles, maximum=max_particles(self.dim))
+        maximum = max_particles(self.dim)
+        if self.particles > maximum:
+            raise ParameterError(
+                f"particles must be an integer in [2, {maximum}] (memory of this machine), got {self.particles:.4g}"
+            )
         per_sample = max(1, int(round(self.sample_interval_cpp * self.particles / 2)))
         interval = 2.0 * per_sample / self.particles
         if math.floor(self.collisions_per_particle / interval + 1e-9) < 1:
