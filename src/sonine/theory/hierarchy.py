@@ -190,20 +190,37 @@ def newton(system: _System, a0: np.ndarray, tol: float = 1e-12, maxiter: int = 2
         failed |= ~np.all(np.isfinite(step), axis=-1)
         a = np.where((active & ~failed)[..., None], a - step, a)
     with np.errstate(all="ignore"):
-        res = np.max(np.abs(system.residual(a)), axis=-1)
+        r, jac = system.evaluate(a)
+        res = np.max(np.abs(r), axis=-1)
+        # one polishing step where converged; kept only where it does not increase |R|
+        ok = ~failed & (res <= tol) & np.all(np.isfinite(a), axis=-1)
+        if np.any(ok):
+            jac = np.where(ok[..., None, None], jac, np.eye(a.shape[-1]))
+            try:
+                polished = a - np.linalg.solve(jac, np.where(ok[..., None], r, 0.0)[..., None])[..., 0]
+                new_res = np.max(np.abs(system.residual(polished)), axis=-1)
+                better = ok & (new_res <= res)
+                a = np.where(better[..., None], polished, a)
+                res = np.where(better, new_res, res)
+            except np.linalg.LinAlgError:
+                pass
     converged = ~failed & (res <= tol) & np.all(np.isfinite(a), axis=-1)
     return a, converged, res
 
 
 def _newton_single(system: _System, a: np.ndarray, tol: float, maxiter: int):
-    """:func:`newton` for one eps (the continuation's inner loop), without batch overhead."""
+    """:func:`newton` for one eps (the continuation's inner loop), without batch overhead.
+
+    Once max|R| <= tol one more Newton step polishes the root to round-off (the best
+    iterate is kept), so the relative accuracy does not degrade as a -> 0 near eps = 1.
+    """
     mats, rows, scale, d = system.mats, system.rows, system.scale, system.dim
     p = 2.0 * np.arange(system.order + 1)
     A = np.zeros(system.order + 1)
     A[0] = 1.0
-    res = np.inf
+    best_a, best_res, polished = a, np.inf, False
     with np.errstate(all="ignore"):
-        for it in range(maxiter + 1):
+        for _ in range(maxiter + 1):
             A[2:] = a
             Ma = mats @ A
             mu = Ma @ A
@@ -211,16 +228,20 @@ def _newton_single(system: _System, a: np.ndarray, tol: float, maxiter: int):
             r = ((d * mu - p * mu[1] * moments) / scale)[2:]
             res = float(np.max(np.abs(r)))
             if not np.isfinite(res) or res > 1e8:
-                return a, False, res
-            if res <= tol or it == maxiter:
                 break
+            if res <= best_res:
+                best_a, best_res = a, res
+            if polished or res == 0.0:
+                break
+            if res <= tol:
+                polished = True
             jac = (2 * d * Ma - p[:, None] * (2 * np.outer(moments, Ma[1]) + mu[1] * rows)) / scale[:, None]
             try:
                 a = a - np.linalg.solve(jac[2:, 2:], r)
             except np.linalg.LinAlgError:
-                return a, False, res
-    ok = bool(res <= tol and np.all(np.isfinite(a)))
-    return a, ok, res
+                break
+    ok = bool(best_res <= tol and np.all(np.isfinite(best_a)))
+    return best_a, ok, best_res
 
 
 def solve_linearised(eps, dim: int, order: int) -> np.ndarray:
