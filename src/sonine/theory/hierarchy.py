@@ -165,7 +165,8 @@ def newton(system: _System, a0: np.ndarray, tol: float = 1e-12, maxiter: int = 2
     """
     a = np.array(a0, dtype=float, copy=True)
     if a.ndim == 1 and system.mats.ndim == 3:
-        return _newton_single(system, a, tol, maxiter)
+        a, ok, res = _newton_single(system, a, tol, maxiter)
+        return a, np.asarray(ok), np.asarray(res)
     failed = np.zeros(a.shape[:-1], dtype=bool)
     for _ in range(maxiter):
         with np.errstate(all="ignore"):

@@ -60,7 +60,8 @@ def a2_van_noije_ernst(eps, dim: int = 3):
     """
     d = check_dim(dim)
     e = _eps(eps)
-    return 16 * (1 - e) * (1 - 2 * e**2) / (9 + 24 * d - e * (41 - 8 * d) + 30 * e**2 * (1 - e))
+    a2 = 16 * (1 - e) * (1 - 2 * e**2) / (9 + 24 * d - e * (41 - 8 * d) + 30 * e**2 * (1 - e))
+    return np.where(e == 1.0, 0.0, a2)
 
 
 def nonlinear_a2_cubic(eps, dim: int = 3) -> np.ndarray:
