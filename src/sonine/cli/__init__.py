@@ -22,7 +22,7 @@ _COMMANDS = {
     "sweep": ("sonine.cli.sweep", "sweep"),
     "export": ("sonine.cli.sweep", "export"),
     "report": ("sonine.cli.report", "report"),
-    "paper": ("sonine.cli.report", "paper"),
+    "paper": ("sonine.cli.paper", "paper"),
 }
 
 
@@ -38,7 +38,9 @@ class _LazyGroup(click.Group):
         module, attr = _COMMANDS[name]
         try:
             return getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError):
+        except ModuleNotFoundError as err:
+            if err.name != module:  # a real import error inside the command: let it show
+                raise
             return None
 
 

@@ -1,0 +1,49 @@
+"""``sonine paper``: the paper's figures reproduced end to end (sweep, then report)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from sonine.cli._common import json_option, print_json, quiet_option
+
+__all__ = ["paper"]
+
+
+@click.command()
+@click.option("--scale", type=click.Choice(["quick", "full"]), default="quick", show_default=True,
+              help="quick: the full eps grid in <= 10 min on 2 cores; full: the paper's statistical power.")
+@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), default=Path("paper-output"),
+              show_default=True, help="Directory for the store, the figures, results.csv and summary.md.")
+@click.option("--workers", type=click.IntRange(min=1), default=None, help="Local worker processes [default: all cores].")
+@click.option("--scheduler", default=None, metavar="tcp://HOST:PORT", help="Run the sweep on this Dask scheduler.")
+@quiet_option
+@json_option
+def paper(scale, out, workers, scheduler, quiet, as_json):
+    """Reproduce the paper's Figs. 1-3 (and sonine's Figs. 4-7) for eps = 0.10 ... 1.00, d = 3.
+
+    The sweep is stored in OUT/sweep-SCALE.sqlite and resumes after a crash:
+    rerunning the command runs only what is missing.
+    """
+    from sonine.paper import SCALES, run_paper
+
+    cfg = SCALES[scale]
+    if not (quiet or as_json):
+        click.echo(
+            f"sonine paper --scale {scale}: eps = {cfg.eps}, d = {cfg.dim}, N = {cfg.particles}, "
+            f"{cfg.collisions_per_particle:g} cpp x {cfg.replicas} replicas per eps, seed {cfg.seed}",
+            err=True,
+        )
+    if workers is not None and scheduler is not None:
+        raise click.UsageError("--workers and --scheduler exclude each other")
+    result = run_paper(scale, out, workers=workers, scheduler=scheduler, quiet=quiet or as_json)
+    if as_json:
+        print_json(result)
+        return
+    sweep = result["sweep"]
+    click.echo(f"sweep: {sweep.get('tasks_run')} tasks run, {sweep.get('tasks_done_before')} already stored, "
+               f"{sweep.get('wall_seconds', 0):.0f} s")
+    for name, paths in result["report"].items():
+        for p in paths:
+            click.echo(f"wrote {p}")
