@@ -120,6 +120,8 @@ def test_solution_does_not_depend_on_the_requested_grid():
     alone = solve_hierarchy([0.5], 3, 7)
     grid = solve_hierarchy(PAPER_GRID, 3, 7)
     np.testing.assert_allclose(alone.coefficients[0], grid.coefficients[PAPER_GRID == 0.5][0], atol=1e-12)
+    finer = solve_hierarchy([0.5], 3, 7, step=0.0025)
+    np.testing.assert_allclose(finer.coefficients, alone.coefficients, atol=1e-12)
     unsorted = solve_hierarchy([0.9, 0.3, 1.0, 0.6], 3, 5)
     for i, e in enumerate(unsorted.eps):
         np.testing.assert_allclose(

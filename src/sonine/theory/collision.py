@@ -40,9 +40,18 @@ with Z ~ N(0, 1/4), u ~ Exp(1) (G = sqrt(2u)), rho1, rho2 ~ Gamma((d-1)/2).
 The expectation is taken by a tensor product of Gauss-Hermite (Z),
 Gauss-Laguerre (u) and generalised Gauss-Laguerre (rho, alpha = (d-3)/2)
 rules with enough nodes to be exact for the polynomial degree involved; the
-rho integrals are done first, so the cost is tiny.  M is tabulated once per
-(kmax, mmax, dim) at 2 mmax + 1 Chebyshev nodes in eps in [0, 1], which
-represents the degree-p polynomials exactly, and then evaluated for any eps.
+rho integrals are done first, so the cost is tiny.  All M_p(k, l) with
+p <= 20, k, l <= 10 are tabulated once per dimension (about 0.25 s, cached)
+at 21 Chebyshev nodes in eps in [0, 1], which represents these degree-<=20
+polynomials exactly, and are then evaluated for any eps by Clenshaw's rule.
+
+Accuracy: the integrand cancels strongly for large k, l (by up to ~1e6 at
+k = l = 10), so the nodes are polished and the tabulation is summed in
+extended precision (``numpy.longdouble``: 80-bit on x86-64 Linux).  Against
+exact rational arithmetic the worst entries (p = 20, k = l = 10) agree to
+2e-13 relative and typical ones to 1e-15 (tests/unit/test_collision.py).  On
+platforms whose long double is plain double the worst entries lose about
+three more digits.
 """
 
 from __future__ import annotations

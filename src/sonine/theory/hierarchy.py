@@ -19,26 +19,28 @@ Each equation is reported in the dimensionless form
 which is O(1 - eps^2) for every p, so one absolute tolerance fits all orders.
 
 The non-linear branch is followed from eps = 1 (where a = 0 exactly: the
-Maxwellian is the elastic fixed point) downwards in small steps (pseudo
-arclength is not used: the branch is a graph a(eps) until it folds), Newton's
-method with the analytic Jacobian at every step, the predictor extrapolated
-from the previous steps and, as a seed for the new coefficient a_k0, the
-solution of order k0 - 1.  The branch is declared broken, and reported with
-the eps where that happens and the reason, when
+Maxwellian is the elastic fixed point) downwards in steps <= 0.005 by natural-
+parameter continuation: a secant predictor from the same branch, Newton's
+method with the analytic Jacobian at every step (polished to round-off), and
+the solution of order k0 - 1 (with the predicted a_k0 appended) as a second
+seed.  A failing step is halved (down to ~3e-7); if it still fails the branch
+is declared broken, with the eps where that happens and the reason:
 
-- Newton no longer converges even with the step refined (``"no-solution"``),
-- the Jacobian changes sign along the branch or becomes singular: the branch
-  turns back at a fold (``"fold"``),
-- the converged solution is far from the predicted one: it jumped to another
-  branch (``"jump"``).
+- ``"fold"``: no solution continuous with the branch just below eps_break; the
+  branch turns back there (the Jacobian becomes singular, its smallest
+  singular value vanishing like sqrt(eps - eps_break), or changes sign);
+- ``"jump"``: the only nearby solution is far from the extrapolated branch;
+- ``"diverged"``: some |a_k| exceeds the bound (1e3).
 
 Below the break every value is NaN and ``valid`` is False; nothing silently
-wrong is returned.
+wrong is returned.  With the exact mu_p the even truncations fold: in d = 3
+at k0 = 6, 8, 10 (eps_break ~ 0.128, 0.286, 0.377), in d = 2 at
+k0 = 4, 6, 8, 10 (~ 0.134, 0.338, 0.437, 0.501); the odd ones reach eps = 0.1.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import binom, gammaln
@@ -276,7 +278,7 @@ class HierarchySolution:
     residual : (n,) max |R_p| of the returned solution (NaN where invalid).
     eps_break : the eps where the branch stops (None if it reaches min(eps)); all eps
         below it are invalid.
-    reason : None, "no-solution", "fold" or "jump" (see the module docstring).
+    reason : None, "fold", "jump" or "diverged" (see the module docstring).
     linearised : whether this is the linearised variant (always valid where solvable).
     """
 
@@ -289,7 +291,6 @@ class HierarchySolution:
     eps_break: float | None = None
     reason: str | None = None
     linearised: bool = False
-    notes: tuple[str, ...] = field(default=())
 
     def coefficient(self, k: int) -> np.ndarray:
         """a_k on the eps grid (k = 2..k0)."""
@@ -344,8 +345,9 @@ class _Branch:
 
     def _predict(self, eps: float) -> np.ndarray:
         (e1, a1) = self.history[-1]
-        if len(self.history) < 2:
-            return a1.copy()
+        if len(self.history) < 2:  # leaving eps = 1: the linearised solution is exact to O((1-eps)^2)
+            jac, r0 = self._system(eps).linear()
+            return -np.linalg.solve(jac, r0)
         (e0, a0) = self.history[-2]
         return a1 + (a1 - a0) * (eps - e1) / (e1 - e0)
 
