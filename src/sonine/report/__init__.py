@@ -1,0 +1,172 @@
+r"""Figures, results.csv and summary.md of a sweep (issues 3 and 4).
+
+    build_report(rows, histograms, dim, out_dir, ...) -> ReportResult   # plain data in
+    make_report(store_path, out_dir) -> dict[str, list[Path]]           # opens the store
+
+``rows`` is the aggregated table (one dict per eps, sorted by eps, as
+``Store.aggregate()`` returns it); ``histograms`` is {eps: (edges, counts)}
+with counts of shape (replicas, nbins).  Whatever cannot be drawn (an eps
+missing from a small sweep, no histograms) is skipped and named in summary.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from sonine._validate import SonineError
+
+__all__ = ["ReportResult", "build_report", "write_report", "make_report", "key_numbers"]
+
+
+@dataclass
+class ReportResult:
+    """What :func:`build_report` wrote and found.
+
+    paths: {name: [files]} with the figure names (PNG and PDF each), "results_csv",
+    "tail_csv" (the tail table of every eps) and "summary_md"; numbers: the summary's numbers (:func:`sonine.report.summary.summary_numbers`);
+    tails: the tail table; notes: what was skipped and why.
+    """
+
+    paths: dict = field(default_factory=dict)
+    numbers: dict = field(default_factory=dict)
+    tails: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
+
+    @property
+    def files(self) -> list[Path]:
+        return [p for group in self.paths.values() for p in group]
+
+
+def _check_out_dir(out_dir) -> Path:
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise SonineError(f"--out {out} exists and is not a directory")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise SonineError(f"--out: cannot create {out}: {err.strerror}") from None
+    return out
+
+
+def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, params: dict | None = None,
+                 hierarchy: bool = True, notes: list[str] | None = None) -> ReportResult:
+    """Draw the seven figures, write results.csv, tail.csv and summary.md into ``out_dir``; plain data in.
+
+    ``hierarchy=False`` skips the order-k0 solver (Fig. 7 and its summary section).
+    """
+    from sonine.report import compute, figures
+    from sonine.report.summary import render_summary, summary_numbers
+
+    out = _check_out_dir(out_dir)
+    result = ReportResult(notes=list(notes or []))
+    rows = sorted(rows, key=lambda r: float(r["eps"]))
+    grid = compute.theory_grid(rows)
+    theory = compute.theory_curves(grid, dim)
+    sols = compute.hierarchy_solutions(grid, dim, max(compute.HIERARCHY_ORDERS)) if hierarchy else None
+    if not hierarchy:
+        result.notes.append("fig7_hierarchy: the hierarchy was not evaluated (hierarchy=False)")
+    tails, analyses = compute.tail_table(rows, histograms or {}, dim, theory=theory)
+    result.tails = tails
+    found, missing = compute.highlight_rows(rows, compute.HIGHLIGHT_EPS)
+    missing_text = ", ".join(f"{e:.1f}" for e in missing)
+
+    def draw(name, make, skip_reason=None):
+        if skip_reason:
+            result.notes.append(f"{name}: not drawn ({skip_reason})")
+            return
+        result.paths[name] = figures.save(make(), out, name)
+
+    has = lambda key: bool(rows) and any(r.get(key) is not None for r in rows)
+    draw("fig1_a2", lambda: figures.plot_a2(rows, theory), None if has("a2") else "no a2 in the table")
+    draw("fig2_a3", lambda: figures.plot_a3(rows, theory), None if has("a3") else "no a3 in the table")
+    draw("fig3_a456", lambda: figures.plot_a456(rows),
+         None if any(has(f"a{p}") for p in (4, 5, 6)) else "no a4..a6 in the table")
+    draw("fig4_breakdown", lambda: figures.plot_breakdown(rows),
+         None if found else "none of eps = 0.9, 0.7, 0.5, 0.3, 0.1 is in the table")
+    if found and missing:
+        result.notes.append(f"fig4_breakdown: eps = {missing_text} not in the table, left out")
+    present5 = [e for e in compute.HIGHLIGHT_EPS if figures._lookup(analyses, e) is not None]
+    draw("fig5_distribution", lambda: figures.plot_distribution(analyses),
+         None if present5 else "no velocity histogram at eps = 0.9, 0.7, 0.5, 0.3, 0.1")
+    absent5 = [e for e in compute.HIGHLIGHT_EPS if e not in present5]
+    if present5 and absent5:
+        result.notes.append("fig5_distribution: no histogram at eps = " + ", ".join(f"{e:.1f}" for e in absent5)
+                            + ", left out")
+    draw("fig6_tail", lambda: figures.plot_tail(tails, theory), None if tails else "no velocity histograms")
+    draw("fig7_hierarchy", lambda: figures.plot_hierarchy(rows, sols),
+         None if (sols and rows) else ("no table rows" if not rows else "hierarchy not evaluated"))
+
+    from sonine.cli.sweep import write_csv  # the column names of `sonine export --csv`
+
+    csv_path = out / "results.csv"
+    try:
+        write_csv(rows, csv_path)
+    except OSError as err:
+        raise SonineError(f"cannot write {csv_path}: {err.strerror}") from None
+    result.paths["results_csv"] = [csv_path]
+    tail_path = out / "tail.csv"
+    write_csv(tails, tail_path)
+    result.paths["tail_csv"] = [tail_path]
+
+    numbers = summary_numbers(rows, theory, sols, tails)
+    text = render_summary(rows, numbers, tails, result.notes, params)
+    md = out / "summary.md"
+    md.write_text(text, encoding="utf-8")
+    result.paths["summary_md"] = [md]
+    numbers.pop("_hierarchy_detail", None)
+    result.numbers = numbers
+    return result
+
+
+def write_report(store_path, out_dir, hierarchy: bool = True) -> ReportResult:
+    """Open the store read-only, read its table and histograms, and :func:`build_report`."""
+    from sonine.sweep import StoreError, open_store
+
+    notes = []
+    with open_store(store_path, mode="r") as store:
+        rows = store.aggregate()
+        params = store.params
+        histograms = {}
+        for row in rows:
+            try:
+                histograms[float(row["eps"])] = store.histograms(row["eps"])
+            except StoreError as err:
+                notes.append(f"eps = {float(row['eps']):.2f}: {err}")
+                break
+    if not rows:
+        notes.append("the store holds no finished task")
+    dim = int(params.get("dim", 3))
+    return build_report(rows, histograms, dim, out_dir, params=params, hierarchy=hierarchy, notes=notes)
+
+
+def make_report(store_path, out_dir) -> dict:
+    """Write the report of the store at ``store_path`` into ``out_dir``; returns {name: [paths]}."""
+    return write_report(store_path, out_dir).paths
+
+
+def key_numbers(result: ReportResult) -> dict:
+    """The headline numbers of a report (for ``sonine report --json``)."""
+    n = result.numbers
+    out = {"n_eps": n.get("n_eps"), "eps_min": n.get("eps_min"), "eps_max": n.get("eps_max")}
+    out["agreement"] = {
+        f"{a['coefficient']}:{a['theory']}": {"agrees_for_eps_ge": a["eps_agree"], "max_sigma_there": a["max_z_agree"],
+                                              "max_sigma": a["max_z"], "at_eps": a["eps_max_z"]}
+        for a in n.get("theory_agreement", [])
+    }
+    g = n.get("high_order_growth", {})
+    out["ap_grows_with_p_up_to_eps"] = g.get("grows_from_smallest_up_to")
+    out["ap_grows_with_p_runs"] = g.get("grows_runs")
+    out["inconsistent_eps"] = [b["eps"] for b in n.get("inconsistent", [])]
+    h = n.get("hierarchy")
+    if h:
+        out["hierarchy_converged_runs"] = h["converged_runs"]
+        out["hierarchy_deviates_runs"] = h["deviates_runs"]
+        out["hierarchy_missing_runs"] = h["missing_runs"]
+    t = n.get("tail")
+    if t:
+        out["tail_resolved_runs"] = t["resolved_runs"]
+        out["tail_b_over_b_maxwell"] = [t["b_maxwell"]["ratio_min"], t["b_maxwell"]["ratio_max"]] if "b_maxwell" in t else None
+        out["tail_b_over_b_a2a3"] = [t["b_a2a3"]["ratio_min"], t["b_a2a3"]["ratio_max"]] if "b_a2a3" in t else None
+    out["notes"] = list(result.notes)
+    return out

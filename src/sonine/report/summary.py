@@ -1,0 +1,490 @@
+r"""summary.md: the paper's claims (SPEC section 5) and issue 4's questions, answered with numbers.
+
+Every sentence is generated from the data passed in; nothing is asserted that
+the numbers do not show.  Deviations are in units of the DSMC standard error
+sigma (z = (a^DSMC - a^theory) / sigma); "agrees" means |z| <= K_SIGMA (3).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sonine.report.compute import HIERARCHY_ORDERS, HIGHLIGHT_EPS, RULES, column, find_row
+
+__all__ = [
+    "K_SIGMA",
+    "agreement",
+    "theory_agreement",
+    "a3_versus_a2",
+    "high_order_growth",
+    "inconsistent_eps",
+    "hierarchy_convergence",
+    "tail_comparison",
+    "summary_numbers",
+    "render_summary",
+]
+
+K_SIGMA = 3.0
+#: Significance (in sigma) a coefficient needs before ratios of coefficients are quoted.
+SIGNIFICANT = 5.0
+
+
+def _runs(eps: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
+    """Maximal runs of consecutive (sorted) eps where ``mask`` holds, as (lo, hi)."""
+    order = np.argsort(eps)
+    runs, start, prev = [], None, None
+    for i in order:
+        if mask[i]:
+            start = eps[i] if start is None else start
+            prev = eps[i]
+        elif start is not None:
+            runs.append((float(start), float(prev)))
+            start = None
+    if start is not None:
+        runs.append((float(start), float(prev)))
+    return runs
+
+
+def _fmt_runs(runs) -> str:
+    if not runs:
+        return "none"
+    return ", ".join(f"{lo:.2f}" if lo == hi else f"{lo:.2f}–{hi:.2f}" for lo, hi in runs)
+
+
+def _at(theory: dict, eps: np.ndarray, key: str) -> np.ndarray:
+    """theory[key] at the given eps (NaN where the theory grid lacks them)."""
+    grid = np.asarray(theory["eps"], dtype=float)
+    values = np.asarray(theory[key], dtype=float)
+    out = np.full(eps.shape, np.nan)
+    for i, e in enumerate(eps):
+        j = np.flatnonzero(np.abs(grid - e) <= 5e-4)
+        if j.size:
+            out[i] = values[j[0]]
+    return out
+
+
+def agreement(eps, value, error, model, k: float = K_SIGMA, split: float = 0.6) -> dict:
+    """Where a theory agrees with DSMC within k sigma, scanning down from the largest eps.
+
+    Returns eps_agree (the smallest eps of the run of |z| <= k that starts at the
+    largest eps; None if the largest already deviates), max_z_agree (max |z| in
+    that run), first_deviation (the largest eps with |z| > k), max_z (max |z| over
+    all eps) with eps_max_z and delta_max_z (a^DSMC - a^theory there), n_agree, n, and
+    max_z_above / max_delta_above (eps >= split, the paper's range of agreement) and
+    max_z_below / max_delta_below (eps < split).
+    """
+    eps, value, error, model = (np.asarray(x, dtype=float) for x in (eps, value, error, model))
+    ok = np.isfinite(value) & np.isfinite(model) & np.isfinite(error) & (error > 0)
+    e, z, d = eps[ok], (value[ok] - model[ok]) / error[ok], value[ok] - model[ok]
+    out = {"n": int(e.size), "n_agree": int(np.sum(np.abs(z) <= k)), "eps_agree": None, "max_z_agree": None,
+           "first_deviation": None, "max_z": None, "eps_max_z": None, "delta_max_z": None,
+           "max_z_above": None, "max_delta_above": None, "max_z_below": None, "max_delta_below": None}
+    if e.size == 0:
+        return out
+    order = np.argsort(e)[::-1]
+    run = []
+    for i in order:
+        if abs(z[i]) > k:
+            out["first_deviation"] = float(e[i])
+            break
+        run.append(i)
+    if run:
+        out["eps_agree"] = float(e[run[-1]])
+        out["max_z_agree"] = float(np.max(np.abs(z[run])))
+    j = int(np.argmax(np.abs(z)))
+    out.update(max_z=float(abs(z[j])), eps_max_z=float(e[j]), delta_max_z=float(d[j]))
+    for name, part in (("above", e >= split - 1e-9), ("below", e < split - 1e-9)):
+        out[f"max_z_{name}"] = float(np.max(np.abs(z[part]))) if part.any() else None
+        out[f"max_delta_{name}"] = float(np.max(np.abs(d[part]))) if part.any() else None
+    return out
+
+
+#: (DSMC key, theory key, description) of the comparisons of claim 2.
+COMPARISONS = (
+    ("a2", "a2_vne", "a2, linear theory (van Noije & Ernst)"),
+    ("a2", "a2_nonlinear", "a2, non-linear a2 theory"),
+    ("a2", "a2a3_linear_a2", "a2, a2–a3 theory (eq:a3lin)"),
+    ("a2", "a2a3_nonlinear_a2", "a2, a2–a3 theory, non-linear"),
+    ("a3", "a2a3_linear_a3", "a3, a2–a3 theory (eq:a3lin)"),
+    ("a3", "a2a3_nonlinear_a3", "a3, a2–a3 theory, non-linear"),
+)
+
+
+def theory_agreement(rows: list[dict], theory: dict) -> list[dict]:
+    """Claim 2 for each comparison of :data:`COMPARISONS`."""
+    eps = column(rows, "eps")
+    out = []
+    for key, model, text in COMPARISONS:
+        if model not in theory:
+            continue
+        result = agreement(eps, column(rows, key), column(rows, f"{key}_err"), _at(theory, eps, model))
+        out.append({"coefficient": key, "theory": model, "description": text, **result})
+    return out
+
+
+def a3_versus_a2(rows: list[dict]) -> dict:
+    """Claim 1: |a3/a2| where both are significant (> SIGNIFICANT sigma), and at the highlighted eps."""
+    eps = column(rows, "eps")
+    a2, s2, a3, s3 = (column(rows, k) for k in ("a2", "a2_err", "a3", "a3_err"))
+    sig = (np.abs(a2) > SIGNIFICANT * s2) & (np.abs(a3) > SIGNIFICANT * s3)
+    ratio = np.abs(a3) / np.abs(a2)
+    out = {"n_significant": int(sig.sum()), "highlight": []}
+    if sig.any():
+        r = ratio[sig]
+        out.update(ratio_min=float(r.min()), ratio_median=float(np.median(r)), ratio_max=float(r.max()),
+                   eps_ratio_min=float(eps[sig][np.argmin(r)]), eps_ratio_max=float(eps[sig][np.argmax(r)]),
+                   same_order_fraction=float(np.mean((r >= 0.1) & (r <= 10.0))))
+    for e in HIGHLIGHT_EPS:
+        row = find_row(rows, e)
+        if row is None:
+            continue
+        i = int(np.argmin(np.abs(eps - e)))
+        out["highlight"].append({"eps": float(eps[i]), "a2": float(a2[i]), "a2_err": float(s2[i]),
+                                 "a3": float(a3[i]), "a3_err": float(s3[i]),
+                                 "ratio": float(ratio[i]) if a2[i] != 0 else math.nan})
+    return out
+
+
+def high_order_growth(rows: list[dict]) -> dict:
+    r"""Claim 3: size of a4..a6 against a2, a3, and where |a_p| grows with p.
+
+    ``grows`` at an eps: |a4| < |a5| < |a6| (central values) and |a6| - |a4| >
+    K_SIGMA sqrt(sigma_4^2 + sigma_6^2).  ``ratio`` = max(|a4|,|a5|,|a6|) / max(|a2|,|a3|),
+    quoted where max(|a2|,|a3|) exceeds SIGNIFICANT sigma.
+    """
+    eps = column(rows, "eps")
+    a = {p: np.abs(column(rows, f"a{p}")) for p in range(2, 7)}
+    s = {p: column(rows, f"a{p}_err") for p in range(2, 7)}
+    have = np.all([np.isfinite(a[p]) for p in range(2, 7)], axis=0) if rows else np.zeros(0, bool)
+    grows = have & (a[4] < a[5]) & (a[5] < a[6]) & (a[6] - a[4] > K_SIGMA * np.hypot(s[4], s[6]))
+    low = np.maximum(a[2], a[3])
+    low_err = np.where(a[2] >= a[3], s[2], s[3])
+    high = np.maximum(np.maximum(a[4], a[5]), a[6])
+    significant = have & (low > SIGNIFICANT * low_err)
+    ratio = np.where(significant, high / np.where(low > 0, low, np.nan), np.nan)
+    out = {"grows_runs": _runs(eps, grows), "n_grows": int(grows.sum()), "n": int(have.sum()),
+           "eps_grows_max": float(eps[grows].max()) if grows.any() else None,
+           "small_runs": _runs(eps, significant & (ratio < 0.5)),
+           "large_runs": _runs(eps, significant & (ratio > 1.0)),
+           "highlight": []}
+    # the contiguous run from the smallest eps upwards where |a_p| grows
+    order = np.argsort(eps)
+    top = None
+    for i in order:
+        if not grows[i]:
+            break
+        top = float(eps[i])
+    out["grows_from_smallest_up_to"] = top
+    for e in HIGHLIGHT_EPS:
+        j = np.flatnonzero(np.abs(eps - e) <= 5e-4)
+        if j.size:
+            i = j[0]
+            out["highlight"].append({"eps": float(eps[i]), "ratio": float(ratio[i]), "grows": bool(grows[i]),
+                                     **{f"a{p}": float(column(rows, f"a{p}")[i]) for p in range(2, 7)}})
+    return out
+
+
+def inconsistent_eps(rows: list[dict]) -> list[dict]:
+    """The eps the aggregation flags (replica chi^2 p < 1e-3), with the coefficients and min p."""
+    out = []
+    for row in rows:
+        flag = row.get("inconsistent")
+        if flag is None:  # older tables: recompute from the p-values
+            p = [row.get(f"chi2_p_a{k}") for k in range(2, 7)]
+            p = [float(x) for x in p if x is not None and math.isfinite(float(x))]
+            flag = bool(p) and min(p) < 1e-3
+        if flag:
+            out.append({"eps": float(row["eps"]), "coefficients": row.get("inconsistent_coefficients", ""),
+                        "chi2_p_min": row.get("chi2_p_min"),
+                        "chi2": {f"a{k}": row.get(f"chi2_a{k}") for k in range(2, 7)}})
+    return out
+
+
+def hierarchy_convergence(rows: list[dict], hierarchy: dict, orders=HIERARCHY_ORDERS) -> dict:
+    r"""Issue 4: does the order-k0 hierarchy approach DSMC as k0 grows, and where not?
+
+    For each DSMC eps < 1 and k0: dev(k0) = max_{p = 2..min(k0, 6)} |z_p| (NaN where
+    the branch does not exist).  ``converged`` at an eps: the two highest orders
+    (k0 = 9, 10 by default) both exist and have dev <= K_SIGMA.  Otherwise the reason:
+    "no solution" (the k0 = max branch ends above this eps) or "deviates".
+    """
+    orders = [k for k in orders if k in hierarchy]
+    eps = column(rows, "eps")
+    keep = np.isfinite(eps) & (eps < 1.0 - 1e-12)
+    eps = eps[keep]
+    sub = [row for row, k in zip(rows, keep) if k]
+    data = {p: (column(sub, f"a{p}"), column(sub, f"a{p}_err")) for p in range(2, 7)}
+    dev = np.full((eps.size, len(orders)), np.nan)
+    for j, k in enumerate(orders):
+        sol = hierarchy[k]
+        for i, e in enumerate(eps):
+            m = np.flatnonzero(np.abs(sol.eps - e) <= 5e-4)
+            if m.size == 0 or not sol.valid[m[0]]:
+                continue
+            z = [abs(sol.coefficient(p)[m[0]] - data[p][0][i]) / data[p][1][i]
+                 for p in range(2, min(k, 6) + 1) if np.isfinite(data[p][0][i]) and data[p][1][i] > 0]
+            if z:
+                dev[i, j] = max(z)
+    top = orders[-2:]
+    idx = [orders.index(k) for k in top]
+    finite_top = np.all(np.isfinite(dev[:, idx]), axis=1) if idx else np.zeros(eps.size, bool)
+    converged = finite_top & np.all(np.nan_to_num(dev[:, idx], nan=np.inf) <= K_SIGMA, axis=1)
+    deviates = finite_top & ~converged
+    missing = ~finite_top
+    per_order = []
+    for j, k in enumerate(orders):
+        sol = hierarchy[k]
+        ok = np.isfinite(dev[:, j])
+        run_low = None
+        for i in np.argsort(eps)[::-1]:
+            if not ok[i] or dev[i, j] > K_SIGMA:
+                break
+            run_low = float(eps[i])
+        per_order.append({"order": k, "eps_break": sol.eps_break, "reason": sol.reason, "eps_agree": run_low,
+                          "n_agree": int(np.sum(dev[ok, j] <= K_SIGMA)), "n": int(ok.sum())})
+    best = np.full(eps.size, np.nan)
+    for i in range(eps.size):
+        if np.isfinite(dev[i]).any():
+            best[i] = orders[int(np.nanargmin(dev[i]))]
+    return {"orders": orders, "eps": eps, "dev": dev, "top_orders": top,
+            "converged_runs": _runs(eps, converged), "deviates_runs": _runs(eps, deviates),
+            "missing_runs": _runs(eps, missing), "per_order": per_order, "best_order": best,
+            "n_converged": int(converged.sum()), "n": int(eps.size)}
+
+
+def tail_comparison(tails: list[dict]) -> dict:
+    """Issue 4: fitted b against (eq:tail) with the Maxwellian and the a2-a3 mu_2."""
+    eps = np.array([t["eps"] for t in tails], dtype=float)
+    b = np.array([t["b"] for t in tails], dtype=float)
+    err = np.array([t["b_err"] for t in tails], dtype=float)
+    ok = np.isfinite(b)
+    out = {"n": int(eps.size), "n_resolved": int(ok.sum()), "resolved_runs": _runs(eps, ok)}
+    for key in ("b_maxwell", "b_a2a3"):
+        th = np.array([t[key] for t in tails], dtype=float)
+        good = ok & np.isfinite(th)
+        if good.any():
+            ratio = b[good] / th[good]
+            z = (b[good] - th[good]) / err[good]
+            out[key] = {"ratio_min": float(ratio.min()), "ratio_max": float(ratio.max()),
+                        "z_min": float(z.min()), "z_max": float(z.max()),
+                        "n_within": int(np.sum(np.abs(z) <= K_SIGMA))}
+    c_star = np.array([t["c_star"] for t in tails], dtype=float)
+    res = np.isfinite(c_star)
+    out["c_star_runs"] = _runs(eps, res)
+    if res.any():
+        out["c_star_min"], out["c_star_max"] = float(c_star[res].min()), float(c_star[res].max())
+    return out
+
+
+def summary_numbers(rows, theory, hierarchy, tails) -> dict:
+    """All the numbers of the summary, as plain data (also printed by ``sonine report --json``)."""
+    numbers = {
+        "n_eps": len(rows),
+        "eps_min": float(np.nanmin(column(rows, "eps"))) if rows else None,
+        "eps_max": float(np.nanmax(column(rows, "eps"))) if rows else None,
+        "theory_agreement": theory_agreement(rows, theory) if theory is not None else [],
+        "a3_versus_a2": a3_versus_a2(rows),
+        "high_order_growth": high_order_growth(rows),
+        "inconsistent": inconsistent_eps(rows),
+        "tail": tail_comparison(tails) if tails else None,
+    }
+    if hierarchy:
+        h = hierarchy_convergence(rows, hierarchy)
+        numbers["hierarchy"] = {key: h[key] for key in ("orders", "top_orders", "converged_runs", "deviates_runs",
+                                                        "missing_runs", "per_order", "n_converged", "n")}
+        numbers["_hierarchy_detail"] = h
+    return numbers
+
+
+def _float_text(x) -> str:
+    try:
+        return f"{float(x):g}"
+    except (TypeError, ValueError):
+        return "?"
+
+
+def _g(x, digits=3) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "–"
+    return f"{x:.{digits}g}"
+
+
+def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], params: dict | None = None) -> str:
+    """The Markdown text of summary.md."""
+    L = []
+    add = L.append
+    add("# sonine report: Sonine coefficients of the homogeneous cooling state\n")
+    if not rows:
+        add("The store holds no finished task: nothing to summarise.\n")
+    else:
+        p = params or {}
+        dim = rows[0].get("dim", p.get("dim"))
+        reps = column(rows, "replicas")
+        lo, hi = int(np.nanmin(reps)), int(np.nanmax(reps))
+        add(f"DSMC: d = {dim}, {rows[0].get('particles')} particles, "
+            f"{_float_text(rows[0].get('collisions_per_particle'))} collisions per particle sampled per run, "
+            f"{len(rows)} values of ε from {numbers['eps_min']:.2f} to {numbers['eps_max']:.2f}, "
+            f"{lo if lo == hi else f'{lo}–{hi}'} replicas per ε. "
+            f"Errors σ are standard errors from the spread between replicas; "
+            f"median σ(a2) = {_g(float(np.nanmedian(column(rows, 'a2_err'))), 2)}. "
+            f"\"Agrees\" means |z| ≤ {K_SIGMA:g} with z = (DSMC − theory)/σ.\n")
+    # claim 2
+    add("## Theory against DSMC (SPEC §5, claim 2)\n")
+    agree = numbers.get("theory_agreement") or []
+    if not agree:
+        add("No theory values were available.\n")
+    else:
+        add("| quantity | agrees within 3σ for ε ≥ | max \\|z\\| there | largest ε deviating | "
+            "ε ≥ 0.6: max \\|z\\|, max \\|Δ\\| | ε < 0.6: max \\|z\\|, max \\|Δ\\| | ε within 3σ |")
+        add("|---|---|---|---|---|---|---|")
+        for a in agree:
+            add(f"| {a['description']} | {_g(a['eps_agree'], 3)} | {_g(a['max_z_agree'], 2)} | "
+                f"{_g(a['first_deviation'], 3)} | {_g(a['max_z_above'], 3)}, {_g(a['max_delta_above'], 2)} | "
+                f"{_g(a['max_z_below'], 3)}, {_g(a['max_delta_below'], 2)} | {a['n_agree']}/{a['n']} |")
+        add("")
+        lines = []
+        for a in agree:
+            if a["eps_agree"] is None:
+                lines.append(f"- {a['description']}: deviates already at the most elastic ε "
+                             f"(|z| up to {_g(a['max_z'], 3)}).")
+            elif a["first_deviation"] is None:
+                lines.append(f"- {a['description']}: agrees with DSMC at every ε (max |z| = {_g(a['max_z_agree'], 2)}).")
+            else:
+                lines.append(f"- {a['description']}: agrees for ε ≥ {a['eps_agree']:.2f} (max |z| = "
+                             f"{_g(a['max_z_agree'], 2)}); deviates from ε = {a['first_deviation']:.2f} down, "
+                             f"by up to {_g(a['max_z'], 3)} σ (Δ = {_g(a['delta_max_z'], 2)} at ε = "
+                             f"{_g(a['eps_max_z'], 3)}).")
+        L.extend(lines)
+        add("\nThe paper claims agreement for 0.6 ≲ ε < 1 and noticeable deviations at larger inelasticity. "
+            "Against that claim: " + "; ".join(
+                (f"{a['description']} agrees down to ε = {a['eps_agree']:.2f}" if a["eps_agree"] is not None
+                 else f"{a['description']} deviates even at the most elastic ε") for a in agree)
+            + ". Δ = DSMC − theory; with σ this small even percent-level differences count as deviations.\n")
+    # claim 1
+    add("## a3 against a2 (claim 1)\n")
+    c1 = numbers["a3_versus_a2"]
+    if c1.get("n_significant"):
+        add(f"Where both exceed {SIGNIFICANT:g}σ ({c1['n_significant']} values of ε), |a3/a2| ranges from "
+            f"{_g(c1['ratio_min'], 2)} (ε = {_g(c1['eps_ratio_min'], 2)}) to {_g(c1['ratio_max'], 2)} "
+            f"(ε = {_g(c1['eps_ratio_max'], 2)}), median {_g(c1['ratio_median'], 2)}; "
+            f"{100 * c1['same_order_fraction']:.0f}% of them lie within a factor 10 of each other (same order of magnitude).\n")
+    else:
+        add("No ε has both a2 and a3 significant; the ratio is not quoted.\n")
+    if c1["highlight"]:
+        add("| ε | a2 | a3 | \\|a3/a2\\| |")
+        add("|---|---|---|---|")
+        for h in c1["highlight"]:
+            add(f"| {h['eps']:.2f} | {h['a2']:.4g} ± {h['a2_err']:.1g} | {h['a3']:.4g} ± {h['a3_err']:.1g} | {_g(h['ratio'], 2)} |")
+        add("")
+    # claim 3
+    add("## Higher coefficients and the breakdown of the series (claim 3)\n")
+    c3 = numbers["high_order_growth"]
+    if c3["n"] == 0:
+        add("The table has no a4..a6.\n")
+    else:
+        add(f"The magnitude of a_p grows with p (|a4| < |a5| < |a6| and |a6| − |a4| > {K_SIGMA:g}σ) at "
+            f"{c3['n_grows']} of {c3['n']} ε: "
+            f"{_fmt_runs(c3['grows_runs'])}. ")
+        if c3["grows_from_smallest_up_to"] is not None:
+            add(f"From the smallest ε it holds without interruption up to ε = {c3['grows_from_smallest_up_to']:.2f}"
+                f" (the paper: ε ≲ 0.6).")
+        else:
+            add("It does not hold at the smallest ε of the table.")
+        add(f"\nmax(|a4|,|a5|,|a6|)/max(|a2|,|a3|) is below 0.5 at ε in {_fmt_runs(c3['small_runs'])} and above 1 at "
+            f"ε in {_fmt_runs(c3['large_runs'])} (quoted where max(|a2|,|a3|) > {SIGNIFICANT:g}σ).\n")
+        if c3["highlight"]:
+            add("| ε | a2 | a3 | a4 | a5 | a6 | ratio | grows |")
+            add("|---|---|---|---|---|---|---|---|")
+            for h in c3["highlight"]:
+                add(f"| {h['eps']:.2f} | " + " | ".join(f"{h[f'a{p}']:.3g}" for p in range(2, 7))
+                    + f" | {_g(h['ratio'], 2)} | {'yes' if h['grows'] else 'no'} |")
+            add("")
+    # inconsistent
+    add("## Replica consistency\n")
+    bad = numbers["inconsistent"]
+    if bad:
+        add(f"{len(bad)} ε flagged inconsistent (replica χ² p < 1e-3; reported, not dropped):\n")
+        for b in bad:
+            add(f"- ε = {b['eps']:.2f}: {b['coefficients'] or 'see chi2 columns'} (min p = {_g(b['chi2_p_min'], 2)})")
+        add("")
+    else:
+        add("No ε is flagged: the reduced χ² of the replicas about their mean is consistent everywhere "
+            "(p ≥ 1e-3 for a2..a6).\n")
+    # hierarchy
+    add("## The Sonine hierarchy at order k0 against DSMC (issue 4)\n")
+    h = numbers.get("hierarchy")
+    if not h:
+        add("The hierarchy was not evaluated.\n")
+    else:
+        top = ", ".join(str(k) for k in h["top_orders"])
+        add(f"dev(k0) = max over p = 2..min(k0, 6) of |z_p|. Converged means dev ≤ {K_SIGMA:g} at k0 = {top}.\n")
+        add(f"- converges to DSMC at ε in: {_fmt_runs(h['converged_runs'])} ({h['n_converged']} of {h['n']} ε < 1);")
+        add(f"- a solution exists at the highest orders but deviates at ε in: {_fmt_runs(h['deviates_runs'])};")
+        add(f"- no solution at the highest orders (the branch has ended) at ε in: {_fmt_runs(h['missing_runs'])}.\n")
+        add("| k0 | branch ends at ε | reason | agrees (dev ≤ 3) for ε ≥ | ε agreeing |")
+        add("|---|---|---|---|---|")
+        for o in h["per_order"]:
+            add(f"| {o['order']} | {_g(o['eps_break'], 3)} | {o['reason'] or '–'} | {_g(o['eps_agree'], 3)} | "
+                f"{o['n_agree']}/{o['n']} |")
+        add("")
+        detail = numbers.get("_hierarchy_detail")
+        if detail is not None:
+            add("dev(k0) at the highlighted ε:\n")
+            add("| ε | " + " | ".join(f"k0={k}" for k in detail["orders"]) + " |")
+            add("|---|" + "---|" * len(detail["orders"]))
+            for e in HIGHLIGHT_EPS:
+                i = np.flatnonzero(np.abs(detail["eps"] - e) <= 5e-4)
+                if i.size:
+                    add(f"| {e:.2f} | " + " | ".join(_g(v, 3) for v in detail["dev"][i[0]]) + " |")
+            add("")
+    # tail
+    add("## The high-energy tail (issue 4)\n")
+    t = numbers.get("tail")
+    if not t:
+        add("No velocity histograms in the store: the tail was not analysed.\n")
+    else:
+        r = RULES
+        add(f"Rules: histograms merged to bins of Δc = {r['bin_width']:g}; the data end at c_hi, the lower edge of the "
+            f"first bin beyond c = {r['c_start']:g} with < {r['min_counts']} counts; c* is the start of the outermost run "
+            f"of bins, reaching c_hi, where f̃/φ exceeds the Sonine form with "
+            f"{'a2, a3' if r['sonine_order'] == 3 else 'a2..a' + str(r['sonine_order'])} by > "
+            f"{100 * r['rel_tol']:.0f}% (or that form is ≤ 0), with ≥ {r['consecutive']} of them by > "
+            f"{r['k_sigma']:g}σ; the fit window [c_lo, c_hi] starts at the first bin edge ≥ c* where a pure exponential "
+            f"fits (Poisson deviance p ≥ {r['p_min']:g}, ≥ {r['min_bins']} bins, width ≥ {r['min_width']:g}); "
+            "b from a Poisson likelihood of the bin-integrated B e^(−bc), σ_b the larger of the Poisson and the "
+            "leave-one-replica-out jackknife errors. The fitted b is a local exponent over the window; (eq:tail) is "
+            "the asymptotic c → ∞ value.\n")
+        add(f"Tail resolved (fit) at {t['n_resolved']} of {t['n']} ε: {_fmt_runs(t['resolved_runs'])}.")
+        for key, text in (("b_maxwell", "Maxwellian μ2"), ("b_a2a3", "μ2 of the a2–a3 theory")):
+            if key in t:
+                v = t[key]
+                add(f"- b / b_theory ({text}) ranges from {v['ratio_min']:.3f} to {v['ratio_max']:.3f}; "
+                    f"z = (b − b_theory)/σ from {v['z_min']:.1f} to {v['z_max']:.1f}; {v['n_within']} within 3σ.")
+        if "c_star_min" in t:
+            add(f"- c* is resolved at ε in {_fmt_runs(t['c_star_runs'])}, between {t['c_star_min']:.2f} and "
+                f"{t['c_star_max']:.2f}; elsewhere only c* > c_hi is known.")
+        add("")
+        add("At the highlighted ε (every ε: tail.csv):\n")
+        add("| ε | c* | window | b ± σ | b (Maxwell μ2) | b (a2–a3 μ2) | note |")
+        add("|---|---|---|---|---|---|---|")
+        for row in tails:
+            if not any(abs(row["eps"] - e) <= 5e-4 for e in HIGHLIGHT_EPS):
+                continue
+            if np.isfinite(row["b"]):
+                window = f"[{row['c_lo']:.2f}, {row['c_hi']:.2f}]"
+                bb = f"{row['b']:.3f} ± {row['b_err']:.3f}"
+                note = f"p = {row['p_value']:.2g}"
+            else:
+                window, bb, note = "–", "–", row.get("reason", "")
+            cs = f"{row['c_star']:.2f}" if np.isfinite(row["c_star"]) else (
+                f"> {row['c_hi']:.2f}" if np.isfinite(row["c_hi"]) else "–")
+            add(f"| {row['eps']:.2f} | {cs} | {window} | {bb} | {_g(row['b_maxwell'], 4)} | {_g(row['b_a2a3'], 4)} | {note} |")
+        add("")
+    if notes:
+        add("## Not drawn or not computed\n")
+        for n in notes:
+            add(f"- {n}")
+        add("")
+    return "\n".join(L) + "\n"
