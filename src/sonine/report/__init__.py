@@ -124,6 +124,8 @@ def write_report(store_path, out_dir, hierarchy: bool = True) -> ReportResult:
     from sonine.sweep import StoreError, open_store
 
     notes = []
+    if Path(out_dir).exists() and not Path(out_dir).is_dir():  # fail before reading the store
+        raise SonineError(f"--out {out_dir} exists and is not a directory")
     with open_store(store_path, mode="r") as store:
         rows = store.aggregate()
         params = store.params

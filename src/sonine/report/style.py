@@ -69,7 +69,7 @@ RC = {
     "lines.markersize": 4,
     "errorbar.capsize": 1.5,
     "mathtext.fontset": "dejavusans",
-    "axes.formatter.use_mathtext": True,
+    "axes.formatter.use_mathtext": False,
     "pdf.fonttype": 42,
     "ps.fonttype": 42,
 }
