@@ -1,8 +1,4 @@
-"""``sonine report`` (figures, results.csv and summary.md of a store) and ``sonine paper``.
-
-``paper`` (sweep + report at a named scale) is added by the lead below; this
-module only provides ``report`` and a placeholder that says so.
-"""
+"""``sonine report``: the figures, results.csv, tail.csv and summary.md of a store."""
 
 from __future__ import annotations
 
@@ -12,7 +8,7 @@ import click
 
 from sonine.cli._common import json_option, print_json
 
-__all__ = ["report", "paper"]
+__all__ = ["report"]
 
 
 @click.command()
@@ -41,17 +37,5 @@ def report(store, out, as_json):
         click.echo(f"  note: {note}")
 
 
-# ---------------------------------------------------------------- `sonine paper`
-# The lead adds the sweep-then-report command here (issue 3: `sonine paper --scale
-# quick|full --out DIR`).  It should run the sweep into DIR and then call
-# sonine.report.write_report(store, DIR).  Until then the command says so.
-
-
-@click.command()
-@click.option("--scale", type=click.Choice(["quick", "full"]), default="quick", show_default=True)
-@click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True)
-def paper(scale, out):
-    """Run the paper's sweep and its report (not implemented in this module yet)."""
-    from sonine._validate import SonineError
-
-    raise SonineError("`sonine paper` is not implemented yet; run `sonine sweep` and then `sonine report`")
+# `sonine paper` (sweep, then this report) lives in sonine.cli.paper and calls
+# sonine.report.write_report(store, out) as `report` does.
