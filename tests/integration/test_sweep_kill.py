@@ -52,6 +52,19 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _pool_workers(pid: int) -> list[int]:
+    """The multiprocessing pool workers among the children of ``pid``."""
+    out = []
+    for child in _children(pid):
+        try:
+            with open(f"/proc/{child}/cmdline", "rb") as fh:
+                if b"spawn_main" in fh.read():
+                    out.append(child)
+        except OSError:
+            pass
+    return out
+
+
 def _alive(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat") as fh:
@@ -72,8 +85,8 @@ def test_kill_9_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
             assert proc.poll() is None, (tmp_path / "sweep.log").read_text()
             assert time.monotonic() < deadline, "the sweep stored nothing in 120 s"
             time.sleep(0.02)
-        workers = [p for p in _children(proc.pid) if _alive(p)]
-        assert len(workers) >= 2 or not os.path.isdir("/proc")  # two pool workers (+ resource tracker)
+        workers = _pool_workers(proc.pid)
+        assert len(workers) == 2 or not os.path.isdir("/proc")
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
@@ -83,7 +96,7 @@ def test_kill_9_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
         log.close()
     assert proc.returncode == -signal.SIGKILL
     # the workers die with their parent (PR_SET_PDEATHSIG) instead of running on as orphans
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + 5
     while any(_alive(p) for p in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(p) for p in workers)
@@ -151,3 +164,31 @@ def test_lock_of_a_killed_holder_is_not_stale(tmp_path):
         proc.stdout.close()
     summary = run_sweep("0.5", 3, 500, 20, 1, 1, store, workers=1, quiet=True)
     assert summary["tasks_run"] == 1
+
+
+def test_ctrl_c_stops_workers_at_once_and_keeps_finished_tasks(tmp_path):
+    store = tmp_path / "interrupted.sqlite"
+    log = open(tmp_path / "sweep.log", "w+")
+    proc = subprocess.Popen([SONINE, "sweep", *ARGS, "--store", str(store), "--workers", "2"],
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while _rows(store) < 1:
+            assert proc.poll() is None, (tmp_path / "sweep.log").read_text()
+            assert time.monotonic() < deadline, "the sweep stored nothing in 120 s"
+            time.sleep(0.02)
+        workers = _pool_workers(proc.pid)
+        assert len(workers) == 2 or not os.path.isdir("/proc")
+        os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
+    assert proc.returncode == 130 and "sonine: aborted" in (tmp_path / "sweep.log").read_text()
+    assert not any(_alive(p) for p in workers)  # terminated by the parent, not left to finish
+    with open_store(store) as db:
+        done = len(db)
+        statuses = [tuple(r) for r in db._db().execute("SELECT status, tasks_run FROM invocations")]
+    assert 1 <= done < REPLICAS * 2 and statuses == [("interrupted", done)]

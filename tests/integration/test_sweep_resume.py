@@ -81,3 +81,20 @@ def test_growing_the_grid_changes_no_finished_task(reference, tmp_path):
     run_sweep("0.9,0.6", 3, 500, 20, 2, 11, path, workers=1, quiet=True, warmup_cpp=5)
     _sweep(path, workers=1)
     assert _texts(path) == reference
+
+
+def test_an_injected_executor_gives_the_same_results(reference, tmp_path):
+    from concurrent.futures import ThreadPoolExecutor
+
+    path = tmp_path / "threads.sqlite"
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        summary = _sweep(path, workers=None, executor=pool)
+        assert pool.submit(lambda: 1).result() == 1  # run_sweep leaves an injected executor open
+    assert summary["tasks_run"] == 9 and summary["workers"] is None
+    assert _texts(path) == reference
+
+
+def test_public_names():
+    import sonine
+
+    assert sonine.run_sweep is run_sweep and sonine.open_store is open_store

@@ -177,12 +177,15 @@ def _local_pool(workers: int) -> ProcessPoolExecutor:
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
     """Shut a local pool down now: cancel queued tasks and end running workers."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # shutdown() forgets them
     pool.shutdown(wait=False, cancel_futures=True)
-    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+    for proc in processes:
         try:
             proc.terminate()
         except Exception:  # noqa: BLE001 - already gone
             pass
+    for proc in processes:
+        proc.join(timeout=10)
 
 
 def _dask_client(address: str):
@@ -411,6 +414,7 @@ def run_sweep(
     finally:
         try:
             if invocation is not None:
+                stored = len(db.done() - done_before)
                 db.end_invocation(invocation, stored, status)
         except StoreError:  # pragma: no cover - the store was closed under us
             pass

@@ -53,6 +53,7 @@ import sqlite3
 import struct
 from collections.abc import Iterator
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -206,13 +207,22 @@ def _read_meta(conn: sqlite3.Connection, path: Path) -> dict:
 
 
 def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
-    """A connection; a reader's is ``query_only`` (it cannot change data).
+    """A connection; a reader's cannot change data.
 
-    Readers use an ordinary read-write connection made query-only rather than
-    ``mode=ro``: then the last connection to close removes the -wal and -shm
-    files as usual, instead of leaving them beside the store.
+    A reader normally uses a read-write connection made ``query_only``: the
+    last connection to close then removes the -wal and -shm files as usual,
+    instead of leaving them beside the store.  If a -wal file is already there
+    (a writer is running, or one was killed), the reader opens with ``mode=ro``,
+    so that closing it never checkpoints that journal into the main file.
     """
-    conn = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
+    try:
+        if readonly and Path(str(path) + "-wal").exists():
+            uri = "file:" + quote(str(path.resolve()), safe="/") + "?mode=ro"
+            conn = sqlite3.connect(uri, uri=True, isolation_level=None, timeout=30.0)
+        else:
+            conn = sqlite3.connect(str(path), isolation_level=None, timeout=30.0)
+    except sqlite3.OperationalError as err:
+        raise StoreError(f"cannot open store {path}: {err}") from None
     if readonly:
         conn.execute("PRAGMA query_only=1")
     return conn
@@ -263,7 +273,10 @@ class _WriterLock:
     def acquire(self) -> None:
         if fcntl is None:  # pragma: no cover - Windows
             raise StoreError("the store's writer lock needs a POSIX system (fcntl.flock)")
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as err:
+            raise StoreError(f"cannot create the lock file {self.path}: {err.strerror}") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -472,13 +485,17 @@ class Store:
         names = ", ".join(values)
         marks = ", ".join("?" for _ in values)
         db = self._db()
-        db.execute("BEGIN IMMEDIATE")
         try:
-            db.execute(f"INSERT INTO tasks ({names}) VALUES ({marks})", tuple(values.values()))
-            db.execute("COMMIT")
-        except BaseException:
-            db.execute("ROLLBACK")
-            raise
+            db.execute("BEGIN IMMEDIATE")
+            try:
+                db.execute(f"INSERT INTO tasks ({names}) VALUES ({marks})", tuple(values.values()))
+                db.execute("COMMIT")
+            except BaseException:
+                if db.in_transaction:
+                    db.execute("ROLLBACK")
+                raise
+        except sqlite3.Error as err:
+            raise StoreError(f"cannot write task {task.eps:g}/{task.replica} to store {self.path}: {err}") from None
 
     def begin_invocation(self, eps_keys, replicas: int, workers: str) -> int:
         db = self._db()
@@ -505,6 +522,28 @@ class Store:
 def _create(path: Path, params: SweepParams) -> None:
     """Build a new store under a temporary name, then move it into place."""
     tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
+    try:
+        _build(tmp, params)
+    except (sqlite3.Error, OSError) as err:
+        for leftover in (tmp, Path(str(tmp) + "-wal"), Path(str(tmp) + "-shm")):
+            if leftover.exists():
+                leftover.unlink()
+        raise StoreError(f"cannot create store {path}: {getattr(err, 'strerror', None) or err}") from None
+    try:
+        try:
+            os.link(tmp, path)
+        except FileExistsError:
+            raise StoreError(f"store {path} appeared while it was being created; run the sweep again") from None
+        except OSError:  # a file system without hard links
+            if path.exists():
+                raise StoreError(f"store {path} appeared while it was being created; run the sweep again") from None
+            os.rename(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _build(tmp: Path, params: SweepParams) -> None:
     if tmp.exists():
         tmp.unlink()
     conn = sqlite3.connect(str(tmp), isolation_level=None)
@@ -527,18 +566,6 @@ def _create(path: Path, params: SweepParams) -> None:
         conn.execute("COMMIT")
     finally:
         conn.close()
-    try:
-        try:
-            os.link(tmp, path)
-        except FileExistsError:
-            raise StoreError(f"store {path} appeared while it was being created; run the sweep again") from None
-        except OSError:  # a file system without hard links
-            if path.exists():
-                raise StoreError(f"store {path} appeared while it was being created; run the sweep again") from None
-            os.rename(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
