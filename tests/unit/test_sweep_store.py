@@ -80,8 +80,7 @@ def test_read_api(store_file):
         assert rows[0]["coefficients"].shape == (11,) and rows[0]["batch_moments"].shape[1] == 11
         edges, counts = db.histograms(0.5)
         assert counts.dtype == np.int64 and counts.shape == (3, edges.size - 1)
-        assert (counts.sum(axis=1) + [r["histogram_overflow"] for r in db.rows(0.5)]
-                == 500 * 20).all()  # every (particle, snapshot) pair once
+        assert (counts.sum(axis=1) + db.histogram_overflow(0.5) == 500 * 20).all()  # each (particle, snapshot)
         table = db.aggregate()
         assert [t["eps"] for t in table] == [0.3, 0.5, 0.9]
         at = table[1]
@@ -184,6 +183,10 @@ def test_writer_lock_excludes_a_second_writer_but_not_readers(tmp_path):
             _sweep(path)
         with open_store(path) as reader:  # reading is fine while a sweep writes
             assert len(reader) == 0
+        link = tmp_path / "link.sqlite"
+        link.symlink_to(path)
+        with pytest.raises(StoreLockedError):  # the same lock through another path
+            open_store(link, mode="a", params=params)
     finally:
         first.close()
     _sweep(path)  # released on close

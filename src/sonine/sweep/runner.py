@@ -72,33 +72,19 @@ def _jsonable(value):
         return int(value)
     if isinstance(value, (np.floating,)):
         return float(value)
-    if isinstance(value, (np.random.SeedSequence, np.random.Generator)):
-        return repr(value)
     return value
-
-
-_RESULT_FIELDS = (
-    "restitution", "dim", "particles", "seed", "warmup_cpp", "collisions_per_particle",
-    "sample_interval_cpp", "samples", "moments", "coefficients", "coefficient_errors",
-    "batch_moments", "tau_int", "histogram_edges", "histogram_counts", "accepted_collisions",
-    "rejected_pairs", "majorant_exceedances", "wall_seconds", "collisions_per_second", "version",
-)
 
 
 def outcome_from_result(task: Task, result) -> dict:
     """What a worker sends back for one task: the canonical result text and its timings.
 
-    ``result`` is a :class:`sonine.dsmc.SimulationResult` (or anything with its
-    attributes).  The stored text is ``json.dumps`` of its ``to_dict()`` without
-    the timings and the per-batch histograms, with sorted keys and the seed replaced by the task's
+    ``result`` is a :class:`sonine.dsmc.SimulationResult`.  The stored text is
+    ``json.dumps`` of its ``to_dict()`` without the timings and the per-batch
+    histograms, with sorted keys and the seed written as the task's
     SeedSequence entropy [root, eps_key, replica]; float64 values round-trip
-    exactly through ``repr``.
+    exactly through ``repr``, so equal texts mean bit-identical results.
     """
-    if hasattr(result, "to_dict"):
-        data = dict(result.to_dict())
-    else:
-        data = {name: getattr(result, name) for name in _RESULT_FIELDS if hasattr(result, name)}
-    data = _jsonable(data)
+    data = _jsonable(result.to_dict())
     timings = {key: data.pop(key, None) for key in list(data) if key in _TIMING_KEYS or "seconds" in key}
     for key in _DROPPED_KEYS:
         data.pop(key, None)
@@ -386,6 +372,9 @@ def run_sweep(
             executor_used = client.get_executor(pure=False)
             n_workers = len(client.scheduler_info().get("workers", {}))
             where = f"dask {scheduler}"
+            if n_workers == 0 and not quiet:
+                print(f"sonine: the Dask scheduler {scheduler} has no workers yet; waiting for them",
+                      file=sys.stderr)
         elif executor is not None:
             executor_used, n_workers, where = executor, None, f"executor {type(executor).__name__}"
         else:

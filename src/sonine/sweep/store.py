@@ -267,7 +267,8 @@ class _WriterLock:
 
     def __init__(self, store_path: Path):
         self.store_path = store_path
-        self.path = store_path.with_name(store_path.name + ".lock")
+        real = store_path.resolve()  # one lock file for every path (symlink) to the store
+        self.path = real.with_name(real.name + ".lock")
         self.fd: int | None = None
 
     def acquire(self) -> None:
@@ -320,7 +321,7 @@ class Store:
     """An open sonine store.  Use :func:`open_store`; close it (or use ``with``).
 
     Read API (for reports): :attr:`params`, :attr:`meta`, :meth:`rows`,
-    :meth:`aggregate`, :meth:`histograms`, :meth:`eps_values`, :meth:`done`,
+    :meth:`aggregate`, :meth:`histograms`, :meth:`histogram_overflow`, :meth:`eps_values`, :meth:`done`,
     :meth:`result_texts`.  Writing (:meth:`add`) needs mode ``"a"``, which holds
     the writer lock.
     """
@@ -447,6 +448,13 @@ class Store:
                 raise StoreError(f"store {self.path}: the histogram bins differ between replicas at eps={float(eps):g}")
         counts = np.stack([np.asarray(row["histogram_counts"], dtype=np.int64) for row in rows])
         return np.asarray(edges, dtype=float), counts
+
+    def histogram_overflow(self, eps) -> np.ndarray:
+        """Counts beyond the last histogram edge, int64 of shape (replicas,), replica order."""
+        rows = list(self.rows(eps))
+        if not rows:
+            raise StoreError(f"store {self.path} has no finished task at eps={float(eps):g}")
+        return np.array([int(row.get("histogram_overflow") or 0) for row in rows], dtype=np.int64)
 
     # -- writing
     def add(self, task: Task, outcome: dict) -> None:
