@@ -373,12 +373,14 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict, orders=HIERARCHY_ORDERS, a
                         label=rf"$\varepsilon = {e:.1f}$")
     ax.axhline(3.0, color=st.COLORS["grey"], ls="--", lw=0.9, label=r"$3\sigma$")
     ax.set_yscale("log")
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high * 30)  # room for the legend above the curves
     _log_ticks(ax.yaxis)
     ax.set_xlabel(r"truncation order $k_0$")
     ax.set_ylabel(r"$\max_p\,|a_p^{(k_0)} - a_p^{\rm DSMC}|\,/\,\sigma_p$")
     ax.set_xticks(orders)
     ax.xaxis.set_minor_locator(_null_locator())
-    ax.legend(loc="best", fontsize=7)
+    ax.legend(loc="upper center", ncol=3, fontsize=7)
     handles, labels = flat[0].get_legend_handles_labels()
     if handles:
         flat[0].figure.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8)
