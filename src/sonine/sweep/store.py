@@ -15,13 +15,18 @@ Layout (schema version 1)::
         eps, seed (JSON [root, eps_key, replica]), the physics parameters,
         samples, accepted_collisions, rejected_pairs, majorant_exceedances,
         a2..a6 and a2_err..a6_err (batch-means errors) for quick SQL looks,
-        result         canonical JSON of the engine's result without timings:
-                       moments, coefficients, coefficient_errors, batch_moments,
-                       tau_int, histogram_edges, histogram_counts, counts, ...
+        result         canonical JSON of SimulationResult.to_dict() without the
+                       timings and the per-batch histograms: moments (11,),
+                       coefficients a_0..a_10, coefficient_errors (batch means),
+                       batch_moments (batches, 11), tau_int (11,), samples, batches,
+                       histogram_edges, histogram_counts, histogram_overflow,
+                       accepted_collisions, rejected_pairs, majorant_exceedances, ...
         result_sha256  sha256 of ``result``
         version, finished_utc, host, wall_seconds, collisions_per_second
 
-    invocations(id) -- one row per ``sonine sweep`` run: when, where, what
+    invocations(id) -- one row per sweep run: started_utc, finished_utc, host,
+        pid, version, eps (JSON), replicas, workers (where it ran), tasks_run,
+        status (running | complete | failed | interrupted; "running" after a kill)
 
 ``result`` holds only what the same seed and parameters reproduce bit for bit
 (floats are written with ``repr``, which round-trips float64 exactly), so two
