@@ -206,3 +206,16 @@ def test_adding_eps_and_replicas_later_keeps_finished_tasks(tmp_path):
     assert texts[(500_000, 0)] == first[(500_000, 0)] and len(texts) == 6
     again = _sweep(path, eps="0.3,0.5,0.9", replicas=2)
     assert again["tasks_run"] == 0 and again["tasks_done_before"] == 6
+
+
+def test_default_warmup_is_stored_as_a_number(tmp_path):
+    from sonine.dsmc import DEFAULT_WARMUP_CPP
+
+    path = tmp_path / "w.sqlite"
+    run_sweep("0.5", 3, 500, 20, 1, 1, path, workers=1, quiet=True)
+    with open_store(path) as db:
+        assert db.params["warmup_cpp"] == DEFAULT_WARMUP_CPP
+        assert next(db.rows())["warmup_cpp"] == DEFAULT_WARMUP_CPP
+    run_sweep("0.5", 3, 500, 20, 2, 1, path, workers=1, quiet=True, warmup_cpp=DEFAULT_WARMUP_CPP)
+    with pytest.raises(StoreMismatchError, match="warmup_cpp"):
+        run_sweep("0.5", 3, 500, 20, 2, 1, path, workers=1, quiet=True, warmup_cpp=DEFAULT_WARMUP_CPP / 2)

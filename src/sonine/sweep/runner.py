@@ -307,7 +307,8 @@ def run_sweep(
     as for ``--eps``: ``"0.1:1.0:0.01"``); dim: 2 or 3; particles: N >= 2;
     collisions_per_particle: sampling length in cpp; replicas: independent runs
     per eps (>= 1); seed: the root seed (int >= 0, SeedSequence or Generator);
-    store: path of the results store (created if missing).
+    store: path of the results store (created if missing); warmup_cpp: warm-up
+    per run in cpp (None: the engine's DEFAULT_WARMUP_CPP, stored as a number).
 
     Each task's stream is ``SeedSequence([seed, round(eps*1e6), replica])``,
     so results do not depend on the eps list, on the worker count or on
@@ -321,6 +322,10 @@ def run_sweep(
     Raises :class:`sonine.SonineError` subclasses (one-line messages) for bad
     input, an unusable or busy store, or a failed task.
     """
+    if warmup_cpp is None:  # store the value, so that a later change of the default is caught
+        from sonine.dsmc import DEFAULT_WARMUP_CPP
+
+        warmup_cpp = DEFAULT_WARMUP_CPP
     params = SweepParams(
         dim=dim,
         particles=particles,
