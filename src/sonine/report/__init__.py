@@ -132,7 +132,9 @@ def write_report(store_path, out_dir, hierarchy: bool = True) -> ReportResult:
         histograms = {}
         for row in rows:
             try:
-                histograms[float(row["eps"])] = store.histograms(row["eps"])
+                edges, counts = store.histograms(row["eps"])
+                overflow = store.histogram_overflow(row["eps"]) if hasattr(store, "histogram_overflow") else None
+                histograms[float(row["eps"])] = (edges, counts, overflow)
             except StoreError as err:
                 notes.append(f"eps = {float(row['eps']):.2f}: {err}")
                 break

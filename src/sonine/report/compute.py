@@ -150,8 +150,9 @@ def tail_table(rows: list[dict], histograms: dict, dim: int, bin_width: float = 
                theory: dict | None = None, **rules) -> tuple[list[dict], dict]:
     r"""The tail rules of :mod:`sonine.analysis.tail` at every eps that has a histogram.
 
-    ``histograms``: {eps: (edges, counts)}; uniform bins are merged to
-    ``bin_width``.  ``theory``: :func:`theory_curves` on the same eps (computed
+    ``histograms``: {eps: (edges, counts)} or {eps: (edges, counts, overflow)}
+    (overflow: samples beyond the last edge per replica, which then count in the
+    normalisation); uniform bins are merged to ``bin_width``.  ``theory``: :func:`theory_curves` on the same eps (computed
     if None).  Returns (table, analyses): one dict per eps with eps, c_star
     (NaN if not resolved), c_hi, c_lo, b, b_err, b_err_poisson,
     b_err_jackknife, p_value, bins, b_maxwell, b_a2a3, reason; and
@@ -164,7 +165,9 @@ def tail_table(rows: list[dict], histograms: dict, dim: int, bin_width: float = 
     th = theory if theory is not None else theory_curves(np.asarray(keys), dim)
     for eps in keys:
         row = find_row(rows, eps)
-        edges, counts = histograms[_match_key(histograms, eps)]
+        entry_data = histograms[_match_key(histograms, eps)]
+        edges, counts = entry_data[0], entry_data[1]
+        overflow = entry_data[2] if len(entry_data) > 2 and entry_data[2] is not None else 0
         entry = {"eps": eps, "c_star": math.nan, "c_hi": math.nan, "c_lo": math.nan, "b": math.nan,
                  "b_err": math.nan, "b_err_poisson": math.nan, "b_err_jackknife": math.nan,
                  "p_value": math.nan, "bins": 0}
@@ -176,12 +179,14 @@ def tail_table(rows: list[dict], histograms: dict, dim: int, bin_width: float = 
             entry["reason"] = "no a2, a3 in the table for this eps"
             table.append(entry)
             continue
-        e, n = _merge_bins(np.asarray(edges, dtype=float), np.atleast_2d(np.asarray(counts)), bin_width)
+        raw = np.atleast_2d(np.asarray(counts))
+        total = raw.sum(axis=1) + np.broadcast_to(np.asarray(overflow, dtype=float), (raw.shape[0],))
+        e, n = _merge_bins(np.asarray(edges, dtype=float), raw, bin_width)
         if n.sum() == 0:
             entry["reason"] = "empty histogram"
             table.append(entry)
             continue
-        result = analyse_tail(e, n, dim, a, s, **rules)
+        result = analyse_tail(e, n, dim, a, s, total=total, **rules)
         analyses[eps] = (result, a, s)
         entry["c_star"] = result.crossover.c_star
         entry["c_hi"] = result.crossover.c_hi
