@@ -146,7 +146,7 @@ def test_lock_of_a_killed_holder_is_not_stale(tmp_path):
         "import sys, time\n"
         "from sonine.sweep import SweepParams, open_store\n"
         f"s = open_store({str(store)!r}, mode='a', params=SweepParams(dim=3, particles=500,"
-        " collisions_per_particle=20, seed=1))\n"
+        " collisions_per_particle=20, seed=1, warmup_cpp=5))\n"
         "print('locked', flush=True)\n"
         "time.sleep(600)\n"
     )
@@ -154,7 +154,7 @@ def test_lock_of_a_killed_holder_is_not_stale(tmp_path):
     try:
         assert proc.stdout.readline().strip() == "locked"
         with pytest.raises(Exception, match="in use by another sweep"):
-            run_sweep("0.5", 3, 500, 20, 1, 1, store, workers=1, quiet=True)
+            run_sweep("0.5", 3, 500, 20, 1, 1, store, workers=1, quiet=True, warmup_cpp=5)
         proc.kill()  # SIGKILL: no clean-up runs in the holder
         proc.wait(timeout=30)
     finally:
@@ -162,7 +162,7 @@ def test_lock_of_a_killed_holder_is_not_stale(tmp_path):
             proc.kill()
             proc.wait()
         proc.stdout.close()
-    summary = run_sweep("0.5", 3, 500, 20, 1, 1, store, workers=1, quiet=True)
+    summary = run_sweep("0.5", 3, 500, 20, 1, 1, store, workers=1, quiet=True, warmup_cpp=5)
     assert summary["tasks_run"] == 1
 
 
