@@ -342,7 +342,6 @@ def simulate(
     batch_index = batch_layout(n_samples, n_batches)
 
     compile_seconds = _ensure_compiled()
-    t_start = time.perf_counter()
 
     words = seed_words(ss, 8)
     rng_state = xoshiro_state(words[:4])
@@ -367,6 +366,7 @@ def simulate(
     dummy_hist = np.zeros((1, 0), dtype=np.int64)
     dummy_row = np.zeros(1, dtype=np.int64)
 
+    t_start = time.perf_counter()
     done = 0
     for steps, is_sample in ((warm_steps, False), (sample_steps, True)):
         chunk = max(1, _CHUNK_COLLISIONS // max(1, int(steps[0]) if steps.size else 1))

@@ -1,0 +1,134 @@
+"""``sonine run`` (one DSMC run: a table or the JSON object of issue 5) and ``sonine bench``."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import click
+
+from sonine._validate import ParameterError, check_particles, check_positive, check_restitution
+from sonine.cli._common import json_option, print_json, quiet_option
+
+__all__ = ["run", "bench", "format_run"]
+
+# Runs expected to take less than this (s) show no progress bar (tqdm's ``delay``).
+_BAR_DELAY = 2.0
+
+
+def format_run(result) -> str:
+    """The readable table of one :class:`~sonine.dsmc.SimulationResult`."""
+    r = result
+    lines = [
+        f"# sonine run: DSMC of the homogeneous cooling state, {r.backend} backend",
+        "# reduced speed c = v/sqrt(2T/m), T = sum v^2/(dN); time in collisions per particle (cpp);",
+        "# a_k from <c^2k> (eq:ckak), errors: batch means over "
+        f"{r.batches} blocks of {r.batch_length_cpp:g} cpp; tau_int in cpp",
+        f"eps = {r.restitution:g}   d = {r.dim}   N = {r.particles}   seed = {r.seed}",
+        f"warm-up = {r.warmup_cpp:g} cpp   sampling = {r.collisions_per_particle:g} cpp   "
+        f"snapshots = {r.samples} (every {r.sample_interval_cpp:g} cpp)",
+        "",
+        f"{'k':>3}  {'a_k':>12}  {'error':>10}  {'tau_int':>8}  {'<c^2k>':>14}",
+    ]
+    for k in range(2, 7):
+        tau = r.tau_int[k]
+        lines.append(
+            f"{k:>3}  {r.coefficients[k]:>+12.6f}  {r.coefficient_errors[k]:>10.6f}  "
+            f"{'-' if not math.isfinite(tau) else format(tau, '.2f'):>8}  {r.moments[k]:>14.6g}"
+        )
+    lines += [
+        "",
+        f"accepted collisions = {r.accepted_collisions}   rejected pairs = {r.rejected_pairs}   "
+        f"acceptance = {r.acceptance_fraction:.3f}   majorant exceedances = {r.majorant_exceedances}",
+        f"wall = {r.wall_seconds:.2f} s   {r.collisions_per_second:.3e} collisions/s   "
+        f"(JIT compile/cache load {r.compile_seconds:.2f} s)   sonine {r.version}",
+    ]
+    return "\n".join(lines)
+
+
+@click.command("run")
+@click.option("--eps", "eps", default="0.5", show_default=True, help="Coefficient of restitution in (0, 1].")
+@click.option("--dim", default="3", show_default=True, help="Spatial dimension: 2 (disks) or 3 (spheres).")
+@click.option("--particles", default="1e5", show_default=True, help="Number of particles N >= 2 (1e5 allowed).")
+@click.option("--collisions", default="2000", show_default=True,
+              help="Sampling length in collisions per particle (> 0), warm-up excluded.")
+@click.option("--seed", default=1, type=click.IntRange(min=0), show_default=True, help="Random seed (>= 0).")
+@click.option("--warmup", default=None, help="Warm-up in collisions per particle (default: the engine's, 100).")
+@click.option("--interval", default="1.0", show_default=True,
+              help="Collisions per particle between snapshots, in (0, 1].")
+@click.option("--batches", default=None, type=int, help="Number of batch-means blocks (default: automatic).")
+@click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
+              help="fast: exact |g.e| law; reference: plain random pairs with the 2 max|v| majorant.")
+@json_option
+@quiet_option
+def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backend, as_json, quiet):
+    """Simulate the homogeneous cooling state by DSMC; print a2..a6 with errors.
+
+    Reduced speed c = v/sqrt(2T/m); time in collisions per particle.  --json
+    prints one object (eps, dim, particles, seed, warmup_cpp,
+    collisions_per_particle, samples, a2, a2_err, ..., a6_err, tau_a2, counts,
+    timings, version).
+    """
+    from sonine._validate import check_dim
+    from sonine.dsmc import max_particles, simulate
+
+    eps_v = check_restitution(eps, "eps")
+    dim_v = check_dim(dim, "dim")
+    n = check_particles(particles, "particles", maximum=max_particles(dim_v))
+    cpp = check_positive(collisions, "collisions")
+    warm = None if warmup is None else check_positive(warmup, "warmup", allow_zero=True)
+    step = check_positive(interval, "interval")
+    if step > 1.0:
+        raise ParameterError(f"interval must lie in (0, 1] collisions per particle, got {interval!r}")
+
+    bar = None
+    progress = None
+    if not (quiet or as_json):
+        from tqdm import tqdm
+
+        bar = tqdm(total=1.0, unit="cpp", file=sys.stderr, delay=_BAR_DELAY, leave=False,
+                   bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} cpp [{elapsed}<{remaining}]")
+
+        def progress(done, total, accepted):
+            bar.total = total
+            bar.update(done - bar.n)
+
+    try:
+        result = simulate(eps_v, dim_v, n, cpp, seed=seed, warmup_cpp=warm, sample_interval_cpp=step,
+                          batches=batches, backend=backend, histogram=False, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    if as_json:
+        print_json(result.summary())
+    else:
+        click.echo(format_run(result))
+
+
+@click.command("bench")
+@json_option
+@click.option("--quick", is_flag=True, help="Fewer sizes (N = 1e3, 1e5; eps = 0.5): about a minute.")
+@click.option("--no-compile", is_flag=True, help="Skip the JIT compile-time measurement.")
+def bench(as_json, quick, no_compile):
+    """Accepted collisions per second: fast vs reference backend vs a plain numpy DSMC.
+
+    Grid: d = 2, 3; N = 1e3, 1e4, 1e5, 1e6; eps = 0.5, 0.9 (issue 5); each
+    rate the best of several timings in this process, so the ratios compare
+    like with like.  The numpy baseline is a biased disjoint-pair scheme,
+    timed only as a speed reference.
+    """
+    from sonine.dsmc.bench import FULL, QUICK, format_benchmark, run_benchmark
+
+    grid = QUICK if quick else FULL
+
+    def show(row):
+        if not as_json:
+            click.echo(f"  d={row['dim']} N={row['particles']} eps={row['eps']}: fast {row['fast']:.3e}/s",
+                       err=True)
+
+    result = run_benchmark(grid["dims"], grid["sizes"], grid["eps"], grid["seconds"], grid["repeats"],
+                           compile=not no_compile, progress=show)
+    if as_json:
+        print_json(result)
+    else:
+        click.echo(format_benchmark(result))

@@ -1,0 +1,149 @@
+"""Speed benchmark of the DSMC engine (issue 5): accepted collisions per second on one core.
+
+For each (d, N, eps) it times, in the same process and one after the other,
+
+* the ``fast`` backend and the ``reference`` backend through :func:`simulate`
+  (warm-up, sampling and histogram included: the rate of a real run), and
+* the plain vectorised-numpy DSMC of ``benchmarks/numpy_baseline.py`` (a biased
+  disjoint-pair scheme, a speed baseline only),
+
+each the best of ``repeats`` timings, and prints the ratios.  The JIT compile
+time is measured separately in fresh interpreters: once with an empty Numba
+cache (compile) and once with the cache just written (load).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["run_benchmark", "compile_times", "format_benchmark", "FULL", "QUICK"]
+
+#: The full grid of issue 5.
+FULL = {"dims": (2, 3), "sizes": (1_000, 10_000, 100_000, 1_000_000), "eps": (0.5, 0.9),
+        "seconds": 1.0, "repeats": 3}
+#: A grid that runs in about a minute.
+QUICK = {"dims": (2, 3), "sizes": (1_000, 100_000), "eps": (0.5,), "seconds": 0.5, "repeats": 2}
+
+# Rough rates used only to size each timed run to about ``seconds``.
+_GUESS = {"fast": 1.0e7, "reference": 2.5e6}
+
+
+def _load_numpy_baseline():
+    """The numpy baseline module from the source tree's ``benchmarks/`` (None if absent)."""
+    path = Path(__file__).resolve().parents[3] / "benchmarks" / "numpy_baseline.py"
+    if not path.is_file():
+        return None
+    spec = importlib.util.spec_from_file_location("sonine_numpy_baseline", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _time_engine(backend: str, dim: int, particles: int, eps: float, seconds: float, repeats: int) -> dict:
+    from sonine.dsmc import simulate
+
+    cpp = max(2.0, 2.0 * _GUESS[backend] * seconds / particles)
+    best = None
+    for rep in range(repeats):
+        r = simulate(eps, dim, particles, cpp, seed=rep + 1, warmup_cpp=1.0, backend=backend, histogram=True)
+        if best is None or r.collisions_per_second > best.collisions_per_second:
+            best = r
+    return {"collisions_per_second": best.collisions_per_second,
+            "acceptance_fraction": best.acceptance_fraction,
+            "wall_seconds": best.wall_seconds,
+            "majorant_exceedances": best.majorant_exceedances}
+
+
+def compile_times() -> dict:
+    """Seconds to compile every kernel with an empty on-disk cache, and to load them from it."""
+    code = "from sonine.dsmc.engine import _ensure_compiled; print(_ensure_compiled())"
+    out = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for key in ("compile_seconds", "cache_load_seconds"):
+            proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                                  check=True)
+            out[key] = float(proc.stdout.strip().splitlines()[-1])
+    return out
+
+
+def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], seconds=FULL["seconds"],
+                  repeats=FULL["repeats"], numpy_baseline: bool = True, reference: bool = True,
+                  compile: bool = True, progress=None) -> dict:
+    """Time the backends on the grid; returns {"rows": [...], "compile": {...}, "machine": {...}}."""
+    from sonine._version import __version__
+    from sonine.dsmc.engine import _ensure_compiled
+
+    _ensure_compiled()
+    baseline = _load_numpy_baseline() if numpy_baseline else None
+    rows = []
+    for d in dims:
+        for n in sizes:
+            for e in eps:
+                row = {"dim": d, "particles": n, "eps": e}
+                fast = _time_engine("fast", d, n, e, seconds, repeats)
+                row["fast"] = fast["collisions_per_second"]
+                row["fast_acceptance"] = fast["acceptance_fraction"]
+                row["fast_exceedances"] = fast["majorant_exceedances"]
+                if reference:
+                    ref = _time_engine("reference", d, n, e, seconds, repeats)
+                    row["reference"] = ref["collisions_per_second"]
+                    row["reference_acceptance"] = ref["acceptance_fraction"]
+                    row["fast_over_reference"] = row["fast"] / row["reference"]
+                else:
+                    row["reference"] = row["reference_acceptance"] = row["fast_over_reference"] = None
+                if baseline is not None:
+                    best = max((baseline.time_numpy_baseline(d, n, e, seconds, seed=k)
+                                for k in range(repeats)), key=lambda x: x["collisions_per_second"])
+                    row["numpy"] = best["collisions_per_second"]
+                    row["numpy_acceptance"] = best["acceptance_fraction"]
+                    row["fast_over_numpy"] = row["fast"] / row["numpy"]
+                else:
+                    row["numpy"] = row["numpy_acceptance"] = row["fast_over_numpy"] = None
+                rows.append(row)
+                if progress is not None:
+                    progress(row)
+    result = {
+        "rows": rows,
+        "compile": compile_times() if compile else None,
+        "machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
+                    "python": sys.version.split()[0], "version": __version__,
+                    "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
+        "notes": ("accepted collisions per second on one core, best of "
+                  f"{repeats}; fast/reference via sonine.simulate (sampling and histogram included); "
+                  "numpy = benchmarks/numpy_baseline.py, a biased disjoint-pair scheme, speed baseline only"),
+    }
+    if baseline is None and numpy_baseline:
+        result["notes"] += "; numpy baseline not found (benchmarks/ is only in a source checkout)"
+    return result
+
+
+def _fmt(x, spec):
+    return "-" if x is None else format(x, spec)
+
+
+def format_benchmark(result: dict) -> str:
+    """A readable table of :func:`run_benchmark` output (rates in 1e6 accepted collisions/s)."""
+    lines = ["# sonine bench: accepted collisions per second (1e6/s) on one core; " + result["notes"],
+             f"# load average at the end: {', '.join(f'{x:.2f}' for x in result['machine']['load_average'])}"]
+    head = f"{'d':>2} {'N':>9} {'eps':>5} {'fast':>8} {'ref':>8} {'numpy':>8} {'fast/ref':>9} " \
+           f"{'fast/np':>8} {'acc_fast':>9} {'acc_ref':>8}"
+    lines.append(head)
+    for r in result["rows"]:
+        lines.append(
+            f"{r['dim']:>2} {r['particles']:>9} {r['eps']:>5.2f} {r['fast'] / 1e6:>8.2f} "
+            f"{_fmt(r['reference'] and r['reference'] / 1e6, '>8.2f')} {_fmt(r['numpy'] and r['numpy'] / 1e6, '>8.3f')} "
+            f"{_fmt(r['fast_over_reference'], '>9.2f')} {_fmt(r['fast_over_numpy'], '>8.1f')} "
+            f"{r['fast_acceptance']:>9.3f} {_fmt(r['reference_acceptance'], '>8.3f')}"
+        )
+    if result.get("compile"):
+        c = result["compile"]
+        lines.append(f"# JIT: compile {c['compile_seconds']:.2f} s (empty cache), "
+                     f"load {c['cache_load_seconds']:.2f} s (on-disk cache)")
+    return "\n".join(lines)
