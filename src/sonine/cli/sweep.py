@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import csv
 import math
-import os
 
 from pathlib import Path
 
@@ -12,6 +10,7 @@ import click
 
 from sonine._validate import ParameterError, SonineError, check_positive
 from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option
+from sonine.sweep.export import write_csv
 
 __all__ = ["sweep", "export"]
 
@@ -85,40 +84,6 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
         f"in {summary['wall_seconds']:.1f} s, {summary['collisions_per_second']:.3g} collisions/s; "
         f"`sonine export --store {summary['store']} --json` shows the table"
     )
-
-
-def _csv_value(value) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ""
-    return str(value)
-
-
-def write_csv(table: list[dict], path: Path) -> None:
-    """Write the aggregated table to ``path`` (atomically: a temporary file, then rename)."""
-    from sonine.sweep.aggregate import COLUMNS
-
-    names: list[str] = []
-    for row in table:
-        for key in row:
-            if key not in names:
-                names.append(key)
-    if not names:
-        names = list(COLUMNS)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(names)
-            for row in table:
-                writer.writerow([_csv_value(row.get(name)) for name in names])
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 @click.command()

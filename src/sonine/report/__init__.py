@@ -97,7 +97,7 @@ def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, p
     draw("fig7_hierarchy", lambda: figures.plot_hierarchy(rows, sols),
          None if (sols and rows) else ("no table rows" if not rows else "hierarchy not evaluated"))
 
-    from sonine.cli.sweep import write_csv  # the column names of `sonine export --csv`
+    from sonine.sweep.export import write_csv  # the column names of `sonine export --csv`
 
     csv_path = out / "results.csv"
     try:

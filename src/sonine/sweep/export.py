@@ -1,0 +1,44 @@
+"""The aggregated table as CSV: the columns of `sonine export --csv` and of the report's results.csv."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from pathlib import Path
+
+__all__ = ["write_csv"]
+
+
+def _csv_value(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ""
+    return str(value)
+
+
+def write_csv(table: list[dict], path: Path) -> None:
+    """Write the aggregated table to ``path`` (atomically: a temporary file, then rename)."""
+    from sonine.sweep.aggregate import COLUMNS
+
+    names: list[str] = []
+    for row in table:
+        for key in row:
+            if key not in names:
+                names.append(key)
+    if not names:
+        names = list(COLUMNS)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(names)
+            for row in table:
+                writer.writerow([_csv_value(row.get(name)) for name in names])
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
