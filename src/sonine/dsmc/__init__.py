@@ -4,6 +4,14 @@
 estimators in :mod:`sonine.dsmc.estimators`, random streams in :mod:`sonine.dsmc.rng`.
 """
 
-from sonine.dsmc.engine import BACKENDS, DEFAULT_WARMUP_CPP, KMAX, SimulationResult, max_particles, simulate
+from sonine.dsmc.engine import (
+    BACKENDS,
+    DEFAULT_WARMUP_CPP,
+    KMAX,
+    SimulationResult,
+    final_velocities,
+    max_particles,
+    simulate,
+)
 
-__all__ = ["simulate", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]
+__all__ = ["simulate", "final_velocities", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]

@@ -44,7 +44,7 @@ from sonine.dsmc.estimators import (
 from sonine.dsmc.rng import seed_words, xoshiro_state
 from sonine.theory.polynomials import coefficients_from_moments
 
-__all__ = ["simulate", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]
+__all__ = ["simulate", "final_velocities", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]
 
 #: Highest moment order sampled: <c^{2k}> for k = 0..KMAX.
 KMAX = 10
@@ -277,6 +277,46 @@ def _intervals(total: int, step: int) -> np.ndarray:
     return out
 
 
+def _initial_state(ss: np.random.SeedSequence, n: int, d: int):
+    """Maxwellian velocities (momentum removed, T = 1), the xoshiro state and aux = [max|v|^2, 1/dc].
+
+    The words of ``ss`` are used as: 0-3 the xoshiro256++ state of the
+    collisions, 4-7 the PCG64 seed of the initial velocities.
+    """
+    words = seed_words(ss, 8)
+    rng_state = xoshiro_state(words[:4])
+    init = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words[4:].tolist())))
+    v = np.ascontiguousarray(init.standard_normal((n, d)))
+    aux = np.zeros(2)
+    _, aux[0] = kernels.renormalise(v, _TEMPERATURE)
+    return v, rng_state, aux
+
+
+def final_velocities(restitution: float = 1.0, dim: int = 3, particles: int = 10_000,
+                     collisions_per_particle: float = 20.0, seed=1, backend: str = "fast") -> np.ndarray:
+    """Velocities (N, d) after ``collisions_per_particle`` cpp from the Maxwellian start.
+
+    Same stream and schedule as the warm-up of :func:`simulate` (renormalised
+    every cpp: zero momentum, T = 1).  For tests of the velocity distribution.
+    """
+    eps = check_restitution(restitution, "restitution")
+    d = check_dim(dim)
+    n = check_particles(particles, maximum=max_particles(d))
+    cpp = check_positive(collisions_per_particle, "collisions_per_particle", allow_zero=True)
+    if backend not in BACKENDS:
+        raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    ss, _, _ = _seed_sequence(seed)
+    _ensure_compiled()
+    v, rng_state, aux = _initial_state(ss, n, d)
+    steps = _intervals(int(round(cpp * n / 2)), max(1, int(round(n / 2))))
+    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+    if steps.size:
+        _run_intervals(_BACKEND_CODE[backend], v, steps, eps, rng_state, aux, counts,
+                       np.zeros((1, KMAX + 1)), np.zeros((1, 0), dtype=np.int64), np.zeros(1, dtype=np.int64),
+                       False)
+    return v
+
+
 def simulate(
     restitution: float = 0.5,
     dim: int = 3,
@@ -343,16 +383,10 @@ def simulate(
 
     compile_seconds = _ensure_compiled()
 
-    words = seed_words(ss, 8)
-    rng_state = xoshiro_state(words[:4])
-    init = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words[4:].tolist())))
-    v = np.ascontiguousarray(init.standard_normal((n, d)))
-    del init
+    v, rng_state, aux = _initial_state(ss, n, d)
     edges = speed_edges() if histogram else np.zeros(0)
     nbins = max(edges.size - 1, 0)
-    aux = np.zeros(2)
     aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
-    _, aux[0] = kernels.renormalise(v, _TEMPERATURE)
     counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
     code = _BACKEND_CODE[backend]
 
