@@ -113,9 +113,25 @@ def histogram_density(edges, counts, overflow: int = 0):
 
 
 def histogram_moments(edges, counts, kmax: int = 10) -> np.ndarray:
-    """<c^{2k}>, k = 0..kmax, from a speed histogram (bin midpoints, overflow ignored)."""
-    edges = np.asarray(edges, dtype=float)
-    counts = np.asarray(counts, dtype=float)
-    mid = 0.5 * (edges[1:] + edges[:-1])
-    p = counts / counts.sum()
-    return np.array([np.sum(p * mid ** (2 * k)) for k in range(kmax + 1)])
+    """<c^{2k}>, k = 0..kmax, from a speed histogram with equal bins of width h (overflow ignored).
+
+    Raw moments m_r of the bin midpoints with Sheppard's corrections,
+    <c^r> = sum_j C(r, 2j) (2^{1-2j} - 1) B_{2j} h^{2j} m_{r-2j}
+    (B_{2j}: Bernoulli numbers), which remove the O(h^2) grouping error
+    (<c^2> = m_2 - h^2/12, ...) for a density that vanishes smoothly at the ends.
+    """
+    from scipy.special import bernoulli, comb
+
+    e = np.asarray(edges, dtype=float)
+    n = np.asarray(counts, dtype=float)
+    h = float(e[1] - e[0])
+    mid = 0.5 * (e[1:] + e[:-1])
+    p = n / n.sum()
+    raw = np.array([np.sum(p * mid ** (2 * k)) for k in range(kmax + 1)])
+    b = bernoulli(2 * kmax)
+    out = np.zeros(kmax + 1)
+    for k in range(kmax + 1):
+        r = 2 * k
+        out[k] = sum(comb(r, 2 * j, exact=True) * (2.0 ** (1 - 2 * j) - 1.0) * b[2 * j] * h ** (2 * j)
+                     * raw[k - j] for j in range(k + 1))
+    return out
