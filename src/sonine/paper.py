@@ -47,8 +47,12 @@ class PaperScale:
 
 
 SCALES = {
-    "quick": PaperScale("quick", particles=10_000, collisions_per_particle=1500, replicas=8),
-    "full": PaperScale("full", particles=100_000, collisions_per_particle=8000, replicas=8),
+    # sigma(a2) ~ 1.9e-4 at the worst eps (var x 2 tau_int ~ 4.4 measured at eps = 0.1, N = 1e4);
+    # 16 replicas keep the replica-spread error estimate within ~40% of that at 4 sigma.
+    "quick": PaperScale("quick", particles=10_000, collisions_per_particle=750, replicas=16),
+    # N x cpp x R = 1.9e10 snapshot-velocities: 1.6e9 x 2 tau_int (tau_int(a2) <= 2.6 cpp, at
+    # eps = 1) with a margin of 1.5 for the scatter of a 32-replica error estimate.
+    "full": PaperScale("full", particles=100_000, collisions_per_particle=6000, replicas=32),
 }
 
 
