@@ -59,16 +59,38 @@ def test_one_word_index_draw_matches_big_integer_arithmetic():
             assert 0 <= int(i) < n and 0 <= int(j) < n - 1
 
 
+class Gas:
+    """Velocities plus every array the kernels need; ``collide(n)`` runs ``n`` accepted collisions."""
+
+    def __init__(self, v, words, backend="fast", kappa=kernels.KAPPA):
+        self.v = v
+        self.backend = backend
+        self.rng = xoshiro_state(words)
+        n = v.shape[0]
+        temperature = np.sum(v * v) / v.size
+        self.aux = np.array([kernels.max_speed2(v), 0.0, kappa**2 * temperature, 0.0])
+        self.counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+        self.flags = np.zeros(n, dtype=np.uint8)
+        self.flist = np.zeros(n, dtype=np.int64)
+        self.table = np.zeros(kernels.TABLE_SIZE, dtype=np.int32)
+        self.istate = np.zeros(kernels.N_ISTATE, dtype=np.int64)
+        self.istate[kernels.NF] = kernels.classify(v, self.aux[2], self.flags, self.flist)
+
+    def collide(self, n, eps):
+        if self.backend == "fast":
+            kernels.collide_fast(self.v, n, eps, self.rng, self.aux, self.counts, self.flags, self.flist,
+                                 self.table, self.istate)
+        else:
+            kernels.collide_reference(self.v, n, eps, self.rng, self.aux, self.counts)
+
+
 def _one_collision(backend, dim, eps, seed):
     rng = np.random.default_rng(seed)
     v = rng.standard_normal((40, dim))
     before = v.copy()
-    state = xoshiro_state(rng.integers(1, 2**62, size=4))
-    aux = np.array([kernels.max_speed2(v), 0.0])
-    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
-    collide = kernels.collide_fast if backend == "fast" else kernels.collide_reference
-    collide(v, 1, eps, state, aux, counts)
-    assert counts[kernels.ACCEPTED] == 1
+    gas = Gas(v, rng.integers(1, 2**62, size=4), backend, kappa=1.5)  # kappa 1.5: both streams in use
+    gas.collide(1, eps)
+    assert gas.counts[kernels.ACCEPTED] == 1
     changed = np.flatnonzero(np.any(v != before, axis=1))
     assert changed.size == 2
     return before, v, changed
@@ -117,15 +139,18 @@ def test_total_momentum_stays_at_round_off_over_many_collisions(backend):
     rng = np.random.default_rng(3)
     v = rng.standard_normal((500, 3))
     v -= v.mean(axis=0)
-    state = xoshiro_state([5, 6, 7, 8])
-    aux = np.array([kernels.max_speed2(v), 0.0])
-    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
-    collide = kernels.collide_fast if backend == "fast" else kernels.collide_reference
-    collide(v, 2000, 0.5, state, aux, counts)
+    gas = Gas(v, [5, 6, 7, 8], backend)
+    gas.collide(2000, 0.5)
     assert np.abs(v.sum(axis=0)).max() < 1e-12
-    assert counts[kernels.EXCEEDED] == 0
+    assert gas.counts[kernels.EXCEEDED] == 0
     # the running bound is a true bound of max |v|^2
-    assert aux[0] >= kernels.max_speed2(v)
+    assert gas.aux[0] >= kernels.max_speed2(v)
+    if backend == "fast":
+        # every unflagged particle is slower than the threshold, every flagged one is listed
+        speed2 = np.sum(v * v, axis=1)
+        assert np.all(speed2[gas.flags == 0] <= gas.aux[2])
+        nf = gas.istate[kernels.NF]
+        assert sorted(gas.flist[:nf]) == list(np.flatnonzero(gas.flags))
 
 
 def test_renormalise_removes_momentum_and_sets_temperature():

@@ -65,19 +65,62 @@ _TEMPERATURE = 1.0
 
 
 @njit
-def _run_intervals(backend, v, per_interval, eps, rng_state, aux, counts,
+def _run_intervals(backend, v, per_interval, eps, rng_state, aux, counts, flags, flist, table, istate,
                    moments_out, hist_out, hist_row, sample):
-    """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample)."""
+    """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample).
+
+    After renormalisation (T = 1) the fast backend's slow threshold is
+    V^2 = KAPPA^2 T and the classes are rebuilt in the same pass.
+    """
+    v2_slow = kernels.KAPPA * kernels.KAPPA * _TEMPERATURE
+    no_flags = np.zeros(0, np.uint8)
+    no_list = np.zeros(0, np.int64)
+    no_moments = np.zeros(0)
     for k in range(per_interval.shape[0]):
         if backend == 0:
-            kernels.collide_fast(v, per_interval[k], eps, rng_state, aux, counts)
+            aux[2] = v2_slow
+            kernels.collide_fast(v, per_interval[k], eps, rng_state, aux, counts, flags, flist, table, istate)
+            fl = flags
+            li = flist
         else:
             kernels.collide_reference(v, per_interval[k], eps, rng_state, aux, counts)
-        _, vmax2 = kernels.renormalise(v, 1.0)
-        aux[0] = vmax2
+            fl = no_flags
+            li = no_list
         if sample:
-            kernels.sample_moments(v, moments_out.shape[1] - 1, moments_out[k], hist_out[hist_row[k]],
-                                   aux[1])
+            _, vmax2, nf = kernels.renormalise_classify(v, _TEMPERATURE, v2_slow, fl, li, moments_out[k],
+                                                        hist_out[hist_row[k]], aux[1])
+        else:
+            _, vmax2, nf = kernels.renormalise_classify(v, _TEMPERATURE, v2_slow, fl, li, no_moments,
+                                                        hist_out[0], aux[1])
+        aux[0] = vmax2
+        if backend == 0:
+            istate[kernels.NF] = nf
+
+
+class _State:
+    """The mutable state of one run: velocities, RNG words and the fast backend's classes."""
+
+    def __init__(self, v, rng_state, aux):
+        n = v.shape[0]
+        self.v = v
+        self.rng_state = rng_state
+        self.aux = aux
+        self.counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+        self.flags = np.zeros(n, dtype=np.uint8)
+        self.flist = np.zeros(n, dtype=np.int64)
+        self.table = np.zeros(kernels.TABLE_SIZE, dtype=np.int32)
+        self.istate = np.zeros(kernels.N_ISTATE, dtype=np.int64)
+        v2_slow = kernels.KAPPA * kernels.KAPPA * _TEMPERATURE
+        self.istate[kernels.NF] = kernels.classify(v, v2_slow, self.flags, self.flist)
+
+    def advance(self, backend: int, steps, eps, moments=None, hist=None, rows=None):
+        sample = moments is not None
+        if not sample:
+            moments = np.zeros((1, 11))
+            hist = np.zeros((1, 0), dtype=np.int64)
+            rows = np.zeros(1, dtype=np.int64)
+        _run_intervals(backend, self.v, steps, eps, self.rng_state, self.aux, self.counts, self.flags,
+                       self.flist, self.table, self.istate, moments, hist, rows, sample)
 
 
 def max_particles(dim: int) -> int:
@@ -124,15 +167,13 @@ def _ensure_compiled() -> float:
         return 0.0
     t0 = time.perf_counter()
     for d in (2, 3):
-        v = np.random.default_rng(0).standard_normal((8, d))
-        rng_state = xoshiro_state([1, 2, 3, 4])
-        aux = np.array([kernels.max_speed2(v), 50.0])
-        counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+        v, rng_state, aux = _initial_state(np.random.SeedSequence(0), 8, d)
+        aux[1] = 50.0
+        state = _State(v, rng_state, aux)
         mom = np.zeros((1, KMAX + 1))
         hist = np.zeros((1, 601), dtype=np.int64)
         for b in (0, 1):
-            _run_intervals(b, v, np.array([4], dtype=np.int64), 0.5, rng_state, aux, counts,
-                           mom, hist, np.zeros(1, dtype=np.int64), True)
+            state.advance(b, np.array([4], dtype=np.int64), 0.5, mom, hist, np.zeros(1, dtype=np.int64))
     _COMPILED = True
     return time.perf_counter() - t0
 
@@ -287,7 +328,7 @@ def _initial_state(ss: np.random.SeedSequence, n: int, d: int):
     rng_state = xoshiro_state(words[:4])
     init = np.random.Generator(np.random.PCG64(np.random.SeedSequence(words[4:].tolist())))
     v = np.ascontiguousarray(init.standard_normal((n, d)))
-    aux = np.zeros(2)
+    aux = np.zeros(4)
     _, aux[0] = kernels.renormalise(v, _TEMPERATURE)
     return v, rng_state, aux
 
@@ -309,11 +350,8 @@ def final_velocities(restitution: float = 1.0, dim: int = 3, particles: int = 10
     _ensure_compiled()
     v, rng_state, aux = _initial_state(ss, n, d)
     steps = _intervals(int(round(cpp * n / 2)), max(1, int(round(n / 2))))
-    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
     if steps.size:
-        _run_intervals(_BACKEND_CODE[backend], v, steps, eps, rng_state, aux, counts,
-                       np.zeros((1, KMAX + 1)), np.zeros((1, 0), dtype=np.int64), np.zeros(1, dtype=np.int64),
-                       False)
+        _State(v, rng_state, aux).advance(_BACKEND_CODE[backend], steps, eps)
     return v
 
 
@@ -387,7 +425,8 @@ def simulate(
     edges = speed_edges() if histogram else np.zeros(0)
     nbins = max(edges.size - 1, 0)
     aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
-    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+    state = _State(v, rng_state, aux)
+    counts = state.counts
     code = _BACKEND_CODE[backend]
 
     warm_steps = _intervals(int(round(warm * n / 2)), max(1, int(round(n / 2))))
@@ -396,9 +435,6 @@ def simulate(
     total_cpp = warm_actual + n_samples * interval
     moments = np.zeros((n_samples, KMAX + 1))
     hist = np.zeros((n_batches, nbins + 1 if histogram else 0), dtype=np.int64)
-    dummy_mom = np.zeros((1, KMAX + 1))
-    dummy_hist = np.zeros((1, 0), dtype=np.int64)
-    dummy_row = np.zeros(1, dtype=np.int64)
 
     t_start = time.perf_counter()
     done = 0
@@ -407,11 +443,10 @@ def simulate(
         for start in range(0, steps.size, chunk):
             part = steps[start:start + chunk]
             if is_sample:
-                _run_intervals(code, v, part, eps, rng_state, aux, counts,
-                               moments[start:start + chunk], hist, batch_index[start:start + chunk], True)
+                state.advance(code, part, eps, moments[start:start + chunk], hist,
+                              batch_index[start:start + chunk])
             else:
-                _run_intervals(code, v, part, eps, rng_state, aux, counts,
-                               dummy_mom, dummy_hist, dummy_row, False)
+                state.advance(code, part, eps)
             done += int(part.sum())
             if progress is not None:
                 progress(2.0 * done / n, total_cpp, int(counts[kernels.ACCEPTED]))

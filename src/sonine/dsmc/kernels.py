@@ -18,17 +18,14 @@ collision is the pair (i, j) chosen with probability proportional to the
 pair's total rate, |g_ij| up to a constant, and then e from its conditional
 law.  Time is counted in collisions per particle, cpp = 2 (collisions) / N.
 
-Majorant
---------
-Pairs are proposed uniformly and accepted by thinning against
-g_max = 2 max_k |v_k| (1 + 1e-12).  Since |v_i - v_j| <= |v_i| + |v_j|, this is
-a true upper bound of every |g_ij| in any frame.  max |v|^2 is updated after
-every collision (a pair loses energy but one partner may speed up) and
-recomputed exactly at every renormalisation.  A proposal with
-|g| > g_max can therefore only arise from round-off; it is counted
-("majorant exceedance", expected 0), the bound is recomputed exactly from
-all particles and the proposal is redrawn, so no proposal is ever accepted with
-a truncated probability.
+Majorants
+---------
+Every acceptance test is against a true upper bound.  Since
+|v_i - v_j| <= |v_i| + |v_j| in any frame, g_max = 2 max_k |v_k| (1 + 1e-12)
+bounds every |g_ij|; max |v|^2 is updated after every collision (a pair
+loses energy but one partner may speed up) and recomputed exactly at every
+renormalisation.  A test that finds a rate above its bound can only be
+round-off; it is counted ("majorant exceedance", expected and observed 0).
 
 Backends
 --------
@@ -36,19 +33,50 @@ Backends
   (distinct), e uniform on the unit sphere (circle), accepted with probability
   |g.e| / g_max, then (eq:eps).  About 9 of 10 proposals are rejected at
   eps = 0.5.
-* ``fast`` - accepts with probability |g| / g_max and then draws e from its
-  exact conditional law p(e) ~ Theta(g.e) |g.e|:
-  - d = 3: the elastic post-collision direction sigma = g'/|g| is then
-    uniform on the sphere (isotropic hard-sphere scattering), so
-    v_i' = v_i + (1+eps)/4 (|g| sigma - g); sigma by Marsaglia's method
-    (no trigonometry, no division);
-  - d = 2: hard-disk scattering is *not* isotropic; with e = cos(t) g^ +
-    sin(t) g^perp and density ~ cos(t) on (-pi/2, pi/2), s = sin(t) is
-    uniform on (-1, 1), so (g.e) e = (1-s^2) g + s sqrt(1-s^2) g^perp.
+* ``fast`` - the same jump chain, sampled with three exact devices:
+
+  1. e from its exact conditional law p(e) ~ Theta(g.e) |g.e|, so a pair is
+     accepted with probability ~ |g| and only |g| is tested:
+     - d = 3: the elastic post-collision direction sigma = g'/|g| is then
+       uniform on the sphere (isotropic hard-sphere scattering), so
+       v_i' = v_i + (1+eps)/4 (|g| sigma - g); sigma by Marsaglia's method
+       (no trigonometry, no division);
+     - d = 2: hard-disk scattering is *not* isotropic; with
+       e = cos(t) g^ + sin(t) g^perp and density ~ cos(t) on (-pi/2, pi/2),
+       s = sin(t) is uniform on (-1, 1), so
+       (g.e) e = (1-s^2) g + s sqrt(1-s^2) g^perp.
+  2. Two speed classes.  At every renormalisation the particles with
+     |v| > V = KAPPA sqrt(T) are flagged "fast" and listed; a particle that
+     leaves a collision faster than V is flagged and appended (flags are never
+     removed before the next renormalisation, so every unflagged particle has
+     |v| <= V at all times).  The pair rate |g| is split into two streams of
+     proposals:
+     - stream 1: uniform pairs at total rate L1 = G1 N(N-1)/2, G1 = 2V,
+       accepted with probability min(|g|, G1)/G1; an unflagged pair has
+       |g| <= G1, so for it this is exact thinning;
+     - stream 2: a slot a uniform in [0, F_cap) of the fast list (empty
+       slot: rejected) and a partner j uniform among the others, at total rate
+       L2 = G_x F_cap (N-1), accepted with probability
+       (|g| - G1)_+ / (G_x (1 + [j flagged])), G_x = 2 v_cap - G1 >= |g| - G1.
+     Together each pair collides at rate min(|g|, G1) + (|g| - G1)_+ = |g|.
+     Each proposal is from stream 2 with probability L2/(L1+L2), realised
+     as a geometric count-down of stream-1 proposals.  The caps
+     F_cap >= (number flagged) and v_cap >= max|v| keep L2 constant; when a
+     cap is exceeded the count-down is redrawn (memorylessness) and any
+     proposals already drawn after that point are discarded unused.
+     At eps = 0.5 this raises the acceptance from 0.18 to 0.30.
+  3. Batched screening.  Stream-1 proposals are screened in batches of up to
+     BATCH, stopping at the first proposal that shares a particle (or, in a
+     hashed table, a table slot) with an earlier one of the batch; that one
+     opens the next batch.  The particles of a batch are distinct, so each
+     proposal's |g| computed at the start of the batch is still current when
+     it comes up, and the acceptance decisions - against the constant G1 -
+     are taken without branches.  The accepted ones are then applied in
+     order.  This is the sequential process, reordered only where it cannot
+     matter; it removes the branch mispredictions that dominate a plain loop.
+
   One 64-bit word yields both indices and the acceptance variate
-  (:mod:`sonine.dsmc.rng`).  Proposals are processed strictly in order;
-  the velocities of the next ``_LOOKAHEAD`` proposals are touched ahead of
-  time only as a prefetch, which changes nothing but the memory latency.
+  (:mod:`sonine.dsmc.rng`).
 """
 
 from __future__ import annotations
@@ -62,6 +90,8 @@ from sonine.dsmc.rng import mul_index, next_u64, to_unit
 
 __all__ = [
     "SAFETY",
+    "KAPPA",
+    "classify",
     "collide_fast",
     "collide_reference",
     "renormalise",
@@ -100,36 +130,132 @@ def max_speed2(v):
 
 
 @njit
+def _speed2(v, k, d):
+    """|v_k|^2 for d = 2 or 3."""
+    if d == 3:
+        return v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1] + v[k, 2] * v[k, 2]
+    return v[k, 0] * v[k, 0] + v[k, 1] * v[k, 1]
+
+
+@njit
+def _sums(v):
+    """(sum_k v_k (3 components, the third 0 for d = 2), sum_k |v_k|^2), two accumulators each."""
+    n, d = v.shape
+    ax0 = ax1 = ay0 = ay1 = az0 = az1 = q0 = q1 = 0.0
+    half = n // 2
+    for h in range(half):
+        k = 2 * h
+        ax0 += v[k, 0]
+        ax1 += v[k + 1, 0]
+        ay0 += v[k, 1]
+        ay1 += v[k + 1, 1]
+        if d == 3:
+            az0 += v[k, 2]
+            az1 += v[k + 1, 2]
+        q0 += _speed2(v, k, d)
+        q1 += _speed2(v, k + 1, d)
+    if n % 2:
+        k = n - 1
+        ax0 += v[k, 0]
+        ay0 += v[k, 1]
+        if d == 3:
+            az0 += v[k, 2]
+        q0 += _speed2(v, k, d)
+    return ax0 + ax1, ay0 + ay1, az0 + az1, q0 + q1
+
+
+@njit
 def renormalise(v, temperature):
     """Remove the total momentum, then rescale so that T = sum v^2 / (d N) = ``temperature``.
 
     Returns (T before rescaling, max |v|^2 after).  T is in units of m = 1.
+    Two passes: the sums of v and v^2, then shift, scale and the maximum.
+    """
+    t_old, best, _ = renormalise_classify(v, temperature, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
+                                          np.zeros(0), np.zeros(0, np.int64), 0.0)
+    return t_old, best
+
+
+@njit
+def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hist, inv_dc):
+    r"""Renormalise and, in the same pass, classify and sample.
+
+    Removes the total momentum and rescales to T = sum v^2/(dN) = ``temperature``
+    (two passes over the particles).  In the second pass, with non-empty
+    ``flags`` it also does :func:`classify` (threshold ``v2_threshold``), and
+    with non-empty ``moments`` (length 11) it writes <c^{2k}>, k = 0..10,
+    c^2 = v^2/(2T) of the renormalised state (eq:ckT) and adds the speeds to
+    ``hist`` as :func:`sample_moments` does.  Returns (T before rescaling,
+    max |v|^2 after, number flagged).
     """
     n, d = v.shape
-    mean = np.zeros(d)
-    for k in range(n):
-        for a in range(d):
-            mean[a] += v[k, a]
-    for a in range(d):
-        mean[a] /= n
-    s2 = 0.0
-    for k in range(n):
-        for a in range(d):
-            x = v[k, a] - mean[a]
-            v[k, a] = x
-            s2 += x * x
-    t_old = s2 / (d * n)
+    sx, sy, sz, s2 = _sums(v)
+    mx = sx / n
+    my = sy / n
+    mz = sz / n
+    t_old = (s2 - n * (mx * mx + my * my + mz * mz)) / (d * n)
     scale = math.sqrt(temperature / t_old)
-    best = 0.0
+    do_flags = flags.shape[0] == n
+    do_moments = moments.shape[0] == 11
+    nb = hist.shape[0] - 1
+    inv2t = 0.5 / temperature
+    best0 = 0.0
+    best1 = 0.0
+    nf = 0
+    p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
     for k in range(n):
-        s = 0.0
-        for a in range(d):
-            x = v[k, a] * scale
-            v[k, a] = x
-            s += x * x
-        if s > best:
-            best = s
-    return t_old, best
+        x = (v[k, 0] - mx) * scale
+        y = (v[k, 1] - my) * scale
+        v[k, 0] = x
+        v[k, 1] = y
+        q = x * x + y * y
+        if d == 3:
+            z = (v[k, 2] - mz) * scale
+            v[k, 2] = z
+            q += z * z
+        if k % 2:
+            best1 = max(best1, q)
+        else:
+            best0 = max(best0, q)
+        if do_flags:
+            f = q > v2_threshold
+            flags[k] = f
+            flist[nf] = k
+            nf += f
+        if do_moments:
+            c1 = q * inv2t
+            c2 = c1 * c1
+            c3 = c2 * c1
+            c4 = c2 * c2
+            c5 = c4 * c1
+            p1 += c1
+            p2 += c2
+            p3 += c3
+            p4 += c4
+            p5 += c5
+            p6 += c3 * c3
+            p7 += c4 * c3
+            p8 += c4 * c4
+            p9 += c5 * c4
+            p10 += c5 * c5
+            if nb >= 0:
+                b = int(math.sqrt(c1) * inv_dc)
+                if b > nb:
+                    b = nb
+                hist[b] += 1
+    if do_moments:
+        moments[0] = 1.0
+        moments[1] = p1 / n
+        moments[2] = p2 / n
+        moments[3] = p3 / n
+        moments[4] = p4 / n
+        moments[5] = p5 / n
+        moments[6] = p6 / n
+        moments[7] = p7 / n
+        moments[8] = p8 / n
+        moments[9] = p9 / n
+        moments[10] = p10 / n
+    return t_old, max(best0, best1), nf
 
 
 @njit
@@ -158,43 +284,48 @@ def apply_collision(v, i, j, e, eps):
 # fast backend
 # --------------------------------------------------------------------------------------
 
-_LOOKAHEAD = 16
+#: Slow-class threshold in units of the thermal speed: V = KAPPA sqrt(T) (see the module notes).
+KAPPA = 3.5
+#: Largest number of stream-1 proposals screened per batch.
+BATCH = 64
+_TBITS = 14
+_TMASK = np.int64((1 << _TBITS) - 1)
+#: Size of the hashed conflict table of the batched screening.
+TABLE_SIZE = 1 << _TBITS
+# istate slots
+NF = 0
+STREAM2 = 1
+APPENDS = 2
+REDRAWS = 3
+N_ISTATE = 4
 
 
 @njit
-def _fast3(v, n_target, eps, rng_state, aux, counts):
-    n = v.shape[0]
-    nu = np.uint64(n)
-    nm1 = np.uint64(n - 1)
-    s0, s1, s2, s3 = rng_state[0], rng_state[1], rng_state[2], rng_state[3]
-    vmax2 = aux[0]
-    gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-    alpha = 0.25 * (1.0 + eps)
-    acc = 0
-    rej = 0
-    exc = 0
-    while acc < n_target:
-        w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        i, r1 = mul_index(w, nu)
-        jj, r2 = mul_index(r1, nm1)
-        if jj >= i:
-            jj += _ONE
-        j = jj
-        u = to_unit(r2)
-        gx = v[i, 0] - v[j, 0]
-        gy = v[i, 1] - v[j, 1]
-        gz = v[i, 2] - v[j, 2]
-        g2 = gx * gx + gy * gy + gz * gz
-        t = u * gmax
-        if t * t >= g2:
-            rej += 1
-            continue
-        if g2 > gmax * gmax:
-            exc += 1
-            vmax2 = max_speed2(v)
-            gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-            continue
-        # sigma uniform on the unit sphere (Marsaglia 1972)
+def classify(v, v2_threshold, flags, flist):
+    """flags[k] = (|v_k|^2 > v2_threshold); flist[:nf] lists the flagged particles; returns nf."""
+    n, d = v.shape
+    nf = 0
+    for k in range(n):
+        f = _speed2(v, k, d) > v2_threshold
+        flags[k] = f
+        flist[nf] = k
+        nf += f
+    return nf
+
+
+@njit(inline="always")
+def _geometric(w, log_q):
+    """Number of failures before the first success, success probability 1 - exp(log_q)."""
+    if log_q == 0.0:
+        return np.int64(1) << 62
+    return np.int64(math.log(1.0 - to_unit(w)) / log_q)
+
+
+@njit(inline="always")
+def _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3):
+    """Collide i and j with e from its exact conditional law; returns (|v_i'|^2, |v_j'|^2, rng)."""
+    if three:
+        # sigma uniform on the unit sphere (Marsaglia 1972): v_i' = v_i + (1+eps)/4 (|g| sigma - g)
         while True:
             w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
             x = 2.0 * (np.float64(w >> _S32) + 0.5) * _INV32 - 1.0
@@ -219,97 +350,237 @@ def _fast3(v, n_target, eps, rng_state, aux, counts):
         v[j, 0] = bx
         v[j, 1] = by
         v[j, 2] = bz
-        a2 = ax * ax + ay * ay + az * az
-        b2 = bx * bx + by * by + bz * bz
-        if a2 > vmax2 or b2 > vmax2:
-            vmax2 = max(a2, b2)
-            gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-        acc += 1
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
-    aux[0] = vmax2
-    counts[ACCEPTED] += acc
-    counts[REJECTED] += rej
-    counts[EXCEEDED] += exc
+        return ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz, s0, s1, s2, s3
+    # d = 2: s = sin(angle(e, g^)) uniform on (-1, 1); (g.e) e = (1-s^2) g + s sqrt(1-s^2) g_perp
+    w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+    s = 2.0 * to_unit(w) - 1.0
+    c2 = 1.0 - s * s
+    cs = s * math.sqrt(c2)
+    dx = beta * (c2 * gx - cs * gy)
+    dy = beta * (c2 * gy + cs * gx)
+    ax = v[i, 0] - dx
+    ay = v[i, 1] - dy
+    bx = v[j, 0] + dx
+    by = v[j, 1] + dy
+    v[i, 0] = ax
+    v[i, 1] = ay
+    v[j, 0] = bx
+    v[j, 1] = by
+    return ax * ax + ay * ay, bx * bx + by * by, s0, s1, s2, s3
+
+
+@njit(inline="always")
+def _stream2_log_q(g1, gx_cap, fcap, n):
+    """log(1 - p2), p2 = L2 / (L1 + L2): L1 = g1 N(N-1)/2, L2 = gx_cap fcap (N-1)."""
+    lam1 = g1 * 0.5 * n * (n - 1.0)
+    lam2 = gx_cap * fcap * (n - 1.0)
+    if lam2 <= 0.0:
+        return 0.0
+    return math.log1p(-lam2 / (lam1 + lam2))
 
 
 @njit
-def _fast2(v, n_target, eps, rng_state, aux, counts):
-    n = v.shape[0]
+def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, istate):
+    """Perform ``n_target`` accepted collisions with the fast backend (in place).
+
+    ``aux[0]`` = a valid bound of max |v|^2 (updated), ``aux[2]`` = V^2, the
+    slow-class threshold that :func:`classify` used for ``flags``/``flist``
+    (``istate[NF]`` flagged particles); ``table`` is scratch of
+    :data:`TABLE_SIZE` int32.  See the module notes for the algorithm.
+    """
+    n, d = v.shape
+    three = d == 3
     nu = np.uint64(n)
     nm1 = np.uint64(n - 1)
     s0, s1, s2, s3 = rng_state[0], rng_state[1], rng_state[2], rng_state[3]
     vmax2 = aux[0]
-    gmax = 2.0 * math.sqrt(vmax2) * SAFETY
+    v2_slow = aux[2]
+    g1 = 2.0 * math.sqrt(v2_slow) * SAFETY
+    g1sq = g1 * g1
+    alpha = 0.25 * (1.0 + eps)
     beta = 0.5 * (1.0 + eps)
+    nf = istate[NF]
+    # stream 2 runs at the capped rate gx_cap * fcap * (N - 1), constant until a cap is exceeded
+    fcap = nf + max(16, nf // 4)
+    vcap = math.sqrt(vmax2) * 1.05
+    gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
+    log_q = _stream2_log_q(g1, gx_cap, fcap, n)
+    w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+    countdown = _geometric(w, log_q)
+    table[:] = 0
+    bid = np.int32(0)
+    bi = np.empty(BATCH, np.int64)
+    bj = np.empty(BATCH, np.int64)
+    bg = np.empty(BATCH, np.float64)
+    bp = np.empty(BATCH, np.int64)
     acc = 0
-    rej = 0
+    proposed = 0
     exc = 0
+    n2 = 0
+    appends = 0
+    redraws = 0
+    pending = False
+    pi = np.int64(0)
+    pj = np.int64(0)
+    pu = 0.0
     while acc < n_target:
+        # ---- stage A: screen stream-1 proposals on distinct particles, branch-free acceptance
+        bid += np.int32(1)
+        na = 0
+        m = 0
+        stream2 = False
+        while m < BATCH:
+            if pending:
+                i = pi
+                j = pj
+                u = pu
+                pending = False
+            else:
+                if countdown == 0:
+                    stream2 = True
+                    break
+                countdown -= 1
+                w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+                iu, r1 = mul_index(w, nu)
+                ju, r2 = mul_index(r1, nm1)
+                if ju >= iu:
+                    ju += _ONE
+                i = np.int64(iu)
+                j = np.int64(ju)
+                u = to_unit(r2)
+            hi = i & _TMASK
+            hj = j & _TMASK
+            if table[hi] == bid or table[hj] == bid:
+                pending = True
+                pi = i
+                pj = j
+                pu = u
+                break
+            table[hi] = bid
+            table[hj] = bid
+            gx = v[i, 0] - v[j, 0]
+            gy = v[i, 1] - v[j, 1]
+            g2 = gx * gx + gy * gy
+            if three:
+                gz = v[i, 2] - v[j, 2]
+                g2 += gz * gz
+            t = u * g1
+            bi[na] = i
+            bj[na] = j
+            bg[na] = g2
+            bp[na] = m
+            na += np.int64(t * t < g2)
+            m += 1
+        used = m
+        redraw = False
+        # ---- stage B: the accepted proposals, in order (their particles are all distinct)
+        for k in range(na):
+            i = bi[k]
+            j = bj[k]
+            g2 = bg[k]
+            if g2 > g1sq and flags[i] == 0 and flags[j] == 0:
+                exc += 1  # a slow pair above 2V: impossible by construction
+            gx = v[i, 0] - v[j, 0]
+            gy = v[i, 1] - v[j, 1]
+            gz = v[i, 2] - v[j, 2] if three else 0.0
+            a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
+            acc += 1
+            if a2 > v2_slow or b2 > v2_slow:
+                if a2 > v2_slow and flags[i] == 0:
+                    flags[i] = 1
+                    flist[nf] = i
+                    nf += 1
+                    appends += 1
+                if b2 > v2_slow and flags[j] == 0:
+                    flags[j] = 1
+                    flist[nf] = j
+                    nf += 1
+                    appends += 1
+                if a2 > vmax2 or b2 > vmax2:
+                    vmax2 = max(a2, b2)
+                if nf > fcap or vmax2 > vcap * vcap:
+                    redraw = True
+            if acc == n_target or redraw:
+                used = bp[k] + 1
+                break
+        proposed += used
+        if redraw:
+            # a cap was exceeded: new stream-2 rate; proposals after this one are dropped unexamined-equivalent
+            redraws += 1
+            fcap = nf + max(16, nf // 4)
+            if vmax2 > vcap * vcap:
+                vcap = math.sqrt(vmax2) * 1.05
+            gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
+            log_q = _stream2_log_q(g1, gx_cap, fcap, n)
+            w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+            countdown = _geometric(w, log_q)
+            pending = False
+            continue
+        if not stream2 or acc >= n_target:
+            continue
+        # ---- one stream-2 proposal: slot a of the fast list (capacity fcap), partner j
+        n2 += 1
+        proposed += 1
         w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        i, r1 = mul_index(w, nu)
-        jj, r2 = mul_index(r1, nm1)
-        if jj >= i:
-            jj += _ONE
-        j = jj
+        a, r1 = mul_index(w, np.uint64(fcap))
+        w2, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+        countdown = _geometric(w2, log_q)
+        if np.int64(a) >= nf:
+            continue
+        i = flist[np.int64(a)]
+        ju, r2 = mul_index(r1, nm1)
+        j = np.int64(ju)
+        if j >= i:
+            j += 1
         u = to_unit(r2)
         gx = v[i, 0] - v[j, 0]
         gy = v[i, 1] - v[j, 1]
         g2 = gx * gx + gy * gy
-        t = u * gmax
-        if t * t >= g2:
-            rej += 1
+        gz = 0.0
+        if three:
+            gz = v[i, 2] - v[j, 2]
+            g2 += gz * gz
+        excess = math.sqrt(g2) - g1
+        mult = 1.0 + flags[j]
+        if u * gx_cap * mult >= excess:
             continue
-        if g2 > gmax * gmax:
-            exc += 1
-            vmax2 = max_speed2(v)
-            gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-            continue
-        # s = sin(angle between e and g^), uniform on (-1, 1)
-        w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        s = 2.0 * to_unit(w) - 1.0
-        c2 = 1.0 - s * s
-        cs = s * math.sqrt(c2)
-        # (g.e) e = c^2 g + c s g_perp,  g_perp = (-gy, gx)
-        dx = beta * (c2 * gx - cs * gy)
-        dy = beta * (c2 * gy + cs * gx)
-        ax = v[i, 0] - dx
-        ay = v[i, 1] - dy
-        bx = v[j, 0] + dx
-        by = v[j, 1] + dy
-        v[i, 0] = ax
-        v[i, 1] = ay
-        v[j, 0] = bx
-        v[j, 1] = by
-        a2 = ax * ax + ay * ay
-        b2 = bx * bx + by * by
+        if excess > gx_cap * mult:
+            exc += 1  # impossible: |g| <= 2 vmax <= 2 vcap
+        a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
+        acc += 1
+        if a2 > v2_slow and flags[i] == 0:
+            flags[i] = 1
+            flist[nf] = i
+            nf += 1
+            appends += 1
+        if b2 > v2_slow and flags[j] == 0:
+            flags[j] = 1
+            flist[nf] = j
+            nf += 1
+            appends += 1
         if a2 > vmax2 or b2 > vmax2:
             vmax2 = max(a2, b2)
-            gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-        acc += 1
+        if nf > fcap or vmax2 > vcap * vcap:
+            redraws += 1
+            fcap = nf + max(16, nf // 4)
+            if vmax2 > vcap * vcap:
+                vcap = math.sqrt(vmax2) * 1.05
+            gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
+            log_q = _stream2_log_q(g1, gx_cap, fcap, n)
+            w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+            countdown = _geometric(w, log_q)
     rng_state[0] = s0
     rng_state[1] = s1
     rng_state[2] = s2
     rng_state[3] = s3
     aux[0] = vmax2
+    istate[NF] = nf
+    istate[STREAM2] += n2
+    istate[APPENDS] += appends
+    istate[REDRAWS] += redraws
     counts[ACCEPTED] += acc
-    counts[REJECTED] += rej
+    counts[REJECTED] += proposed - acc
     counts[EXCEEDED] += exc
-
-
-@njit
-def collide_fast(v, n_target, eps, rng_state, aux, counts):
-    """Perform ``n_target`` accepted collisions with the fast backend (in place).
-
-    ``aux[0]`` holds max |v|^2 (a valid bound on entry), ``counts`` the
-    accepted / rejected / exceedance counters (incremented).
-    """
-    if v.shape[1] == 3:
-        _fast3(v, n_target, eps, rng_state, aux, counts)
-    else:
-        _fast2(v, n_target, eps, rng_state, aux, counts)
 
 
 # --------------------------------------------------------------------------------------
@@ -403,37 +674,52 @@ def collide_reference(v, n_target, eps, rng_state, aux, counts):
 
 @njit
 def sample_moments(v, kmax, moments, hist, inv_dc):
-    r"""Write <c^{2k}>, k = 0..kmax, into ``moments`` and add the speeds to ``hist``.
+    r"""Write <c^{2k}>, k = 0..10, into ``moments`` and add the speeds to ``hist``.
 
     c^2 = v^2 / (2T), T = sum v^2 / (d N) measured on this snapshot (eq:ckT).
-    ``hist`` has nbins + 1 int64 slots: bin b counts b <= c / dc < b + 1,
-    the last slot counts c >= nbins dc (overflow).  ``hist`` of length 0
-    skips the histogram.
+    ``kmax`` must be 10.  ``hist`` has nbins + 1 int64 slots: bin b counts
+    b <= c / dc < b + 1 (``inv_dc`` = 1/dc), the last slot counts
+    c >= nbins dc (overflow).  ``hist`` of length 0 skips the histogram.
     """
     n, d = v.shape
-    s2 = 0.0
-    for k in range(n):
-        for a in range(d):
-            s2 += v[k, a] * v[k, a]
+    _, _, _, s2 = _sums(v)
     inv2t = d * n / (2.0 * s2)
-    for k in range(kmax + 1):
-        moments[k] = 0.0
     nb = hist.shape[0] - 1
-    acc = np.zeros(kmax + 1)
+    p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
     for k in range(n):
-        x = 0.0
-        for a in range(d):
-            x += v[k, a] * v[k, a]
-        x *= inv2t
-        p = 1.0
-        for m in range(1, kmax + 1):
-            p *= x
-            acc[m] += p
+        x = _speed2(v, k, d) * inv2t
+        x2 = x * x
+        x3 = x2 * x
+        x4 = x2 * x2
+        x5 = x4 * x
+        x6 = x3 * x3
+        x7 = x6 * x
+        x8 = x4 * x4
+        x9 = x8 * x
+        x10 = x5 * x5
+        p1 += x
+        p2 += x2
+        p3 += x3
+        p4 += x4
+        p5 += x5
+        p6 += x6
+        p7 += x7
+        p8 += x8
+        p9 += x9
+        p10 += x10
         if nb >= 0:
             b = int(math.sqrt(x) * inv_dc)
             if b > nb:
                 b = nb
             hist[b] += 1
     moments[0] = 1.0
-    for m in range(1, kmax + 1):
-        moments[m] = acc[m] / n
+    moments[1] = p1 / n
+    moments[2] = p2 / n
+    moments[3] = p3 / n
+    moments[4] = p4 / n
+    moments[5] = p5 / n
+    moments[6] = p6 / n
+    moments[7] = p7 / n
+    moments[8] = p8 / n
+    moments[9] = p9 / n
+    moments[10] = p10 / n
