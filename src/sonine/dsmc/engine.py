@@ -15,7 +15,17 @@ r"""The DSMC engine: state set-up, warm-up, sampling loop -> :class:`SimulationR
 
 Time is counted in collisions per particle: cpp = 2 (accepted collisions) / N.
 Because the collision rule has no velocity scale, rescaling at
-renormalisation does not change the scaled dynamics.  Sampling at fixed
+renormalisation does not change the scaled dynamics.
+
+Warm-up.  From the Maxwellian start a2 relaxes with an e-folding time of
+1.2-2 cpp at every eps; a2..a6, averaged over 16 replicas of N = 1e5, show no
+deviation from their stationary values beyond 2-3 sigma after 10 cpp, at
+eps = 0.01, 0.05, 0.2, 0.5, 0.9 (d = 3) and 0.01, 0.2, 0.5, 0.9 (d = 2)
+(``benchmarks/warmup_dsmc.py``).  Extrapolating the slowest observed decay
+(a6 at eps <= 0.05, e-folding ~ 4 cpp) gives a bias below 1e-3 of a6 and
+below 1e-5 of a2 after 25 cpp.  The default, :data:`DEFAULT_WARMUP_CPP` =
+100 cpp, is four times that: safe for every eps in (0, 1] at a cost of 5 % of
+a 2000-cpp run.  Sampling at fixed
 collision counts (the jump chain) rather than at fixed scaled times changes the
 stationary averages by O(1/N) only, the order of the finite-N effects of DSMC
 itself.
@@ -279,6 +289,8 @@ class SimulationResult:
                 value = _nan_to_none(value)
             elif isinstance(value, (np.integer,)):
                 value = int(value)
+            elif isinstance(value, dict):
+                value = {k: _nan_to_none(x.tolist()) if isinstance(x, np.ndarray) else x for k, x in value.items()}
             out[f.name] = value
         return out
 
@@ -367,6 +379,7 @@ def simulate(
     backend: str = "fast",
     histogram: bool = True,
     progress=None,
+    keep_series: bool = False,
 ) -> SimulationResult:
     r"""Simulate the homogeneous cooling state by DSMC and measure a_2..a_10.
 
@@ -386,6 +399,8 @@ def simulate(
         (plain random pairs, e uniform, acceptance |g.e| / 2 max|v|).
     histogram : record the speed histogram (edges :func:`~sonine.dsmc.estimators.speed_edges`).
     progress : optional callable(done_cpp, total_cpp, accepted_collisions), called between chunks.
+    keep_series : also return the per-snapshot moments, shape (samples, 11), as
+        ``result.extra["moment_series"]`` (for relaxation and autocorrelation studies).
 
     Returns
     -------
@@ -496,4 +511,5 @@ def simulate(
         wall_seconds=wall,
         compile_seconds=compile_seconds,
         collisions_per_second=accepted / wall if wall > 0 else math.nan,
+        extra={"moment_series": moments} if keep_series else {},
     )
