@@ -175,3 +175,27 @@ def test_sample_moments_and_histogram(dim):
     np.testing.assert_allclose(moments[1], dim / 2, rtol=1e-13)
     expected = np.bincount(np.minimum((np.sqrt(c2) * 50.0).astype(int), 600), minlength=601)
     np.testing.assert_array_equal(hist, expected)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_renormalise_classify_samples_the_renormalised_state(dim):
+    rng = np.random.default_rng(8)
+    n = 3001
+    v = 2.0 * rng.standard_normal((n, dim)) + 0.3
+    flags = np.zeros(n, dtype=np.uint8)
+    flist = np.zeros(n, dtype=np.int64)
+    moments = np.zeros(11)
+    hist = np.zeros(601, dtype=np.int64)
+    scratch = np.zeros(n)
+    t_old, vmax2, nf = kernels.renormalise_classify(v, 1.0, 9.0, flags, flist, moments, hist, 50.0, scratch)
+    np.testing.assert_allclose(v.mean(axis=0), 0.0, atol=1e-14)
+    speed2 = np.sum(v * v, axis=1)
+    np.testing.assert_allclose(speed2.sum() / v.size, 1.0, rtol=1e-14)
+    c2 = speed2 / 2.0
+    np.testing.assert_allclose(moments, [np.mean(c2**k) for k in range(11)], rtol=1e-12)
+    assert moments[1] == pytest.approx(dim / 2, rel=1e-15)
+    np.testing.assert_array_equal(flags, speed2 > 9.0)
+    assert nf == flags.sum() and list(flist[:nf]) == list(np.flatnonzero(flags))
+    assert vmax2 == speed2.max()
+    expected = np.bincount(np.minimum((np.sqrt(c2) * 50.0).astype(int), 600), minlength=601)
+    np.testing.assert_array_equal(hist, expected)

@@ -76,7 +76,7 @@ _TEMPERATURE = 1.0
 
 @njit
 def _run_intervals(backend, v, per_interval, eps, rng_state, aux, counts, flags, flist, table, istate,
-                   moments_out, hist_out, hist_row, sample):
+                   scratch, moments_out, hist_out, hist_row, sample):
     """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample).
 
     After renormalisation (T = 1) the fast backend's slow threshold is
@@ -98,10 +98,10 @@ def _run_intervals(backend, v, per_interval, eps, rng_state, aux, counts, flags,
             li = no_list
         if sample:
             _, vmax2, nf = kernels.renormalise_classify(v, _TEMPERATURE, v2_slow, fl, li, moments_out[k],
-                                                        hist_out[hist_row[k]], aux[1])
+                                                        hist_out[hist_row[k]], aux[1], scratch)
         else:
             _, vmax2, nf = kernels.renormalise_classify(v, _TEMPERATURE, v2_slow, fl, li, no_moments,
-                                                        hist_out[0], aux[1])
+                                                        hist_out[0], aux[1], scratch)
         aux[0] = vmax2
         if backend == 0:
             istate[kernels.NF] = nf
@@ -120,6 +120,7 @@ class _State:
         self.flist = np.zeros(n, dtype=np.int64)
         self.table = np.zeros(kernels.TABLE_SIZE, dtype=np.int32)
         self.istate = np.zeros(kernels.N_ISTATE, dtype=np.int64)
+        self.scratch = np.zeros(n)
         v2_slow = kernels.KAPPA * kernels.KAPPA * _TEMPERATURE
         self.istate[kernels.NF] = kernels.classify(v, v2_slow, self.flags, self.flist)
 
@@ -130,7 +131,7 @@ class _State:
             hist = np.zeros((1, 0), dtype=np.int64)
             rows = np.zeros(1, dtype=np.int64)
         _run_intervals(backend, self.v, steps, eps, self.rng_state, self.aux, self.counts, self.flags,
-                       self.flist, self.table, self.istate, moments, hist, rows, sample)
+                       self.flist, self.table, self.istate, self.scratch, moments, hist, rows, sample)
 
 
 def max_particles(dim: int) -> int:

@@ -172,20 +172,53 @@ def renormalise(v, temperature):
     Two passes: the sums of v and v^2, then shift, scale and the maximum.
     """
     t_old, best, _ = renormalise_classify(v, temperature, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
-                                          np.zeros(0), np.zeros(0, np.int64), 0.0)
+                                          np.zeros(0), np.zeros(0, np.int64), 0.0, np.zeros(0))
     return t_old, best
 
 
+@njit(fastmath={"reassoc", "nsz", "contract", "arcp"})
+def _power_sums(q, scale, out):
+    """out[m] = sum_k (scale q_k)^m, m = 1..10 (written for SIMD: reassociated sums)."""
+    p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
+    for k in range(q.shape[0]):
+        c1 = q[k] * scale
+        c2 = c1 * c1
+        c3 = c2 * c1
+        c4 = c2 * c2
+        c5 = c4 * c1
+        p1 += c1
+        p2 += c2
+        p3 += c3
+        p4 += c4
+        p5 += c5
+        p6 += c3 * c3
+        p7 += c4 * c3
+        p8 += c4 * c4
+        p9 += c5 * c4
+        p10 += c5 * c5
+    out[1] = p1
+    out[2] = p2
+    out[3] = p3
+    out[4] = p4
+    out[5] = p5
+    out[6] = p6
+    out[7] = p7
+    out[8] = p8
+    out[9] = p9
+    out[10] = p10
+
+
 @njit
-def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hist, inv_dc):
+def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hist, inv_dc, scratch):
     r"""Renormalise and, in the same pass, classify and sample.
 
     Removes the total momentum and rescales to T = sum v^2/(dN) = ``temperature``
     (two passes over the particles).  In the second pass, with non-empty
     ``flags`` it also does :func:`classify` (threshold ``v2_threshold``), and
     with non-empty ``moments`` (length 11) it writes <c^{2k}>, k = 0..10,
-    c^2 = v^2/(2T) of the renormalised state (eq:ckT) and adds the speeds to
-    ``hist`` as :func:`sample_moments` does.  Returns (T before rescaling,
+    c^2 = v^2/(2T) of the renormalised state (eq:ckT), T measured on it, and
+    adds the speeds to ``hist`` as :func:`sample_moments` does; ``scratch``
+    (length N) then holds the |v_k|^2.  Returns (T before rescaling,
     max |v|^2 after, number flagged).
     """
     n, d = v.shape
@@ -202,7 +235,6 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
     best0 = 0.0
     best1 = 0.0
     nf = 0
-    p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
     for k in range(n):
         x = (v[k, 0] - mx) * scale
         y = (v[k, 1] - my) * scale
@@ -223,38 +255,21 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
             flist[nf] = k
             nf += f
         if do_moments:
-            c1 = q * inv2t
-            c2 = c1 * c1
-            c3 = c2 * c1
-            c4 = c2 * c2
-            c5 = c4 * c1
-            p1 += c1
-            p2 += c2
-            p3 += c3
-            p4 += c4
-            p5 += c5
-            p6 += c3 * c3
-            p7 += c4 * c3
-            p8 += c4 * c4
-            p9 += c5 * c4
-            p10 += c5 * c5
+            scratch[k] = q
             if nb >= 0:
-                b = int(math.sqrt(c1) * inv_dc)
+                b = int(math.sqrt(q * inv2t) * inv_dc)
                 if b > nb:
                     b = nb
                 hist[b] += 1
     if do_moments:
+        _power_sums(scratch[:n], 1.0, moments)
+        # c^2 = v^2 / (2T) with T = sum v^2 / (d N) of this state: <c^2> = d/2 exactly
+        inv2t = d * n / (2.0 * moments[1])
+        f = 1.0 / n
+        for m in range(1, 11):
+            f *= inv2t
+            moments[m] *= f
         moments[0] = 1.0
-        moments[1] = p1 / n
-        moments[2] = p2 / n
-        moments[3] = p3 / n
-        moments[4] = p4 / n
-        moments[5] = p5 / n
-        moments[6] = p6 / n
-        moments[7] = p7 / n
-        moments[8] = p8 / n
-        moments[9] = p9 / n
-        moments[10] = p10 / n
     return t_old, max(best0, best1), nf
 
 
