@@ -49,10 +49,10 @@ class PaperScale:
 SCALES = {
     # sigma(a2) ~ 1.9e-4 at the worst eps (var x 2 tau_int ~ 4.4 measured at eps = 0.1, N = 1e4);
     # 16 replicas keep the replica-spread error estimate within ~40% of that at 4 sigma.
-    "quick": PaperScale("quick", particles=10_000, collisions_per_particle=750, replicas=16),
-    # N x cpp x R = 1.9e10 snapshot-velocities: 1.6e9 x 2 tau_int (tau_int(a2) <= 2.6 cpp, at
-    # eps = 1) with a margin of 1.5 for the scatter of a 32-replica error estimate.
-    "full": PaperScale("full", particles=100_000, collisions_per_particle=6000, replicas=32),
+    "quick": PaperScale("quick", particles=10_000, collisions_per_particle=1000, replicas=16),
+    # N x cpp x R = 9.6e9 snapshot-velocities >= 1.6e9 x 2 tau_int with tau_int(a2) <= 2.6 cpp
+    # (its largest measured value, at eps = 1); checked after the run in paper_power.csv.
+    "full": PaperScale("full", particles=100_000, collisions_per_particle=3000, replicas=32),
 }
 
 
@@ -105,7 +105,10 @@ def paper_power(rows: list[dict], histograms: dict, dim: int, kmax: int = 6) -> 
     IF_k built from the measured moments (eq:ckak of the measured a_0..a_10) and its variance
     evaluated over the pooled speed histogram (bin by bin at the bin's mean c^2, which avoids
     the cancellation of high moments).  A ratio <= 1 means at least the paper's statistical
-    power.  Returns one dict per eps: eps, paper_err_a{k}, ratio_a{k}, ``at_least_paper``.
+    power.  Two ratios per coefficient: ``ratio_batch_a{k}`` uses the batch-means error (the
+    measured variance and autocorrelation of every run, R x batches degrees of freedom) and
+    decides ``at_least_paper``; ``ratio_a{k}`` uses the replica-spread error (R - 1 degrees of
+    freedom, so it scatters by ~1/sqrt(2(R-1)) about the first).
     """
     from sonine.theory.polynomials import moments_from_coefficients
 
@@ -128,10 +131,10 @@ def paper_power(rows: list[dict], histograms: dict, dim: int, kmax: int = 6) -> 
             values = np.polynomial.polynomial.polyval(u, influence_polynomial(k, m, dim))
             var = float(prob @ values**2 - (prob @ values) ** 2)
             paper = np.sqrt(var / (PAPER_PARTICLES * PAPER_SNAPSHOTS))
-            ratio = float(row[f"a{k}_err"]) / paper
             entry[f"paper_err_a{k}"] = float(paper)
-            entry[f"ratio_a{k}"] = ratio
-            ratios.append(ratio)
+            entry[f"ratio_a{k}"] = float(row[f"a{k}_err"]) / paper
+            entry[f"ratio_batch_a{k}"] = float(row[f"a{k}_err_batch"]) / paper
+            ratios.append(entry[f"ratio_batch_a{k}"])
         entry["at_least_paper"] = bool(np.all(np.array(ratios) <= 1.0))
         out.append(entry)
     return out
@@ -168,7 +171,10 @@ def run_paper(scale: str, out_dir, workers=None, scheduler=None, quiet=False) ->
         "numbers": key_numbers(report),
         "paper_power": {
             "file": str(out / "paper_power.csv"),
-            "max_ratio": max((max(v for k, v in p.items() if k.startswith("ratio_")) for p in power), default=None),
+            "max_ratio_batch": max((max(v for k, v in p.items() if k.startswith("ratio_batch_")) for p in power),
+                                   default=None),
+            "max_ratio_replicas": max((max(v for k, v in p.items() if k.startswith("ratio_a")) for p in power),
+                                      default=None),
             "eps_at_least_paper": sum(p["at_least_paper"] for p in power),
             "eps_total": len(power),
         },

@@ -69,17 +69,20 @@ def test_histogram_route_agrees_with_the_moment_route():
     u = c * c / np.mean(c * c) * (d / 2)
     m = np.array([np.mean(u**j) for j in range(11)])  # this sample's own moments: only binning differs
     a = coefficients_from_moments(m, d)
-    row = {"eps": 1.0, **{f"a{k}": a[k] for k in range(2, 11)}, **{f"a{k}_err": 1e-5 for k in range(2, 7)}}
+    row = {"eps": 1.0, **{f"a{k}": a[k] for k in range(2, 11)},
+           **{f"a{k}_err": 1e-5 for k in range(2, 7)}, **{f"a{k}_err_batch": 2e-5 for k in range(2, 7)}}
     power = paper_power([row], {1.0: (edges, counts)}, d)[0]
     exact = paper_equivalent_errors(m, d)
     for k in range(2, 6):
         assert power[f"paper_err_a{k}"] == pytest.approx(exact[k - 2], rel=0.01)
     assert power["ratio_a2"] == pytest.approx(1e-5 / power["paper_err_a2"])
+    assert power["ratio_batch_a2"] == pytest.approx(2e-5 / power["paper_err_a2"])
+    assert power["at_least_paper"] == all(power[f"ratio_batch_a{k}"] <= 1 for k in range(2, 7))
 
 
 def test_scales_cover_the_paper_grid():
     for scale in SCALES.values():
         assert scale.eps == "0.1:1.0:0.01" and scale.dim == 3 and scale.replicas >= 2
     full = SCALES["full"]
-    # at least the paper's 1.6e9 velocities per eps, before any autocorrelation allowance
-    assert full.particles * full.collisions_per_particle * full.replicas >= 1.6e9
+    # the paper's 1.6e9 independent velocities per eps, allowing 2 tau_int = 5.2 cpp per snapshot
+    assert full.particles * full.collisions_per_particle * full.replicas >= 1.6e9 * 5.2
