@@ -15,7 +15,10 @@ r"""The DSMC engine: state set-up, warm-up, sampling loop -> :class:`SimulationR
 
 Time is counted in collisions per particle: cpp = 2 (accepted collisions) / N.
 Because the collision rule has no velocity scale, rescaling at
-renormalisation does not change the scaled dynamics.
+renormalisation does not change the scaled dynamics.  Sampling at fixed
+collision counts (the jump chain) rather than at fixed scaled times changes the
+stationary averages by O(1/N) only, the order of the finite-N effects of DSMC
+itself.
 
 Warm-up.  From the Maxwellian start a2 relaxes with an e-folding time of
 1.2-2 cpp at every eps; a2..a6, averaged over 16 replicas of N = 1e5, show no
@@ -25,10 +28,7 @@ eps = 0.01, 0.05, 0.2, 0.5, 0.9 (d = 3) and 0.01, 0.2, 0.5, 0.9 (d = 2)
 (a6 at eps <= 0.05, e-folding ~ 4 cpp) gives a bias below 1e-3 of a6 and
 below 1e-5 of a2 after 25 cpp.  The default, :data:`DEFAULT_WARMUP_CPP` =
 100 cpp, is four times that: safe for every eps in (0, 1] at a cost of 5 % of
-a 2000-cpp run.  Sampling at fixed
-collision counts (the jump chain) rather than at fixed scaled times changes the
-stationary averages by O(1/N) only, the order of the finite-N effects of DSMC
-itself.
+a 2000-cpp run.
 """
 
 from __future__ import annotations
@@ -135,14 +135,18 @@ class _State:
 
 
 def max_particles(dim: int) -> int:
-    """Largest particle count whose state fits in the available memory (with a 3x margin)."""
+    """Largest particle count whose state fits in the available memory, with a factor 2 margin.
+
+    A run holds 16 d + 17 bytes per particle (velocities, their initial draw,
+    the fast backend's class flags and list, a scratch array).
+    """
     try:
         with open("/proc/meminfo") as fh:
             info = {line.split(":")[0]: line.split()[1] for line in fh}
         available = int(info.get("MemAvailable", info["MemTotal"])) * 1024
     except (OSError, KeyError, ValueError, IndexError):
         available = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    return max(2, min(available // (3 * 8 * dim + 16), 2**32 - 1))
+    return max(2, min(available // (2 * (16 * dim + 17)), 2**32 - 1))
 
 
 def _seed_sequence(seed):
