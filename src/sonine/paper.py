@@ -141,16 +141,20 @@ def paper_power(rows: list[dict], histograms: dict, dim: int, kmax: int = 6) -> 
 
 
 def run_paper(scale: str, out_dir, workers=None, scheduler=None, quiet=False) -> dict:
-    """Run the sweep of ``scale`` into ``out_dir/sweep.sqlite`` (resuming it) and write the report there.
+    """Run the sweep of ``scale`` into ``out_dir/sweep-SCALE.sqlite`` (resuming it) and write the report there.
 
     Returns {"scale", "params", "sweep" (the run_sweep summary), "report" (written paths),
     "numbers" (the report's headline numbers)}.
     """
     from sonine.report import key_numbers, write_report
     from sonine.sweep import run_sweep
+    from sonine.sweep.runner import check_scheduler
 
     if scale not in SCALES:
         raise ParameterError(f"scale must be one of {', '.join(SCALES)}, got {scale!r}")
+    if workers is not None and scheduler is not None:
+        raise ParameterError("give at most one of workers and scheduler")
+    check_scheduler(scheduler)  # before anything is written
     cfg = SCALES[scale]
     out = Path(out_dir)
     if out.exists() and not out.is_dir():

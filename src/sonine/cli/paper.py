@@ -27,7 +27,11 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
     rerunning the command runs only what is missing.
     """
     from sonine.paper import SCALES, run_paper
+    from sonine.sweep.runner import check_scheduler
 
+    if workers is not None and scheduler is not None:
+        raise click.UsageError("--workers and --scheduler exclude each other")
+    check_scheduler(scheduler)  # bad input: one line, before the header and before anything is written
     cfg = SCALES[scale]
     if not (quiet or as_json):
         click.echo(
@@ -35,8 +39,6 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
             f"{cfg.collisions_per_particle:g} cpp x {cfg.replicas} replicas per eps, seed {cfg.seed}",
             err=True,
         )
-    if workers is not None and scheduler is not None:
-        raise click.UsageError("--workers and --scheduler exclude each other")
     result = run_paper(scale, out, workers=workers, scheduler=scheduler, quiet=quiet or as_json)
     if as_json:
         print_json(result)

@@ -35,13 +35,20 @@ from sonine._version import __version__
 from sonine.sweep.store import Store, StoreError, open_store
 from sonine.sweep.tasks import SweepParams, Task, eps_from_key, make_tasks, normalize_eps
 
-__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers"]
+__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler"]
 
 #: Result fields that differ between identical runs; kept out of the stored ``result`` text.
 _TIMING_KEYS = {"wall_seconds", "compile_seconds", "collisions_per_second", "version"}
 #: Result fields not stored: per-batch histograms (the replicas' spread gives the histogram errors).
 _DROPPED_KEYS = {"histogram_batch_counts"}
 _SCHEDULER_RE = re.compile(r"^(tcp|tls|ucx|ws|wss)://[^\s/:]+:\d{1,5}$")
+
+
+def check_scheduler(scheduler) -> str | None:
+    """A Dask scheduler address like tcp://HOST:PORT (None passes); ParameterError otherwise."""
+    if scheduler is not None and not _SCHEDULER_RE.match(str(scheduler)):
+        raise ParameterError(f"scheduler must be an address like tcp://HOST:PORT, got {scheduler!r}")
+    return scheduler
 
 
 class SweepTaskError(SonineError):
@@ -344,8 +351,7 @@ def run_sweep(
         raise ParameterError(f"give at most one of workers, executor and scheduler, got {' and '.join(chosen)}")
     if workers is not None:
         workers = _check_count(workers, "workers")
-    if scheduler is not None and not _SCHEDULER_RE.match(str(scheduler)):
-        raise ParameterError(f"scheduler must be an address like tcp://HOST:PORT, got {scheduler!r}")
+    check_scheduler(scheduler)
     if executor is not None and not isinstance(executor, Executor):
         raise ParameterError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
     if not isinstance(store, Store):

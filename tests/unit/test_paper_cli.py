@@ -1,0 +1,40 @@
+"""Bad input to `sonine paper`: one line on stderr, exit 2, nothing written (issue 3)."""
+
+import pytest
+
+from sonine.cli import main
+
+BAD_PAPER = [
+    (["--scale", "huge"], "--scale"),
+    (["--workers", "0"], "--workers"),
+    (["--scheduler", "localhost"], "scheduler"),
+    (["--scheduler", "tcp://127.0.0.1:8786", "--workers", "2"], "--workers and --scheduler"),
+]
+
+
+@pytest.mark.parametrize("args, word", BAD_PAPER)
+def test_bad_paper_input_is_one_line_exit_2_nothing_written(tmp_path, capsys, args, word):
+    out_dir = tmp_path / "out"
+    assert main(["paper", "--out", str(out_dir), *args]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1 and err.startswith("sonine: error: "), err
+    assert word in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_paper_out_that_is_a_file(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("keep")
+    assert main(["paper", "--out", str(target), "--quiet"]) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.strip().splitlines()) == 1 and "--out" in err
+    assert target.read_text() == "keep"
+
+
+def test_run_paper_checks_the_scheduler_before_writing(tmp_path):
+    from sonine._validate import ParameterError
+    from sonine.paper import run_paper
+
+    with pytest.raises(ParameterError, match="scheduler"):
+        run_paper("quick", tmp_path / "out", scheduler="localhost")
+    assert list(tmp_path.iterdir()) == []
