@@ -10,13 +10,14 @@ The rules, all automatic and applied to the pooled speed histogram
 1. **End of the data** c_hi: scanning outwards from c = 1, the lower edge of
    the first bin with fewer than ``min_counts`` (25) pooled counts; the last
    edge if there is none.
-2. **Crossover speed** c* (:func:`crossover_speed`): the lower edge of the first
-   of ``consecutive`` (3) adjacent bins, all at c >= ``c_start`` (1) and below
-   c_hi, in which the measured f~/phi and the truncated Sonine form
-   1 + sum_{p=2}^{K} a_p S_p(c^2) with the measured a_2..a_K (K = 6) part ways:
-   they differ by more than ``k_sigma`` (3) combined standard errors (data
-   and the propagated errors of the a_p) *and* by more than ``rel_tol`` (10%)
-   of the Sonine value (a Sonine form <= 0 counts as parted).  The relative
+2. **Crossover speed** c* (:func:`crossover_speed`): the lower edge of the
+   outermost run of adjacent bins, all at c >= ``c_start`` (1) and reaching
+   c_hi, in which the measured f~/phi exceeds the truncated Sonine form
+   1 + sum_{p=2}^{K} a_p S_p(c^2) with the measured a_2..a_K
+   (K = ``sonine_order``, 3) by more than ``rel_tol`` (10%) of the Sonine value
+   (a Sonine form <= 0 counts as exceeded), provided at least ``consecutive``
+   (3) bins of that run exceed it by more than ``k_sigma`` (3) combined
+   standard errors (data and the propagated errors of the a_p).  The relative
    condition keeps the tiny but significant bulk residuals of a truncated
    series from being mistaken for the tail.  If no such run exists, c* > c_hi
    (only a lower bound is reported) and no tail is resolved.
