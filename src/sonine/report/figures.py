@@ -387,22 +387,6 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict, orders=HIERARCHY_ORDERS, a
     return grid
 
 
-def _deviation(sol, eps, y, err, p):
-    """|a_p^(k0)(eps) - y| / err at the DSMC eps (NaN where the branch does not exist)."""
-    out = np.full(eps.shape, np.nan)
-    values = np.where(sol.valid, sol.coefficient(p), np.nan)
-    for i, e in enumerate(eps):
-        if e >= 1.0 - 1e-12:
-            theory = 0.0
-        else:
-            j = np.flatnonzero(np.abs(sol.eps - e) <= 5e-4)
-            if j.size == 0:
-                continue
-            theory = values[j[0]]
-        if np.isfinite(theory) and np.isfinite(y[i]) and err[i] > 0:
-            out[i] = abs(theory - y[i]) / err[i]
-    return out
-
 
 #: name -> short description (the order of the report).
 FIGURES = {
