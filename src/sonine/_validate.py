@@ -85,6 +85,10 @@ def check_positive(value, name: str, allow_zero: bool = False) -> float:
     return x
 
 
+#: The most values one ``start:stop:step`` range may hold (a grid of step 1e-6 on (0, 1] has 1e6).
+MAX_GRID = 1_000_001
+
+
 def _decimal(name: str, text: str) -> Decimal:
     try:
         d = Decimal(text.strip())
@@ -120,6 +124,10 @@ def parse_eps(text: str, name: str = "eps") -> np.ndarray:
                     f"{name} range start:stop:step needs step > 0 and stop >= start, got {part!r}"
                 )
             count = int((stop - start) / step)
+            if count + 1 > MAX_GRID:
+                raise ParameterError(
+                    f"{name} range {part!r} has {count + 1} values; at most {MAX_GRID} values are allowed"
+                )
             grid = [start + i * step for i in range(count + 1)]
             if stop - grid[-1] != 0:
                 raise ParameterError(

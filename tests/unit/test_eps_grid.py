@@ -47,3 +47,10 @@ def test_checks():
     with pytest.raises(ParameterError, match="memory"):
         check_particles(10**12, maximum=10**9)
     assert np.all(parse_eps("0.2:0.4:0.1") == np.array([0.2, 0.3, 0.4]))
+
+
+def test_a_range_too_long_is_refused_before_it_is_built():
+    # 1e12 values would exhaust memory (a MemoryError traceback); one line naming the limit instead
+    with pytest.raises(ParameterError, match="at most 1000001 values"):
+        parse_eps("1e-12:1:1e-12")
+    assert len(parse_eps("0.000001:1:0.000001")) == 1_000_000  # the finest grid a sweep can name
