@@ -57,21 +57,28 @@ def numpy_dsmc(v: np.ndarray, eps: float, collisions: int, rng: np.random.Genera
 
 
 def time_numpy_baseline(dim: int, particles: int, eps: float, seconds: float = 1.0, seed: int = 0) -> dict:
-    """Accepted collisions per second of :func:`numpy_dsmc` over about ``seconds`` of work."""
+    """Accepted collisions per second of :func:`numpy_dsmc` over about ``seconds`` of work.
+
+    Rates per wall-clock second and per CPU second of this process.
+    """
     rng = np.random.default_rng(seed)
     v = rng.standard_normal((particles, dim))
     numpy_dsmc(v, eps, particles, rng)  # warm-up: about 2 cpp
     accepted = proposed = 0
     t0 = time.perf_counter()
+    c0 = time.process_time()
     chunk = max(particles // 2, 1)
     while time.perf_counter() - t0 < seconds:
         a, p = numpy_dsmc(v, eps, chunk, rng)
         accepted += a
         proposed += p
     wall = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     return {
         "collisions_per_second": accepted / wall,
+        "collisions_per_cpu_second": accepted / cpu,
         "acceptance_fraction": accepted / proposed,
         "accepted_collisions": accepted,
         "wall_seconds": wall,
+        "cpu_seconds": cpu,
     }

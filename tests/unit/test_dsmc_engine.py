@@ -22,7 +22,7 @@ SUMMARY_KEYS = [
     "accepted_collisions", "rejected_pairs", "majorant_exceedances", "wall_seconds",
     "collisions_per_second", "version",
 ]
-TIMINGS = ("wall_seconds", "compile_seconds", "collisions_per_second")
+TIMINGS = ("wall_seconds", "compile_seconds", "collisions_per_second", "cpu_seconds")
 
 
 def _small(**kw):

@@ -1,13 +1,15 @@
 """Speed benchmark of the DSMC engine (issue 5): accepted collisions per second on one core.
 
-For each (d, N, eps) it times, in the same process and one after the other,
+For each (d, N, eps) it times, in the same process and interleaved,
 
 * the ``fast`` backend and the ``reference`` backend through :func:`simulate`
   (warm-up, sampling and histogram included: the rate of a real run), and
 * the plain vectorised-numpy DSMC of ``benchmarks/numpy_baseline.py`` (a biased
   disjoint-pair scheme, a speed baseline only),
 
-each the best of ``repeats`` timings, and prints the ratios.  The JIT compile
+each the best of ``repeats`` timings, and prints the ratios.  Rates are per
+CPU second of this process (robust against other processes on a shared
+machine), the wall-clock rates are kept as ``*_wall``.  The JIT compile
 time is measured separately in fresh interpreters: once with an empty Numba
 cache (compile) and once with the cache just written (load).
 """
@@ -45,19 +47,22 @@ def _load_numpy_baseline():
     return module
 
 
-def _time_engine(backend: str, dim: int, particles: int, eps: float, seconds: float, repeats: int) -> dict:
+def _time_engine(backend: str, dim: int, particles: int, eps: float, seconds: float, seed: int) -> dict:
     from sonine.dsmc import simulate
 
     cpp = max(2.0, 2.0 * _GUESS[backend] * seconds / particles)
-    best = None
-    for rep in range(repeats):
-        r = simulate(eps, dim, particles, cpp, seed=rep + 1, warmup_cpp=1.0, backend=backend, histogram=True)
-        if best is None or r.collisions_per_second > best.collisions_per_second:
-            best = r
-    return {"collisions_per_second": best.collisions_per_second,
-            "acceptance_fraction": best.acceptance_fraction,
-            "wall_seconds": best.wall_seconds,
-            "majorant_exceedances": best.majorant_exceedances}
+    r = simulate(eps, dim, particles, cpp, seed=seed, warmup_cpp=1.0, backend=backend, histogram=True)
+    return {"collisions_per_second": r.collisions_per_second,
+            "collisions_per_cpu_second": r.accepted_collisions / r.cpu_seconds,
+            "acceptance_fraction": r.acceptance_fraction,
+            "majorant_exceedances": r.majorant_exceedances}
+
+
+def _best(runs: list[dict]) -> dict:
+    """The run with the highest CPU-time rate, and the best wall-clock rate."""
+    best = dict(max(runs, key=lambda x: x["collisions_per_cpu_second"]))
+    best["collisions_per_second"] = max(x["collisions_per_second"] for x in runs)
+    return best
 
 
 def compile_times() -> dict:
@@ -86,26 +91,26 @@ def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], secon
     for d in dims:
         for n in sizes:
             for e in eps:
+                runs = {"fast": [], "reference": [], "numpy": []}
+                # interleaved, so that the three see the same machine load
+                for rep in range(repeats):
+                    runs["fast"].append(_time_engine("fast", d, n, e, seconds, rep + 1))
+                    if reference:
+                        runs["reference"].append(_time_engine("reference", d, n, e, seconds, rep + 1))
+                    if baseline is not None:
+                        runs["numpy"].append(baseline.time_numpy_baseline(d, n, e, seconds, seed=rep))
                 row = {"dim": d, "particles": n, "eps": e}
-                fast = _time_engine("fast", d, n, e, seconds, repeats)
-                row["fast"] = fast["collisions_per_second"]
-                row["fast_acceptance"] = fast["acceptance_fraction"]
-                row["fast_exceedances"] = fast["majorant_exceedances"]
-                if reference:
-                    ref = _time_engine("reference", d, n, e, seconds, repeats)
-                    row["reference"] = ref["collisions_per_second"]
-                    row["reference_acceptance"] = ref["acceptance_fraction"]
-                    row["fast_over_reference"] = row["fast"] / row["reference"]
-                else:
-                    row["reference"] = row["reference_acceptance"] = row["fast_over_reference"] = None
-                if baseline is not None:
-                    best = max((baseline.time_numpy_baseline(d, n, e, seconds, seed=k)
-                                for k in range(repeats)), key=lambda x: x["collisions_per_second"])
-                    row["numpy"] = best["collisions_per_second"]
-                    row["numpy_acceptance"] = best["acceptance_fraction"]
-                    row["fast_over_numpy"] = row["fast"] / row["numpy"]
-                else:
-                    row["numpy"] = row["numpy_acceptance"] = row["fast_over_numpy"] = None
+                for name in ("fast", "reference", "numpy"):
+                    if runs[name]:
+                        best = _best(runs[name])
+                        row[name] = best["collisions_per_cpu_second"]
+                        row[f"{name}_wall"] = best["collisions_per_second"]
+                        row[f"{name}_acceptance"] = best["acceptance_fraction"]
+                    else:
+                        row[name] = row[f"{name}_wall"] = row[f"{name}_acceptance"] = None
+                row["fast_exceedances"] = max(x["majorant_exceedances"] for x in runs["fast"])
+                row["fast_over_reference"] = row["fast"] / row["reference"] if row["reference"] else None
+                row["fast_over_numpy"] = row["fast"] / row["numpy"] if row["numpy"] else None
                 rows.append(row)
                 if progress is not None:
                     progress(row)
@@ -115,9 +120,10 @@ def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], secon
         "machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
                     "python": sys.version.split()[0], "version": __version__,
                     "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
-        "notes": ("accepted collisions per second on one core, best of "
-                  f"{repeats}; fast/reference via sonine.simulate (sampling and histogram included); "
-                  "numpy = benchmarks/numpy_baseline.py, a biased disjoint-pair scheme, speed baseline only"),
+        "notes": (f"accepted collisions per CPU second of this process (one core), best of {repeats} "
+                  "interleaved runs (*_wall: per wall-clock second); fast/reference via sonine.simulate "
+                  "(renormalisation, sampling and histogram included); numpy = benchmarks/numpy_baseline.py, "
+                  "a biased disjoint-pair scheme, speed baseline only"),
     }
     if baseline is None and numpy_baseline:
         result["notes"] += "; numpy baseline not found (benchmarks/ is only in a source checkout)"
@@ -130,17 +136,18 @@ def _fmt(x, spec):
 
 def format_benchmark(result: dict) -> str:
     """A readable table of :func:`run_benchmark` output (rates in 1e6 accepted collisions/s)."""
-    lines = ["# sonine bench: accepted collisions per second (1e6/s) on one core; " + result["notes"],
+    lines = ["# sonine bench (rates in 1e6/s): " + result["notes"],
              f"# load average at the end: {', '.join(f'{x:.2f}' for x in result['machine']['load_average'])}"]
     head = f"{'d':>2} {'N':>9} {'eps':>5} {'fast':>8} {'ref':>8} {'numpy':>8} {'fast/ref':>9} " \
-           f"{'fast/np':>8} {'acc_fast':>9} {'acc_ref':>8}"
+           f"{'fast/np':>8} {'acc_fast':>9} {'acc_ref':>8} {'fast_wall':>10}"
     lines.append(head)
     for r in result["rows"]:
         lines.append(
             f"{r['dim']:>2} {r['particles']:>9} {r['eps']:>5.2f} {r['fast'] / 1e6:>8.2f} "
             f"{_fmt(r['reference'] and r['reference'] / 1e6, '>8.2f')} {_fmt(r['numpy'] and r['numpy'] / 1e6, '>8.3f')} "
             f"{_fmt(r['fast_over_reference'], '>9.2f')} {_fmt(r['fast_over_numpy'], '>8.1f')} "
-            f"{r['fast_acceptance']:>9.3f} {_fmt(r['reference_acceptance'], '>8.3f')}"
+            f"{r['fast_acceptance']:>9.3f} {_fmt(r['reference_acceptance'], '>8.3f')} "
+            f"{r['fast_wall'] / 1e6:>10.2f}"
         )
     if result.get("compile"):
         c = result["compile"]

@@ -215,7 +215,8 @@ class SimulationResult:
     edges[b] <= c < edges[b+1]; c >= edges[-1] goes to ``histogram_overflow``;
     ``histogram_batch_counts`` is the same per batch.
     ``accepted_collisions`` / ``rejected_pairs`` include the warm-up.
-    ``wall_seconds`` excludes the JIT compile / cache load (``compile_seconds``).
+    ``wall_seconds`` excludes the JIT compile / cache load (``compile_seconds``);
+    ``cpu_seconds`` is the process CPU time of the same stretch (one core).
     """
 
     restitution: float
@@ -244,6 +245,7 @@ class SimulationResult:
     wall_seconds: float
     compile_seconds: float
     collisions_per_second: float
+    cpu_seconds: float = math.nan
     version: str = __version__
     extra: dict = field(default_factory=dict)
 
@@ -316,7 +318,7 @@ class SimulationResult:
         for name in int_arrays:
             kwargs[name] = np.array(kwargs[name], dtype=np.int64)
         kwargs["seed_spawn_key"] = tuple(kwargs.get("seed_spawn_key", ()))
-        for name in ("wall_seconds", "compile_seconds", "collisions_per_second"):
+        for name in ("wall_seconds", "compile_seconds", "collisions_per_second", "cpu_seconds"):
             if kwargs.get(name) is None:
                 kwargs[name] = math.nan
         kwargs.setdefault("extra", {})
@@ -457,6 +459,7 @@ def simulate(
     hist = np.zeros((n_batches, nbins + 1 if histogram else 0), dtype=np.int64)
 
     t_start = time.perf_counter()
+    c_start = time.process_time()
     done = 0
     for steps, is_sample in ((warm_steps, False), (sample_steps, True)):
         chunk = max(1, _CHUNK_COLLISIONS // max(1, int(steps[0]) if steps.size else 1))
@@ -471,6 +474,7 @@ def simulate(
             if progress is not None:
                 progress(2.0 * done / n, total_cpp, int(counts[kernels.ACCEPTED]))
     wall = time.perf_counter() - t_start
+    cpu = time.process_time() - c_start
 
     mean_moments = moments.mean(axis=0)
     coeffs = coefficients_from_moments(mean_moments, d)
@@ -516,5 +520,6 @@ def simulate(
         wall_seconds=wall,
         compile_seconds=compile_seconds,
         collisions_per_second=accepted / wall if wall > 0 else math.nan,
+        cpu_seconds=cpu,
         extra={"moment_series": moments} if keep_series else {},
     )
