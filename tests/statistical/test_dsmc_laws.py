@@ -14,9 +14,9 @@ import pytest
 from scipy import stats
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "unit"))
-from test_dsmc_kernels import Gas  # noqa: E402
+from test_dsmc_kernels import Gas
 
-from sonine.dsmc import kernels  # noqa: E402
+from sonine.dsmc import kernels
 
 TRIALS = 8000
 EPS = 0.6

@@ -26,7 +26,8 @@ TIMINGS = ("wall_seconds", "compile_seconds", "collisions_per_second", "cpu_seco
 
 
 def _small(**kw):
-    args = dict(restitution=0.5, dim=3, particles=500, collisions_per_particle=40, seed=7, warmup_cpp=5)
+    args = {"restitution": 0.5, "dim": 3, "particles": 500, "collisions_per_particle": 40, "seed": 7,
+            "warmup_cpp": 5}
     args.update(kw)
     return simulate(**args)
 

@@ -12,7 +12,7 @@ M64 = (1 << 64) - 1
 def _xoshiro_python(state, n):
     """Pure-Python xoshiro256++ (Blackman & Vigna reference algorithm)."""
     s = [int(x) for x in state]
-    rotl = lambda x, k: ((x << k) | (x >> (64 - k))) & M64  # noqa: E731
+    rotl = lambda x, k: ((x << k) | (x >> (64 - k))) & M64
     out = []
     for _ in range(n):
         out.append((rotl((s[0] + s[3]) & M64, 23) + s[0]) & M64)
@@ -187,7 +187,7 @@ def test_renormalise_classify_samples_the_renormalised_state(dim):
     moments = np.zeros(11)
     hist = np.zeros(601, dtype=np.int64)
     scratch = np.zeros(n)
-    t_old, vmax2, nf = kernels.renormalise_classify(v, 1.0, 9.0, flags, flist, moments, hist, 50.0, scratch)
+    _, vmax2, nf = kernels.renormalise_classify(v, 1.0, 9.0, flags, flist, moments, hist, 50.0, scratch)
     np.testing.assert_allclose(v.mean(axis=0), 0.0, atol=1e-14)
     speed2 = np.sum(v * v, axis=1)
     np.testing.assert_allclose(speed2.sum() / v.size, 1.0, rtol=1e-14)

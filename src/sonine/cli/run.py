@@ -7,10 +7,15 @@ import sys
 
 import click
 
-from sonine._validate import ParameterError, check_particles, check_positive, check_restitution
+from sonine._validate import (
+    ParameterError,
+    check_particles,
+    check_positive,
+    check_restitution,
+)
 from sonine.cli._common import json_option, print_json, quiet_option
 
-__all__ = ["run", "bench", "format_run"]
+__all__ = ["bench", "format_run", "run"]
 
 # Runs expected to take less than this (s) show no progress bar (tqdm's ``delay``).
 _BAR_DELAY = 2.0
@@ -22,11 +27,11 @@ def format_run(result) -> str:
     lines = [
         f"# sonine run: DSMC of the homogeneous cooling state, {r.backend} backend",
         "# reduced speed c = v/sqrt(2T/m), T = sum v^2/(dN); time in collisions per particle (cpp);",
-        "# a_k from <c^2k> (eq:ckak), errors: batch means over "
-        f"{r.batches} blocks of {r.batch_length_cpp:g} cpp; tau_int in cpp",
+        (f"# a_k from <c^2k> (eq:ckak), errors: batch means over {r.batches} blocks of "
+         f"{r.batch_length_cpp:g} cpp; tau_int in cpp"),
         f"eps = {r.restitution:g}   d = {r.dim}   N = {r.particles}   seed = {r.seed}",
-        f"warm-up = {r.warmup_cpp:g} cpp   sampling = {r.collisions_per_particle:g} cpp   "
-        f"snapshots = {r.samples} (every {r.sample_interval_cpp:g} cpp)",
+        (f"warm-up = {r.warmup_cpp:g} cpp   sampling = {r.collisions_per_particle:g} cpp   "
+         f"snapshots = {r.samples} (every {r.sample_interval_cpp:g} cpp)"),
         "",
         f"{'k':>3}  {'a_k':>12}  {'error':>10}  {'tau_int':>8}  {'<c^2k>':>14}",
     ]
@@ -38,10 +43,10 @@ def format_run(result) -> str:
         )
     lines += [
         "",
-        f"accepted collisions = {r.accepted_collisions}   rejected pairs = {r.rejected_pairs}   "
-        f"acceptance = {r.acceptance_fraction:.3f}   majorant exceedances = {r.majorant_exceedances}",
-        f"wall = {r.wall_seconds:.2f} s   {r.collisions_per_second:.3e} collisions/s   "
-        f"(JIT compile/cache load {r.compile_seconds:.2f} s)   sonine {r.version}",
+        (f"accepted collisions = {r.accepted_collisions}   rejected pairs = {r.rejected_pairs}   "
+         f"acceptance = {r.acceptance_fraction:.3f}   majorant exceedances = {r.majorant_exceedances}"),
+        (f"wall = {r.wall_seconds:.2f} s   {r.collisions_per_second:.3e} collisions/s   "
+         f"(JIT compile/cache load {r.compile_seconds:.2f} s)   sonine {r.version}"),
     ]
     return "\n".join(lines)
 

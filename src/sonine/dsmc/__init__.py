@@ -14,4 +14,4 @@ from sonine.dsmc.engine import (
     simulate,
 )
 
-__all__ = ["simulate", "final_velocities", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]
+__all__ = ["BACKENDS", "DEFAULT_WARMUP_CPP", "KMAX", "SimulationResult", "final_velocities", "max_particles", "simulate"]

@@ -24,7 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["run_benchmark", "compile_times", "format_benchmark", "FULL", "QUICK"]
+__all__ = ["FULL", "QUICK", "compile_times", "format_benchmark", "run_benchmark"]
 
 #: The full grid of issue 5.
 FULL = {"dims": (2, 3), "sizes": (1_000, 10_000, 100_000, 1_000_000), "eps": (0.5, 0.9),

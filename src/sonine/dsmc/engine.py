@@ -41,7 +41,13 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from sonine._jit import njit
-from sonine._validate import ParameterError, check_dim, check_particles, check_positive, check_restitution
+from sonine._validate import (
+    ParameterError,
+    check_dim,
+    check_particles,
+    check_positive,
+    check_restitution,
+)
 from sonine._version import __version__
 from sonine.dsmc import kernels
 from sonine.dsmc.estimators import (
@@ -54,7 +60,7 @@ from sonine.dsmc.estimators import (
 from sonine.dsmc.rng import seed_words, xoshiro_state
 from sonine.theory.polynomials import coefficients_from_moments
 
-__all__ = ["simulate", "final_velocities", "SimulationResult", "DEFAULT_WARMUP_CPP", "KMAX", "BACKENDS", "max_particles"]
+__all__ = ["BACKENDS", "DEFAULT_WARMUP_CPP", "KMAX", "SimulationResult", "final_velocities", "max_particles", "simulate"]
 
 #: Highest moment order sampled: <c^{2k}> for k = 0..KMAX.
 KMAX = 10
@@ -302,7 +308,7 @@ class SimulationResult:
         return out
 
     @classmethod
-    def from_dict(cls, data: dict) -> "SimulationResult":
+    def from_dict(cls, data: dict) -> SimulationResult:
         """Rebuild a result from :meth:`to_dict` output."""
         kwargs = dict(data)
         float_arrays = ("moments", "coefficients", "coefficient_errors", "batch_moments", "tau_int",
@@ -368,7 +374,7 @@ def final_velocities(restitution: float = 1.0, dim: int = 3, particles: int = 10
     ss, _, _ = _seed_sequence(seed)
     _ensure_compiled()
     v, rng_state, aux = _initial_state(ss, n, d)
-    steps = _intervals(int(round(cpp * n / 2)), max(1, int(round(n / 2))))
+    steps = _intervals(round(cpp * n / 2), max(1, round(n / 2)))
     if steps.size:
         _State(v, rng_state, aux).advance(_BACKEND_CODE[backend], steps, eps)
     return v
@@ -426,9 +432,9 @@ def simulate(
         raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     ss, seed_repr, spawn_key = _seed_sequence(seed)
 
-    per_sample = max(1, int(round(interval * n / 2)))
+    per_sample = max(1, round(interval * n / 2))
     interval = 2.0 * per_sample / n
-    n_samples = int(math.floor(cpp / interval + 1e-9))
+    n_samples = math.floor(cpp / interval + 1e-9)
     if n_samples < 1:
         raise ParameterError(
             f"collisions_per_particle must be at least one sampling interval ({interval:g} cpp), got {cpp!r}"
@@ -451,7 +457,7 @@ def simulate(
     counts = state.counts
     code = _BACKEND_CODE[backend]
 
-    warm_steps = _intervals(int(round(warm * n / 2)), max(1, int(round(n / 2))))
+    warm_steps = _intervals(round(warm * n / 2), max(1, round(n / 2)))
     sample_steps = np.full(n_samples, per_sample, dtype=np.int64)
     warm_actual = 2.0 * float(warm_steps.sum()) / n
     total_cpp = warm_actual + n_samples * interval

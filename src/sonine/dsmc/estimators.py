@@ -27,9 +27,9 @@ __all__ = [
     "batch_layout",
     "batch_means",
     "coefficient_errors",
-    "integrated_autocorrelation_time",
     "histogram_density",
     "histogram_moments",
+    "integrated_autocorrelation_time",
     "speed_edges",
 ]
 
@@ -91,7 +91,7 @@ def integrated_autocorrelation_time(series: np.ndarray, window_factor: float = 5
 
 def speed_edges(c_max: float = 12.0, dc: float = 0.02) -> np.ndarray:
     """The default histogram edges of the reduced speed c: 0, dc, ..., c_max."""
-    nbins = int(round(c_max / dc))
+    nbins = round(c_max / dc)
     return np.arange(nbins + 1) * dc
 
 

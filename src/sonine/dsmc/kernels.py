@@ -89,15 +89,15 @@ from sonine._jit import njit
 from sonine.dsmc.rng import mul_index, next_u64, to_unit
 
 __all__ = [
-    "SAFETY",
     "KAPPA",
+    "SAFETY",
+    "apply_collision",
     "classify",
     "collide_fast",
     "collide_reference",
-    "renormalise",
     "max_speed2",
+    "renormalise",
     "sample_moments",
-    "apply_collision",
 ]
 
 #: Relative safety margin of the majorant against round-off in |g| <= |v_i| + |v_j|.
@@ -124,8 +124,7 @@ def max_speed2(v):
         s = 0.0
         for a in range(d):
             s += v[k, a] * v[k, a]
-        if s > best:
-            best = s
+        best = max(best, s)
     return best
 
 
@@ -258,8 +257,7 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
             scratch[k] = q
             if nb >= 0:
                 b = int(math.sqrt(q * inv2t) * inv_dc)
-                if b > nb:
-                    b = nb
+                b = min(b, nb)
                 hist[b] += 1
     if do_moments:
         _power_sums(scratch[:n], 1.0, moments)
@@ -724,8 +722,7 @@ def sample_moments(v, kmax, moments, hist, inv_dc):
         p10 += x10
         if nb >= 0:
             b = int(math.sqrt(x) * inv_dc)
-            if b > nb:
-                b = nb
+            b = min(b, nb)
             hist[b] += 1
     moments[0] = 1.0
     moments[1] = p1 / n

@@ -32,7 +32,7 @@ import numpy as np
 
 from sonine._jit import njit
 
-__all__ = ["seed_words", "xoshiro_state", "next_u64", "mul_index", "to_unit", "draw_u64"]
+__all__ = ["draw_u64", "mul_index", "next_u64", "seed_words", "to_unit", "xoshiro_state"]
 
 _MASK32 = np.uint64(0xFFFFFFFF)
 _S11 = np.uint64(11)
