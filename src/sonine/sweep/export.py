@@ -7,16 +7,18 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
+
 __all__ = ["write_csv"]
 
 
 def _csv_value(value) -> str:
     if value is None:
         return ""
-    if isinstance(value, bool):
+    if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ""
+    if isinstance(value, float):  # numpy floats too: write the plain repr
+        return repr(float(value)) if math.isfinite(value) else ""
     return str(value)
 
 
