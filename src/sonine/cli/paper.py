@@ -49,3 +49,8 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
     for name, paths in result["report"].items():
         for p in paths:
             click.echo(f"wrote {p}")
+    power = result["paper_power"]
+    largest = power["max_ratio_batch"]
+    click.echo(f"wrote {power['file']}: sigma(a_k)/sigma_paper (batch means) <= 1 at "
+               f"{power['eps_at_least_paper']}/{power['eps_total']} eps"
+               + (f", largest {largest:.2f}" if largest is not None else ""))

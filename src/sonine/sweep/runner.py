@@ -223,6 +223,8 @@ class _Progress:
             self.bar = tqdm(
                 total=total, initial=initial, unit="task", desc="sweep", file=sys.stderr,
                 dynamic_ncols=True, smoothing=0.05,
+                # a log file (CI, make, nohup) gets a line every 30 s, not one per task
+                mininterval=0.2 if sys.stderr.isatty() else 30.0,
             )
 
     def update(self, collisions: int) -> None:
