@@ -311,6 +311,10 @@ def _g(x, digits=3) -> str:
     return f"{x:.{digits}g}"
 
 
+#: Finite-N offset of a2 times N at eps = 0.3, d = 3, measured by tests/validate/test_finite_n_offset.py.
+FINITE_N_OFFSET_A2 = -1.44
+
+
 def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], params: dict | None = None) -> str:
     """The Markdown text of summary.md."""
     L = []
@@ -329,7 +333,11 @@ def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], par
             f"{lo if lo == hi else f'{lo}–{hi}'} replicas per ε. "
             f"Errors σ are standard errors from the spread between replicas; "
             f"median σ(a2) = {_g(float(np.nanmedian(column(rows, 'a2_err'))), 2)}. "
-            f"\"Agrees\" means |z| ≤ {K_SIGMA:g} with z = (DSMC − theory)/σ.\n")
+            f"\"Agrees\" means |z| ≤ {K_SIGMA:g} with z = (DSMC − theory)/σ. "
+            f"σ is statistical only: a DSMC of N particles also carries an O(1/N) offset, "
+            f"a2(N) − a2(∞) ≈ {FINITE_N_OFFSET_A2:g}/N at ε = 0.3 (`make validate`, "
+            f"tests/validate/test_finite_n_offset.py), here ≈ "
+            f"{_g(FINITE_N_OFFSET_A2 / float(rows[0].get('particles') or np.nan), 2)}.\n")
     # claim 2
     add("## Theory against DSMC (SPEC §5, claim 2)\n")
     agree = numbers.get("theory_agreement") or []
