@@ -75,6 +75,14 @@ Backends
      order.  This is the sequential process, reordered only where it cannot
      matter; it removes the branch mispredictions that dominate a plain loop.
 
+  4. Look-ahead prefetch (N >= PREFETCH_MIN, where the state outgrows the
+     core's caches).  Stream-1 proposals (i, j, u) are drawn LOOKAHEAD
+     proposals before they are screened, into a ring, and the rows v[i], v[j]
+     are prefetched when drawn.  The words are i.i.d. and nothing depends on
+     a proposal before it is screened, so drawing it earlier (interleaved
+     differently with the scattering draws) leaves the law unchanged; the
+     ring's unused proposals at the end of a call are discarded unexamined.
+
   One 64-bit word yields both indices and the acceptance variate
   (:mod:`sonine.dsmc.rng`).
 """
@@ -84,6 +92,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from sonine._jit import njit
 from sonine.dsmc.rng import mul_index, next_u64, to_unit
@@ -113,6 +125,54 @@ ACCEPTED = 0
 REJECTED = 1
 EXCEEDED = 2
 N_COUNTS = 3
+
+
+@intrinsic
+def _prefetch_row(typingctx, arr, idx):
+    """Software prefetch (llvm.prefetch, read, high locality) of row ``idx`` of a 2-D C array.
+
+    A hint only: it changes no value, just when the row's cache line is loaded.
+    """
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        shape = cgutils.unpack_tuple(builder, ary.shape)
+        strides = cgutils.unpack_tuple(builder, ary.strides)
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        last = builder.sub(shape[1], context.get_constant(types.intp, 1))
+        # first and last element: a row may straddle two cache lines
+        for col in (context.get_constant(types.intp, 0), last):
+            ptr = cgutils.get_item_pointer2(context, builder, data=ary.data, shape=shape, strides=strides,
+                                            layout=aryty.layout, inds=[args[1], col])
+            builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 0), ir.Constant(i32, 3),
+                              ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _mulhi(typingctx, a, b):
+    """floor(a b / 2^64) for uint64 a, b (one 64x64 -> 128-bit multiply)."""
+    sig = types.uint64(types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        i128 = ir.IntType(128)
+        p = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+        return builder.trunc(builder.lshr(p, ir.Constant(i128, 64)), ir.IntType(64))
+
+    return sig, codegen
+
+
+@njit(inline="always")
+def _mul_index(w, n):
+    """:func:`sonine.dsmc.rng.mul_index` (the same values) with a native 128-bit product."""
+    return _mulhi(w, n), w * n
 
 
 @njit
@@ -171,7 +231,7 @@ def renormalise(v, temperature):
     Two passes: the sums of v and v^2, then shift, scale and the maximum.
     """
     t_old, best, _ = renormalise_classify(v, temperature, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
-                                          np.zeros(0), np.zeros(0, np.int64), 0.0, np.zeros(0))
+                                          np.zeros(0), np.zeros(0, np.int64), 0.0, np.empty(v.shape[0]))
     return t_old, best
 
 
@@ -207,18 +267,59 @@ def _power_sums(q, scale, out):
     out[10] = p10
 
 
+#: Interleaved copies of the speed histogram (breaks the store-to-load chains of equal bins).
+_HCOPIES = 4
+#: Particles whose bins are computed per block of :func:`_histogram`.
+_HBLOCK = 256
+
+
+@njit
+def _histogram(q, inv2t, inv_dc, hist):
+    """hist[min(floor(sqrt(q_k inv2t) inv_dc), nbins)] += 1 for every k (len(hist) = nbins + 1).
+
+    The bins of a block are computed first (a vectorisable loop), then counted
+    into interleaved copies of the histogram.
+    """
+    nb1 = hist.shape[0]
+    nb = nb1 - 1
+    part = np.zeros(_HCOPIES * nb1, np.int64)
+    bins = np.empty(_HBLOCK, np.int32)
+    fnb = np.float64(nb)
+    n = q.shape[0]
+    for start in range(0, n, _HBLOCK):
+        m = min(_HBLOCK, n - start)
+        for k in range(m):
+            # floor(c / dc) (c >= 0), capped at nbins before the conversion
+            bins[k] = np.int32(min(math.sqrt(q[start + k] * inv2t) * inv_dc, fnb))
+        k = 0
+        while k + _HCOPIES <= m:  # _HCOPIES = 4 copies, unrolled
+            part[bins[k]] += 1
+            part[nb1 + bins[k + 1]] += 1
+            part[2 * nb1 + bins[k + 2]] += 1
+            part[3 * nb1 + bins[k + 3]] += 1
+            k += _HCOPIES
+        while k < m:
+            part[bins[k]] += 1
+            k += 1
+    for b in range(nb1):
+        t = 0
+        for c in range(_HCOPIES):
+            t += part[c * nb1 + b]
+        hist[b] += t
+
+
 @njit
 def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hist, inv_dc, scratch):
     r"""Renormalise and, in the same pass, classify and sample.
 
     Removes the total momentum and rescales to T = sum v^2/(dN) = ``temperature``
-    (two passes over the particles).  In the second pass, with non-empty
-    ``flags`` it also does :func:`classify` (threshold ``v2_threshold``), and
+    (two passes over the particles; the second writes the |v_k|^2 into
+    ``scratch``, length N).  Then, over ``scratch`` (in cache): with non-empty
+    ``flags`` it does :func:`classify` (threshold ``v2_threshold``), and
     with non-empty ``moments`` (length 11) it writes <c^{2k}>, k = 0..10,
     c^2 = v^2/(2T) of the renormalised state (eq:ckT), T measured on it, and
-    adds the speeds to ``hist`` as :func:`sample_moments` does; ``scratch``
-    (length N) then holds the |v_k|^2.  Returns (T before rescaling,
-    max |v|^2 after, number flagged).
+    adds the speeds to ``hist`` as :func:`sample_moments` does.  Returns
+    (T before rescaling, max |v|^2 after, number flagged).
     """
     n, d = v.shape
     sx, sy, sz, s2 = _sums(v)
@@ -231,34 +332,46 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
     do_moments = moments.shape[0] == 11
     nb = hist.shape[0] - 1
     inv2t = 0.5 / temperature
+    # pass 2a: shift, scale, |v_k|^2 into scratch and the maximum (no branches, no stores but v, scratch)
     best0 = 0.0
     best1 = 0.0
-    nf = 0
-    for k in range(n):
-        x = (v[k, 0] - mx) * scale
-        y = (v[k, 1] - my) * scale
-        v[k, 0] = x
-        v[k, 1] = y
-        q = x * x + y * y
-        if d == 3:
+    if d == 3:
+        for k in range(n):
+            x = (v[k, 0] - mx) * scale
+            y = (v[k, 1] - my) * scale
             z = (v[k, 2] - mz) * scale
+            v[k, 0] = x
+            v[k, 1] = y
             v[k, 2] = z
-            q += z * z
-        if k % 2:
-            best1 = max(best1, q)
-        else:
-            best0 = max(best0, q)
-        if do_flags:
-            f = q > v2_threshold
-            flags[k] = f
-            flist[nf] = k
-            nf += f
-        if do_moments:
+            q = x * x + y * y + z * z
             scratch[k] = q
-            if nb >= 0:
-                b = int(math.sqrt(q * inv2t) * inv_dc)
-                b = min(b, nb)
-                hist[b] += 1
+            if k % 2:
+                best1 = max(best1, q)
+            else:
+                best0 = max(best0, q)
+    else:
+        for k in range(n):
+            x = (v[k, 0] - mx) * scale
+            y = (v[k, 1] - my) * scale
+            v[k, 0] = x
+            v[k, 1] = y
+            q = x * x + y * y
+            scratch[k] = q
+            if k % 2:
+                best1 = max(best1, q)
+            else:
+                best0 = max(best0, q)
+    # pass 2b over the |v_k|^2 (in cache): classes and histogram
+    nf = 0
+    if do_flags:
+        for k in range(n):
+            flags[k] = scratch[k] > v2_threshold
+        for k in range(n):
+            if flags[k]:
+                flist[nf] = k
+                nf += 1
+    if do_moments and nb >= 0:
+        _histogram(scratch[:n], inv2t, inv_dc, hist)
     if do_moments:
         _power_sums(scratch[:n], 1.0, moments)
         # c^2 = v^2 / (2T) with T = sum v^2 / (d N) of this state: <c^2> = d/2 exactly
@@ -301,6 +414,11 @@ def apply_collision(v, i, j, e, eps):
 KAPPA = 3.5
 #: Largest number of stream-1 proposals screened per batch.
 BATCH = 64
+#: Stream-1 proposals drawn ahead of use (a power of 2), their velocity rows prefetched.
+LOOKAHEAD = 16
+_LMASK = LOOKAHEAD - 1
+#: Smallest N for which the rows are prefetched (below it the state stays in the L1/L2 cache).
+PREFETCH_MIN = 16384
 _TBITS = 14
 _TMASK = np.int64((1 << _TBITS) - 1)
 #: Size of the hashed conflict table of the batched screening.
@@ -420,6 +538,24 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
     log_q = _stream2_log_q(g1, gx_cap, fcap, n)
     w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
     countdown = _geometric(w, log_q)
+    # look-ahead ring of stream-1 proposals (i, j, u): drawn LOOKAHEAD proposals before they are
+    # screened, so that v[i], v[j] can be prefetched; until then nothing depends on them
+    prefetch = n >= PREFETCH_MIN
+    ri = np.empty(LOOKAHEAD, np.int64)
+    rj = np.empty(LOOKAHEAD, np.int64)
+    ru = np.empty(LOOKAHEAD, np.float64)
+    for k in range(LOOKAHEAD if prefetch else 0):
+        w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+        iu, r1 = _mul_index(w, nu)
+        ju, r2 = _mul_index(r1, nm1)
+        if ju >= iu:
+            ju += _ONE
+        ri[k] = np.int64(iu)
+        rj[k] = np.int64(ju)
+        ru[k] = to_unit(r2)
+        _prefetch_row(v, np.int64(iu))
+        _prefetch_row(v, np.int64(ju))
+    head = 0
     table[:] = 0
     bid = np.int32(0)
     bi = np.empty(BATCH, np.int64)
@@ -454,13 +590,25 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
                     break
                 countdown -= 1
                 w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-                iu, r1 = mul_index(w, nu)
-                ju, r2 = mul_index(r1, nm1)
+                iu, r1 = _mul_index(w, nu)
+                ju, r2 = _mul_index(r1, nm1)
                 if ju >= iu:
                     ju += _ONE
-                i = np.int64(iu)
-                j = np.int64(ju)
-                u = to_unit(r2)
+                if prefetch:
+                    # the oldest proposal of the look-ahead ring; the fresh one replaces it
+                    i = ri[head]
+                    j = rj[head]
+                    u = ru[head]
+                    ri[head] = np.int64(iu)
+                    rj[head] = np.int64(ju)
+                    ru[head] = to_unit(r2)
+                    _prefetch_row(v, np.int64(iu))
+                    _prefetch_row(v, np.int64(ju))
+                    head = (head + 1) & _LMASK
+                else:
+                    i = np.int64(iu)
+                    j = np.int64(ju)
+                    u = to_unit(r2)
             hi = i & _TMASK
             hj = j & _TMASK
             if table[hi] == bid or table[hj] == bid:
@@ -535,13 +683,13 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
         n2 += 1
         proposed += 1
         w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        a, r1 = mul_index(w, np.uint64(fcap))
+        a, r1 = _mul_index(w, np.uint64(fcap))
         w2, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
         countdown = _geometric(w2, log_q)
         if np.int64(a) >= nf:
             continue
         i = flist[np.int64(a)]
-        ju, r2 = mul_index(r1, nm1)
+        ju, r2 = _mul_index(r1, nm1)
         j = np.int64(ju)
         if j >= i:
             j += 1
