@@ -40,7 +40,6 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from sonine._jit import njit
 from sonine._validate import (
     ParameterError,
     check_dim,
@@ -80,39 +79,6 @@ _CHUNK_COLLISIONS = 2_000_000
 _TEMPERATURE = 1.0
 
 
-@njit
-def _run_intervals(backend, v, per_interval, eps, rng_state, aux, counts, flags, flist, table, istate,
-                   scratch, moments_out, hist_out, hist_row, sample):
-    """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample).
-
-    After renormalisation (T = 1) the fast backend's slow threshold is
-    V^2 = KAPPA^2 T and the classes are rebuilt in the same pass.
-    """
-    v2_slow = kernels.KAPPA * kernels.KAPPA * _TEMPERATURE
-    no_flags = np.zeros(0, np.uint8)
-    no_list = np.zeros(0, np.int64)
-    no_moments = np.zeros(0)
-    for k in range(per_interval.shape[0]):
-        if backend == 0:
-            aux[2] = v2_slow
-            kernels.collide_fast(v, per_interval[k], eps, rng_state, aux, counts, flags, flist, table, istate)
-            fl = flags
-            li = flist
-        else:
-            kernels.collide_reference(v, per_interval[k], eps, rng_state, aux, counts)
-            fl = no_flags
-            li = no_list
-        if sample:
-            _, vmax2, nf = kernels.renormalise_classify(v, _TEMPERATURE, v2_slow, fl, li, moments_out[k],
-                                                        hist_out[hist_row[k]], aux[1], scratch)
-        else:
-            _, vmax2, nf = kernels.renormalise_classify(v, _TEMPERATURE, v2_slow, fl, li, no_moments,
-                                                        hist_out[0], aux[1], scratch)
-        aux[0] = vmax2
-        if backend == 0:
-            istate[kernels.NF] = nf
-
-
 class _State:
     """The mutable state of one run: velocities, RNG words and the fast backend's classes."""
 
@@ -136,8 +102,9 @@ class _State:
             moments = np.zeros((1, 11))
             hist = np.zeros((1, 0), dtype=np.int64)
             rows = np.zeros(1, dtype=np.int64)
-        _run_intervals(backend, self.v, steps, eps, self.rng_state, self.aux, self.counts, self.flags,
-                       self.flist, self.table, self.istate, self.scratch, moments, hist, rows, sample)
+        kernels.run_intervals(backend, self.v, steps, eps, _TEMPERATURE, self.rng_state, self.aux, self.counts,
+                              self.flags, self.flist, self.table, self.istate, self.scratch, moments, hist,
+                              rows, sample)
 
 
 def max_particles(dim: int) -> int:

@@ -101,6 +101,7 @@ from sonine._jit import njit
 from sonine.dsmc.rng import mul_index, next_u64, to_unit
 
 __all__ = [
+    "run_intervals",
     "KAPPA",
     "SAFETY",
     "apply_collision",
@@ -883,3 +884,38 @@ def sample_moments(v, kmax, moments, hist, inv_dc):
     moments[8] = p8 / n
     moments[9] = p9 / n
     moments[10] = p10 / n
+
+
+@njit
+def run_intervals(backend, v, per_interval, eps, temperature, rng_state, aux, counts, flags, flist, table, istate,
+                  scratch, moments_out, hist_out, hist_row, sample):
+    """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample).
+
+    After renormalisation (T = 1) the fast backend's slow threshold is
+    V^2 = KAPPA^2 T and the classes are rebuilt in the same pass.  It lives in this
+    module on purpose: Numba's on-disk cache of a function is refreshed only when its own
+    file changes, so a driver kept elsewhere would go on running stale 
+    """
+    v2_slow = KAPPA * KAPPA * temperature
+    no_flags = np.zeros(0, np.uint8)
+    no_list = np.zeros(0, np.int64)
+    no_moments = np.zeros(0)
+    for k in range(per_interval.shape[0]):
+        if backend == 0:
+            aux[2] = v2_slow
+            collide_fast(v, per_interval[k], eps, rng_state, aux, counts, flags, flist, table, istate)
+            fl = flags
+            li = flist
+        else:
+            collide_reference(v, per_interval[k], eps, rng_state, aux, counts)
+            fl = no_flags
+            li = no_list
+        if sample:
+            _, vmax2, nf = renormalise_classify(v, temperature, v2_slow, fl, li, moments_out[k],
+                                                        hist_out[hist_row[k]], aux[1], scratch)
+        else:
+            _, vmax2, nf = renormalise_classify(v, temperature, v2_slow, fl, li, no_moments,
+                                                        hist_out[0], aux[1], scratch)
+        aux[0] = vmax2
+        if backend == 0:
+            istate[NF] = nf
