@@ -454,6 +454,16 @@ def _geometric(w, log_q):
 
 
 @njit(inline="always")
+def _flag_fast(flags, flist, nf, k, speed2, v2_slow):
+    """Append particle k to the fast list if it became fast (|v|^2 > V^2) and is not yet listed."""
+    if speed2 > v2_slow and flags[k] == 0:
+        flags[k] = 1
+        flist[nf] = k
+        return nf + 1
+    return nf
+
+
+@njit(inline="always")
 def _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3):
     """Collide i and j with e from its exact conditional law; returns (|v_i'|^2, |v_j'|^2, rng)."""
     if three:
@@ -567,7 +577,7 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
     proposed = 0
     exc = 0
     n2 = 0
-    appends = 0
+    nf_start = nf
     redraws = 0
     pending = False
     pi = np.int64(0)
@@ -648,16 +658,8 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
             a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
             acc += 1
             if a2 > v2_slow or b2 > v2_slow:
-                if a2 > v2_slow and flags[i] == 0:
-                    flags[i] = 1
-                    flist[nf] = i
-                    nf += 1
-                    appends += 1
-                if b2 > v2_slow and flags[j] == 0:
-                    flags[j] = 1
-                    flist[nf] = j
-                    nf += 1
-                    appends += 1
+                nf = _flag_fast(flags, flist, nf, i, a2, v2_slow)
+                nf = _flag_fast(flags, flist, nf, j, b2, v2_slow)
                 if a2 > vmax2 or b2 > vmax2:
                     vmax2 = max(a2, b2)
                 if nf > fcap or vmax2 > vcap * vcap:
@@ -710,16 +712,8 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
             exc += 1  # impossible: |g| <= 2 vmax <= 2 vcap
         a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
         acc += 1
-        if a2 > v2_slow and flags[i] == 0:
-            flags[i] = 1
-            flist[nf] = i
-            nf += 1
-            appends += 1
-        if b2 > v2_slow and flags[j] == 0:
-            flags[j] = 1
-            flist[nf] = j
-            nf += 1
-            appends += 1
+        nf = _flag_fast(flags, flist, nf, i, a2, v2_slow)
+        nf = _flag_fast(flags, flist, nf, j, b2, v2_slow)
         if a2 > vmax2 or b2 > vmax2:
             vmax2 = max(a2, b2)
         if nf > fcap or vmax2 > vcap * vcap:
@@ -738,7 +732,7 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
     aux[0] = vmax2
     istate[NF] = nf
     istate[STREAM2] += n2
-    istate[APPENDS] += appends
+    istate[APPENDS] += nf - nf_start  # the fast list only grows within a call
     istate[REDRAWS] += redraws
     counts[ACCEPTED] += acc
     counts[REJECTED] += proposed - acc
