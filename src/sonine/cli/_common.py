@@ -11,7 +11,7 @@ import numpy as np
 
 from sonine._validate import ParameterError, parse_eps
 
-__all__ = ["EpsGrid", "json_option", "quiet_option", "dim_option", "print_json", "to_jsonable"]
+__all__ = ["EpsGrid", "json_option", "quiet_option", "dim_option", "state_options", "print_json", "to_jsonable"]
 
 
 class EpsGrid(click.ParamType):
@@ -34,6 +34,18 @@ dim_option = click.option(
     "--dim", type=click.IntRange(2, 3), default=3, show_default=True,
     help="Spatial dimension: 2 (disks) or 3 (spheres).",
 )
+
+
+def state_options(func):
+    """``--state`` and ``--friction`` (checked by :func:`sonine.theory.states.as_state`: one-line errors)."""
+    func = click.option(
+        "--friction", type=float, default=None, metavar="G",
+        help="Reduced friction gamma* = gamma/nu0 >= 0 of the fokker-planck bath (that state only).",
+    )(func)
+    return click.option(
+        "--state", default="hcs", show_default=True, metavar="STATE",
+        help="Homogeneous state: hcs (cooling), white-noise (stochastic thermostat) or fokker-planck (bath).",
+    )(func)
 
 
 def to_jsonable(value):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from sonine.cli._common import EpsGrid, dim_option, json_option, print_json
+from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, state_options
 
 __all__ = ["theory", "format_table"]
 
@@ -34,10 +34,24 @@ def _cell(value, fmt: str) -> str:
     return fmt.format(value)
 
 
+_DRIVEN_HEADER = (
+    "# sonine theory, d = {dim}, state {state}: reduced speed c = v/sqrt(2T/m); the state's moment closure "
+    "(SPEC section 8) in every theory\n"
+    "# a2_lin: linear a2 (a3 = 0); a2_nonlin: non-linear a2; *_bp06: linear a2-a3 theory; *_bp06nl: with full "
+    "quadratic mu4, mu6; mu2: collisional cooling rate of the linear a2-a3 theory; tail_A: A of exp(-A c^1.5) "
+    "(white noise); tail_k: k of exp(-k c^2) (bath)"
+)
+
+
 def format_table(rows: list[dict], dim: int, order: int | None = None) -> str:
     """The aligned text table of :func:`sonine.theory.theory_table` rows (None prints as '-')."""
     columns = list(_COLUMNS)
     lines = [_HEADER.format(dim=dim)]
+    if rows and "state" in rows[0]:
+        label = rows[0]["state"] + (f" (friction {rows[0]['friction']:g})" if rows[0]["friction"] is not None else "")
+        lines = [_DRIVEN_HEADER.format(dim=dim, state=label)]
+        columns = [(k, "a2_lin" if k == "a2_vne" else t, f) for k, t, f in columns if k != "tail_b"]
+        columns += [("tail_A", "tail_A", "{:.4f}"), ("tail_bath_k", "tail_k", "{:.4f}")]
     if order is not None:
         columns += [(f"a{k}_order_{order}", f"a{k}_k{order}", "{:+.6f}") for k in range(2, order + 1)]
         broken = [r["eps"] for r in rows if r.get(f"a2_order_{order}") is None]
@@ -64,17 +78,22 @@ def format_table(rows: list[dict], dim: int, order: int | None = None) -> str:
     "--order", type=click.IntRange(2, 10), default=None,
     help="Also solve the non-linear Sonine hierarchy truncated at k0 = ORDER (2..10).",
 )
+@state_options
 @json_option
-def theory(eps, dim, order, as_json):
+def theory(eps, dim, order, state, friction, as_json):
     """Print the paper's theories for a2, a3, mu2 and the tail exponent b(eps).
 
     Reduced speed c = v/sqrt(2T/m).  The linear a2-a3 theory is Brilliantov &
     Poeschel (eq:a3lin), evaluated for any d from the exactly verified
-    collisional moments; --order K adds the order-K Sonine hierarchy.
+    collisional moments; --order K adds the order-K Sonine hierarchy.  --state
+    white-noise or fokker-planck --friction G: the same theories with that
+    driven state's closure (SPEC section 8), plus its tail constant.
     """
     from sonine.theory.predictions import theory_table
+    from sonine.theory.states import as_state
 
-    rows = theory_table(eps, dim, order=order)
+    st = as_state(state, friction)
+    rows = theory_table(eps, dim, order=order, state=st)
     if as_json:
         print_json(rows)
     else:

@@ -22,18 +22,24 @@ from sonine.theory.polynomials import (
     sonine_polynomial_coefficients,
 )
 from sonine.theory.predictions import (
+    STATE_KEYS,
     TABLE_KEYS,
     a2_a3_closed_form,
     a2_a3_linear,
     a2_a3_nonlinear,
+    a2_linear,
+    a2_linear_closed_form,
     a2_nonlinear,
     a2_van_noije_ernst,
     cooling_rate,
     nonlinear_a2_cubic,
+    tail_bath_coefficient,
+    tail_constant,
     tail_exponent,
     tail_exponent_bp06,
     theory_table,
 )
+from sonine.theory.states import STATES, DrivenState, as_state, closure, moment_closure, thermostat_moment
 
 __all__ = [
     "coefficients_from_moments",
@@ -62,4 +68,15 @@ __all__ = [
     "tail_exponent",
     "tail_exponent_bp06",
     "theory_table",
+    "STATE_KEYS",
+    "a2_linear",
+    "a2_linear_closed_form",
+    "tail_bath_coefficient",
+    "tail_constant",
+    "STATES",
+    "DrivenState",
+    "as_state",
+    "closure",
+    "moment_closure",
+    "thermostat_moment",
 ]

@@ -47,6 +47,7 @@ from scipy.special import binom, gammaln
 
 from sonine._validate import ParameterError, check_dim
 from sonine.theory.collision import KMAX, collision_matrices
+from sonine.theory.states import HCS, DrivenState, as_state, closure
 
 __all__ = [
     "HierarchySolution",
@@ -89,21 +90,62 @@ def _full(a: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _System:
-    """Collision matrices and moment rows of the order-k0 hierarchy at given eps."""
+    """Collision matrices, moment rows and the state's closure of the order-k0 hierarchy at given eps.
+
+    For a driven state (``closure_coefficients`` not None) the equations are
+    d m_p = (A + B m_2) <c^(p-2)> + (C + D m_2) <c^p> (:func:`sonine.theory.states.closure`);
+    for hcs the closure d m_p = p m_2 <c^p> is evaluated as it always was.
+    """
 
     dim: int
     order: int
     mats: np.ndarray  # eps.shape + (order+1, order+1, order+1): [.., m, k, l] = M_{2m}(k, l)
     rows: np.ndarray  # (order+1, order+1)
-    scale: np.ndarray  # (order+1,): p <c^p>_Maxwell, p = 2m
+    scale: np.ndarray  # (order+1,): p <c^p>_Maxwell, p = 2m (times 1 + g for a bath)
+    closure_coefficients: np.ndarray | None = None  # (4, order+1): A, B, C, D at p = 2m
 
     @classmethod
-    def build(cls, eps, dim: int, order: int) -> "_System":
+    def build(cls, eps, dim: int, order: int, state: DrivenState = HCS) -> "_System":
         mats = collision_matrices(2 * order, order, dim, eps)
+        return cls.from_matrices(mats, dim, order, state)
+
+    @classmethod
+    def from_matrices(cls, mats, dim: int, order: int, state: DrivenState = HCS) -> "_System":
         rows = moment_rows(order, dim)
         scale = 2 * np.arange(order + 1) * rows[:, 0]
         scale[0] = 1.0
-        return cls(dim, order, mats, rows, scale)
+        if state.is_hcs:
+            return cls(dim, order, mats, rows, scale)
+        coeffs = np.array(closure(state, 2.0 * np.arange(order + 1), dim))
+        # the bath's terms grow like g: keep R_p O(1 - eps^2) for every friction
+        scale = scale * (1.0 + abs(state.reduced_friction(dim)))
+        return cls(dim, order, mats, rows, scale, coeffs)
+
+    def truncated(self, mats, order: int) -> "_System":
+        """The same state's system of a lower order ``order`` with ``mats`` (already truncated)."""
+        k = order + 1
+        coeffs = None if self.closure_coefficients is None else self.closure_coefficients[:, :k]
+        return _System(self.dim, order, mats, self.rows[:k, :k], self.scale[:k], coeffs)
+
+    def _driven(self, mu, moments, Ma, jacobian: bool):
+        """Residual (and Jacobian) of a driven state's closure; shapes as in :meth:`evaluate`."""
+        a_, b_, c_, d_ = self.closure_coefficients
+        prev = np.zeros_like(moments)
+        prev[..., 1:] = moments[..., :-1]
+        mu2 = mu[..., 1:2]
+        first = a_ + b_ * mu2
+        second = c_ + d_ * mu2
+        r = ((self.dim * mu - first * prev - second * moments) / self.scale)[..., 2:]
+        if not jacobian:
+            return r
+        rows_prev = np.zeros_like(self.rows)
+        rows_prev[1:] = self.rows[:-1]
+        jac = 2 * self.dim * Ma - (
+            (b_ * prev + d_ * moments)[..., :, None] * 2 * Ma[..., 1:2, :]
+            + first[..., :, None] * rows_prev + second[..., :, None] * self.rows
+        )
+        jac = jac / self.scale[:, None]
+        return r, jac[..., 2:, 2:]
 
     def evaluate(self, a: np.ndarray, jacobian: bool = True):
         """(R, dR/da): R_p for p = 4..2k0, shape (..., k0 - 1), and the analytic Jacobian
@@ -116,6 +158,8 @@ class _System:
         Ma = (self.mats @ A[..., None, :, None])[..., 0]  # (.., m, k): (M_{2m} A)_k
         mu = np.sum(Ma * A[..., None, :], axis=-1)  # (.., m): mu_{2m} / K_d
         moments = A @ self.rows.T  # (.., m): <c^{2m}>
+        if self.closure_coefficients is not None:
+            return self._driven(mu, moments, Ma, jacobian)
         p = 2 * np.arange(self.order + 1)
         r = ((self.dim * mu - p * mu[..., 1:2] * moments) / self.scale)[..., 2:]
         if not jacobian:
@@ -140,22 +184,24 @@ class _System:
         return self.jacobian(zero), self.residual(zero)
 
 
-def hierarchy_residual(coefficients, eps, dim: int) -> np.ndarray:
+def hierarchy_residual(coefficients, eps, dim: int, state=None, friction=None) -> np.ndarray:
     r"""R_p = [d mu_p - p mu_2 <c^p>] / (p K_d <c^p>_Maxwell), p = 4..2k0  (eq:mu2mup).
 
     ``coefficients`` = (a_2, ..., a_k0), shape (..., k0 - 1), broadcast against ``eps``.
     Full quadratic mu_p (eq:mupviaDelta), no linearisation.  Zero for a solution.
+    A driven ``state`` (SPEC section 8) replaces p mu_2 <c^p> by its closure
+    (:func:`sonine.theory.states.closure`) and divides by 1 + gamma*/K_d as well.
     """
     a = np.asarray(coefficients, dtype=float)
     order = _check_order(a.shape[-1] + 1)
-    return _System.build(eps, check_dim(dim), order).residual(a)
+    return _System.build(eps, check_dim(dim), order, as_state(state, friction)).residual(a)
 
 
-def hierarchy_jacobian(coefficients, eps, dim: int) -> np.ndarray:
+def hierarchy_jacobian(coefficients, eps, dim: int, state=None, friction=None) -> np.ndarray:
     """Analytic Jacobian dR_p/da_j of :func:`hierarchy_residual`, shape (..., k0 - 1, k0 - 1)."""
     a = np.asarray(coefficients, dtype=float)
     order = _check_order(a.shape[-1] + 1)
-    return _System.build(eps, check_dim(dim), order).jacobian(a)
+    return _System.build(eps, check_dim(dim), order, as_state(state, friction)).jacobian(a)
 
 
 def newton(system: _System, a0: np.ndarray, tol: float = 1e-12, maxiter: int = 25):
@@ -166,7 +212,7 @@ def newton(system: _System, a0: np.ndarray, tol: float = 1e-12, maxiter: int = 2
     converged.
     """
     a = np.array(a0, dtype=float, copy=True)
-    if a.ndim == 1 and system.mats.ndim == 3:
+    if a.ndim == 1 and system.mats.ndim == 3 and system.closure_coefficients is None:
         a, ok, res = _newton_single(system, a, tol, maxiter)
         return a, np.asarray(ok), np.asarray(res)
     failed = np.zeros(a.shape[:-1], dtype=bool)
@@ -247,19 +293,20 @@ def _newton_single(system: _System, a: np.ndarray, tol: float, maxiter: int):
     return best_a, ok, best_res
 
 
-def solve_linearised(eps, dim: int, order: int) -> np.ndarray:
+def solve_linearised(eps, dim: int, order: int, state=None, friction=None) -> np.ndarray:
     r"""The linearised hierarchy at order k0: a_2..a_k0, shape eps.shape + (k0 - 1,).
 
     Insert mu_p linear in the a_k and <c^p> (eq:ckak) into d mu_p = p mu_2 <c^p>
     (eq:mu2mup) for p = 4..2k0, expand mu_2 <c^p>, drop every product of
     coefficients and solve the linear system.  At k0 = 3, d = 3 this is
     (eq:a3lin) exactly; at k0 = 2 it is van Noije & Ernst's a2.  At eps = 1
-    the solution is exactly 0.  Valid for 0 <= eps <= 1.
+    the solution is exactly 0.  Valid for 0 <= eps <= 1.  A driven ``state``
+    (``friction`` for the bath) uses its closure of SPEC section 8 instead of (eq:mu2mup).
     """
     d = check_dim(dim)
     k0 = _check_order(order)
     e = np.asarray(eps, dtype=float)
-    system = _System.build(e, d, k0)
+    system = _System.build(e, d, k0, as_state(state, friction))
     jac, r0 = system.linear()
     a = -np.linalg.solve(jac, r0[..., None])[..., 0]
     return np.where((e == 1.0)[..., None], 0.0, a)
@@ -280,6 +327,7 @@ class HierarchySolution:
         below it are invalid.
     reason : None, "fold", "jump" or "diverged" (see the module docstring).
     linearised : whether this is the linearised variant (always valid where solvable).
+    state, friction : the homogeneous state (SPEC section 8) and its reduced friction (bath only).
     """
 
     eps: np.ndarray
@@ -291,6 +339,8 @@ class HierarchySolution:
     eps_break: float | None = None
     reason: str | None = None
     linearised: bool = False
+    state: str = "hcs"
+    friction: float | None = None
 
     def coefficient(self, k: int) -> np.ndarray:
         """a_k on the eps grid (k = 2..k0)."""
@@ -311,9 +361,9 @@ def _eps_values(eps) -> np.ndarray:
 class _Tables:
     """Order-k0 collision matrices per eps, shared by the branches of every order K <= k0."""
 
-    def __init__(self, dim: int, order: int, grid: np.ndarray):
+    def __init__(self, dim: int, order: int, grid: np.ndarray, state: DrivenState = HCS):
         self.dim, self.order = dim, order
-        self._full = _System.build(np.asarray(grid), dim, order)
+        self._full = _System.build(np.asarray(grid), dim, order, state)
         self._index = {float(x): i for i, x in enumerate(grid)}
         self._extra: dict[float, np.ndarray] = {}
 
@@ -326,8 +376,7 @@ class _Tables:
                 self._extra[eps] = collision_matrices(2 * self.order, self.order, self.dim, eps)
             mats = self._extra[eps]
         k = order + 1
-        full = self._full
-        return _System(self.dim, order, mats[:k, :k, :k], full.rows[:k, :k], full.scale[:k])
+        return self._full.truncated(mats[:k, :k, :k], order)
 
 
 class _Branch:
@@ -400,7 +449,8 @@ class _Branch:
 
 
 def solve_hierarchies(eps, dim: int, order: int, *, step: float = 0.005, tol: float = 1e-12,
-                      max_halvings: int = 14, bound: float = 1e3) -> dict[int, HierarchySolution]:
+                      max_halvings: int = 14, bound: float = 1e3, state=None,
+                      friction=None) -> dict[int, HierarchySolution]:
     r"""Non-linear hierarchies of every order K = 2..``order`` on the eps values given.
 
     Each order is followed from eps = 1 (a = 0) downwards with steps <= ``step``
@@ -412,7 +462,10 @@ def solve_hierarchies(eps, dim: int, order: int, *, step: float = 0.005, tol: fl
     eps_break; the Jacobian changes sign or Newton finds nothing nearby),
     ``"jump"`` (the only nearby solution is far from the extrapolated branch) or
     ``"diverged"`` (|a_k| > ``bound``).  Returns {K: HierarchySolution}.
+    ``state``/``friction``: the homogeneous state whose closure (SPEC section 8) the
+    equations use (default hcs, eq:mu2mup); every state has a = 0 at eps = 1.
     """
+    st = as_state(state, friction)
     d = check_dim(dim)
     k0 = _check_order(order)
     e = _eps_values(eps)
@@ -423,7 +476,7 @@ def solve_hierarchies(eps, dim: int, order: int, *, step: float = 0.005, tol: fl
     path = path[(path >= emin) & (path < 1.0)][::-1]
     results: dict[int, HierarchySolution] = {}
     lower: dict[float, np.ndarray] = {}
-    tables = _Tables(d, k0, np.concatenate([[1.0], path]))
+    tables = _Tables(d, k0, np.concatenate([[1.0], path]), st)
     for K in range(2, k0 + 1):
         branch = _Branch(tables, K, tol, max_halvings, bound)
         found: dict[float, np.ndarray] = {1.0: np.zeros(K - 1)}
@@ -443,15 +496,17 @@ def solve_hierarchies(eps, dim: int, order: int, *, step: float = 0.005, tol: fl
                 valid[i] = True
         res = np.full(e.size, np.nan)
         if valid.any():
-            res[valid] = np.max(np.abs(hierarchy_residual(coeffs[valid], e[valid], d)), axis=-1)
+            res[valid] = np.max(np.abs(hierarchy_residual(coeffs[valid], e[valid], d, st)), axis=-1)
             res[valid & (e == 1.0)] = 0.0
         eps_break, reason = branch.broken if branch.broken else (None, None)
-        results[K] = HierarchySolution(e, d, K, coeffs, valid, res, eps_break, reason)
+        results[K] = HierarchySolution(e, d, K, coeffs, valid, res, eps_break, reason,
+                                       state=st.name, friction=st.friction)
         lower = found
     return results
 
 
-def solve_hierarchy(eps, dim: int, order: int, linearised: bool = False, **options) -> HierarchySolution:
+def solve_hierarchy(eps, dim: int, order: int, linearised: bool = False, state=None, friction=None,
+                    **options) -> HierarchySolution:
     r"""The order-k0 Sonine hierarchy (eq:mu2mup), p = 4..2k0, for a_2..a_k0.
 
     Non-linear (default): the full quadratic mu_p (eq:mupviaDelta) and the
@@ -460,18 +515,21 @@ def solve_hierarchy(eps, dim: int, order: int, linearised: bool = False, **optio
     ``linearised=True``: every product of coefficients dropped, a linear system
     (:func:`solve_linearised`; (eq:a3lin) at k0 = 3, d = 3), valid wherever it is
     non-singular.  eps in (0, 1], d = 2, 3, 2 <= k0 <= 10.  The residual stored
-    is max |R_p| (non-linear) or of the linear system (linearised).
+    is max |R_p| (non-linear) or of the linear system (linearised).  ``state`` (and
+    ``friction`` for the bath) selects the closure of SPEC section 8; default hcs.
     """
+    st = as_state(state, friction)
     d = check_dim(dim)
     k0 = _check_order(order)
     e = _eps_values(eps)
     if not linearised:
-        return solve_hierarchies(e, d, k0, **options)[k0]
-    system = _System.build(e, d, k0)
+        return solve_hierarchies(e, d, k0, state=st, **options)[k0]
+    system = _System.build(e, d, k0, st)
     jac, r0 = system.linear()
     with np.errstate(all="ignore"):
-        a = solve_linearised(e, d, k0)
+        a = solve_linearised(e, d, k0, st)
         lin_res = np.max(np.abs(np.einsum("...ij,...j->...i", jac, a) + r0), axis=-1)
     valid = np.isfinite(a).all(axis=-1)
     a = np.where(valid[..., None], a, np.nan)
-    return HierarchySolution(e, d, k0, a, valid, np.where(valid, lin_res, np.nan), linearised=True)
+    return HierarchySolution(e, d, k0, a, valid, np.where(valid, lin_res, np.nan), linearised=True,
+                             state=st.name, friction=st.friction)
