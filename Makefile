@@ -8,7 +8,7 @@ STAMP  := $(VENV)/.installed-test
 SCALE  ?= quick
 OUT    ?= paper-output
 
-.PHONY: all test paper bench validate clean venv
+.PHONY: all test paper bench validate clean venv docs
 
 all: test
 
@@ -31,8 +31,12 @@ validate: $(STAMP)
 paper: $(STAMP)
 	$(BIN)/sonine paper --scale $(SCALE) --out $(OUT)
 
+# The documentation site into site/, warnings as errors (the test suite builds it too).
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_dsmc.py
 
 clean:
-	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache
+	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache site

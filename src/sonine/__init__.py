@@ -12,6 +12,7 @@ The public API (imported lazily, so ``import sonine`` stays cheap)::
 
     sonine.simulate(restitution=0.5, dim=3, particles=100_000, collisions_per_particle=2000, seed=1)
     sonine.run_sweep(...), sonine.open_store(path)
+    sonine.load(path)                 # the aggregated table as a pandas DataFrame
     sonine.theory.a2_a3_linear(eps, dim), ...
 """
 
@@ -27,6 +28,7 @@ _LAZY = {
     "SimulationResult": "sonine.dsmc",
     "run_sweep": "sonine.sweep",
     "open_store": "sonine.sweep",
+    "load": "sonine.sweep.dataframe",
     "theory": "sonine.theory",
     "analysis": "sonine.analysis",
     "report": "sonine.report",

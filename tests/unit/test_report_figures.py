@@ -1,4 +1,5 @@
-"""Each figure function draws on the Axes it is given, returns them, and skips what the data lack."""
+"""Each figure function draws on the Axes it is given, returns its Figure, takes a DataFrame too,
+and skips what the data lack."""
 
 import numpy as np
 import pytest
@@ -43,7 +44,7 @@ def _axes(n=1):
 def test_coefficient_figures_draw_on_the_given_axes(data):
     rows, theory, _, _ = data
     ax = _axes()
-    assert figures.plot_a2(rows, theory, ax=ax) is ax
+    assert figures.plot_a2(rows, theory, ax=ax) is ax.figure
     labels = [line.get_label() for line in ax.get_lines()]
     assert sum("a_2" in lab or "a_2$" in lab for lab in labels) >= 4  # vNE, non-linear, a2-a3 linear/non-linear
     assert len(ax.containers) == 1 and len(ax.containers[0].lines[0].get_xdata()) == len(rows)
@@ -57,7 +58,9 @@ def test_coefficient_figures_draw_on_the_given_axes(data):
 
 def test_breakdown_skips_missing_eps(data):
     rows = data[0]
-    ax = figures.plot_breakdown(rows)  # ax=None: a new Figure, no pyplot
+    fig = figures.plot_breakdown(rows)  # ax=None: a new Figure, no pyplot
+    assert isinstance(fig, Figure) and len(fig.axes) == 1
+    ax = fig.axes[0]
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
     assert labels == [r"$\varepsilon = 0.9$", r"$\varepsilon = 0.5$", r"$\varepsilon = 0.3$", r"$\varepsilon = 0.1$"]
     assert ax.get_yscale() == "log"
@@ -75,14 +78,13 @@ def test_tail_rules_on_the_synthetic_sweep(data):
 
 def test_distribution_and_tail_figures(data):
     _, theory, tails, analyses = data
-    grid = figures.plot_distribution(analyses)
-    assert grid.shape == (2, 3)
+    fig = figures.plot_distribution(analyses)
+    grid = np.array(fig.axes).reshape(2, 3)
     titles = [ax.get_title() for ax in grid.ravel()[:4]]
     assert titles[0].startswith(r"$\varepsilon = 0.9$") and "no tail fit" in titles[0]
     assert titles[3].startswith(r"$\varepsilon = 0.1$") and "b =" in titles[3]
     assert not grid.ravel()[4].axison  # 0.7 is missing: its panel is blank
-    grid = figures.plot_tail(tails, theory)
-    ax_b, ax_c = grid[0]
+    ax_b, ax_c = figures.plot_tail(tails, theory).axes
     resolved = sum(np.isfinite(t["b"]) for t in tails)
     assert len(ax_b.containers[0].lines[0].get_xdata()) == resolved
     assert ax_b.get_yscale() == "log"
@@ -92,8 +94,8 @@ def test_hierarchy_figure(data):
     rows, _, _, _ = data
     sols = compute.hierarchy_solutions(compute.theory_grid(rows, step=0.02), 3, 10)
     axes = Figure().subplots(2, 3)
-    out = figures.plot_hierarchy(rows, sols, axes=axes)
-    assert out.shape == (2, 3) and out[0, 0] is axes[0, 0]
+    assert figures.plot_hierarchy(rows, sols, axes=axes) is axes[0, 0].figure
+    out = axes
     # a2 panel: one line per order 3..10 plus the DSMC points
     assert len([line for line in out[0, 0].get_lines() if line.get_label().startswith("$k_0")]) == 8
     # a6 panel: only the orders k0 >= 6 carry a6
@@ -106,3 +108,20 @@ def test_no_pyplot_figures_are_left_open(data):
 
     figures.plot_a2(data[0], data[1])
     assert plt.get_fignums() == []
+
+
+def test_figures_take_the_dataframe_of_sonine_load(data):
+    """A DataFrame gives the same drawing as the rows it was made from; theory=None computes the curves."""
+    import pandas as pd
+
+    rows, theory, _, _ = data
+    from_rows = figures.plot_a2(rows, theory).axes[0]
+    from_frame = figures.plot_a2(pd.DataFrame(rows)).axes[0]
+    assert [line.get_label() for line in from_frame.get_lines()] == [line.get_label() for line in from_rows.get_lines()]
+    for a, b in zip(from_frame.get_lines(), from_rows.get_lines()):
+        np.testing.assert_array_equal(a.get_ydata(), b.get_ydata())
+    points = from_frame.containers[0].lines[0]
+    np.testing.assert_array_equal(points.get_ydata(), [r["a2"] for r in rows])
+    assert figures.plot_a456(pd.DataFrame(rows)).axes[0].containers[0].get_label() == "$a_4$"
+    no_theory = figures.plot_a3(rows, {}).axes[0]
+    assert [line for line in no_theory.get_lines() if not line.get_label().startswith("_")] == []  # {}: no theory

@@ -166,6 +166,8 @@ def distribution_from_histogram(edges, counts, dim: int, total=None) -> Distribu
         including any outside the histogram range; default: the counts' sum per
         replica, which normalises the histogram to \sum_i f_i V_i = 1.
 
+    Notes
+    -----
     Errors: with R >= 2 replicas, the standard error of the pooled estimate from
     the spread of the per-replica estimates, Var = R/(R-1) sum_r w_r^2 (x_r - x)^2
     with weights w_r = N_r / sum N, floored at the Poisson error of the pooled

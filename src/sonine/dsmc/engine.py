@@ -233,6 +233,15 @@ class SimulationResult:
         """Length of one batch in cpp."""
         return (self.samples // max(self.batches, 1)) * self.sample_interval_cpp
 
+    def __repr__(self) -> str:
+        """Parameters and a2..a6 +- batch-means error on two lines (the arrays are in the fields)."""
+        coefficients = ", ".join(
+            f"a{k} = {self.coefficients[k]:+.5f} ± {self.coefficient_errors[k]:.5f}"
+            for k in range(2, min(7, len(self.coefficients))))
+        return (f"SimulationResult(eps = {self.restitution:g}, d = {self.dim}, N = {self.particles}, "
+                f"{self.collisions_per_particle:g} cpp after {self.warmup_cpp:g} cpp warm-up, seed = {self.seed}, "
+                f"{self.backend} backend;\n  {coefficients})")
+
     def summary(self) -> dict:
         """The ``sonine run --json`` object (issue 5), key for key."""
         out = {

@@ -1,5 +1,7 @@
-r"""The report's figures.  Each is drawn by a function that takes ``ax=None`` (or ``axes=None``)
-and returns what it drew on; none calls ``plt.show()``.
+r"""The report's figures.  Each is drawn by a function that takes the data (the aggregated table
+as a pandas DataFrame, e.g. from :func:`sonine.load`, or as a list of row dicts), an optional
+matplotlib Axes ``ax=None`` (or array of Axes ``axes=None``), and returns the Figure it drew
+on; none calls ``plt.show()``.  ``sonine report`` draws with the same functions.
 
 fig1_a2            DSMC a2 +- sigma with the linear (vNE), non-linear and a2-a3 theories
 fig2_a3            DSMC a3 +- sigma with the a2-a3 theory, linear (eq:a3lin) and non-linear
@@ -10,7 +12,8 @@ fig6_tail          measured tail exponent b(eps) against (eq:tail), and c*(eps)
 fig7_hierarchy     a2..a6 of the order-k0 hierarchy, k0 = 3..10, against DSMC
 
 Inputs are plain data: the aggregated rows, theory curves (dicts of arrays
-from :mod:`sonine.report.compute`), tail tables and analyses.
+from :mod:`sonine.report.compute`; ``None`` computes them for the data's eps
+range and dimension, ``{}`` draws none), tail tables and analyses.
 """
 
 from __future__ import annotations
@@ -36,6 +39,26 @@ __all__ = [
 ]
 
 EPS_LABEL = r"coefficient of restitution $\varepsilon$"
+
+
+def _records(data) -> list[dict]:
+    """A DataFrame (or any table with ``to_dict("records")``) as row dicts; lists pass through."""
+    if hasattr(data, "to_dict") and hasattr(data, "columns"):
+        return data.to_dict("records")
+    return list(data)
+
+
+def _dim(rows: list[dict]) -> int:
+    return int(rows[0].get("dim", 3)) if rows else 3
+
+
+def _theory(rows: list[dict], theory: dict | None) -> dict:
+    """The theory curves to draw: given, or computed on the theory grid of the rows."""
+    if theory is not None:
+        return theory
+    from sonine.report.compute import theory_curves, theory_grid
+
+    return theory_curves(theory_grid(rows), _dim(rows))
 
 
 def _dsmc(ax, rows, key, label="DSMC", **kw):
@@ -66,6 +89,8 @@ def _frame(ax, ylabel, xlim=(0.08, 1.02)):
 
 def plot_a2(rows: list[dict], theory: dict | None = None, ax=None):
     """Fig. 1: a2(eps) from DSMC with the vNE, non-linear and a2-a3 (linear and non-linear) theories."""
+    rows = _records(rows)
+    theory = _theory(rows, theory)
     ax = st.new_axes(ax)
     _theory_line(ax, theory, "a2_vne", "a2_vne")
     _theory_line(ax, theory, "a2_nonlinear", "a2_nonlinear")
@@ -74,18 +99,20 @@ def plot_a2(rows: list[dict], theory: dict | None = None, ax=None):
     _dsmc(ax, rows, "a2")
     _frame(ax, r"$a_2$")
     ax.legend(loc="upper right")
-    return ax
+    return ax.figure
 
 
 def plot_a3(rows: list[dict], theory: dict | None = None, ax=None):
     """Fig. 2: a3(eps) from DSMC with the a2-a3 theory, linear (eq:a3lin) and non-linear."""
+    rows = _records(rows)
+    theory = _theory(rows, theory)
     ax = st.new_axes(ax)
     _theory_line(ax, theory, "a2a3_linear_a3", "a2a3_linear")
     _theory_line(ax, theory, "a2a3_nonlinear_a3", "a2a3_nonlinear")
     _dsmc(ax, rows, "a3")
     _frame(ax, r"$a_3$")
     ax.legend(loc="lower right")
-    return ax
+    return ax.figure
 
 
 _P_STYLE = {
@@ -99,6 +126,7 @@ _P_STYLE = {
 
 def plot_a456(rows: list[dict], ax=None):
     """Fig. 3: the high-order coefficients a4, a5, a6 (eps) from DSMC (lines guide the eye)."""
+    rows = _records(rows)
     ax = st.new_axes(ax)
     eps = column(rows, "eps")
     for p in (4, 5, 6):
@@ -112,7 +140,7 @@ def plot_a456(rows: list[dict], ax=None):
                     label=f"$a_{p}$")
     _frame(ax, r"$a_p$")
     ax.legend(loc="best")
-    return ax
+    return ax.figure
 
 
 def plot_breakdown(rows: list[dict], eps_values=HIGHLIGHT_EPS, ax=None):
@@ -121,6 +149,7 @@ def plot_breakdown(rows: list[dict], eps_values=HIGHLIGHT_EPS, ax=None):
     Filled symbols: |a_p| > 2 sigma; open symbols: consistent with zero at 2 sigma
     (their lower error bars are cut at the bottom of the axis).
     """
+    rows = _records(rows)
     ax = st.new_axes(ax)
     found, _missing = highlight_rows(rows, eps_values)
     lowest = np.inf
@@ -149,7 +178,7 @@ def plot_breakdown(rows: list[dict], eps_values=HIGHLIGHT_EPS, ax=None):
         ax.set_ylim(bottom=lowest / 5)
     if found:
         ax.legend(loc="best", ncol=1)
-    return ax
+    return ax.figure
 
 
 def _null_locator():
@@ -174,7 +203,7 @@ def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonin
     present (up to 5, the 6th holds the legend).  Data: bins with >= 1 count up
     to the end of the data c_hi; Sonine forms 1 + sum_{p<=K} a_p S_p(c^2) (not
     drawn where <= 0); the tail B exp(-b c)/phi(c) solid over the fit window and
-    dashed beyond; a dotted line at c*.  Returns the (2, 3) array of Axes.
+    dashed beyond; a dotted line at c*.  Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
     """
     grid = st.new_grid(2, 3, axes=axes, figsize=st.WIDE)
     flat = grid.ravel()
@@ -236,7 +265,7 @@ def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonin
     if absent:
         legend_ax.text(0.5, 0.08, "no histogram at " + ", ".join(rf"$\varepsilon = {e:.1f}$" for e in absent),
                        ha="center", va="center", fontsize=8, transform=legend_ax.transAxes)
-    return grid
+    return legend_ax.figure
 
 
 def _log_ticks(axis, plain=False):
@@ -270,8 +299,10 @@ def plot_tail(tails: list[dict], theory: dict | None = None, axes=None):
     r"""Fig. 6: (left) measured tail exponent b +- sigma against (eq:tail) with the Maxwellian mu_2 and
     with the mu_2 of the a2-a3 theory; (right) the crossover speed c*(eps), with c* > c_hi
     (end of the data) as lower limits where the tail is not resolved, and b/2 (where the
-    Maxwellian's slope 2c equals b) as a guide.  Returns the (1, 2) array of Axes.
+    Maxwellian's slope 2c equals b) as a guide.  ``tails``: the tail table (list of dicts or a
+    DataFrame of ``tail.csv``).  Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
     """
+    tails = _records(tails)
     grid = st.new_grid(1, 2, axes=axes, figsize=(10.0, 3.8))
     ax_b, ax_c = grid[0]
     eps = np.array([t["eps"] for t in tails], dtype=float)
@@ -320,22 +351,28 @@ def plot_tail(tails: list[dict], theory: dict | None = None, axes=None):
     ax_c.set_xlabel(EPS_LABEL)
     ax_c.set_ylabel(r"crossover speed $c^*$")
     ax_c.legend(loc="upper left")
-    return grid
+    return ax_c.figure
 
 
-def plot_hierarchy(rows: list[dict], hierarchy: dict, orders=HIERARCHY_ORDERS, axes=None,
+def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERARCHY_ORDERS, axes=None,
                    eps_values=HIGHLIGHT_EPS):
     r"""Fig. 7: a2..a6 of the non-linear order-k0 hierarchy (k0 = 3..10) against DSMC versus eps.
 
-    ``hierarchy``: {k0: HierarchySolution} (:func:`sonine.report.compute.hierarchy_solutions`);
-    lines stop where a branch ends (fold, jump, no solution).  Panel 6: the
+    ``hierarchy``: {k0: HierarchySolution} (:func:`sonine.report.compute.hierarchy_solutions`;
+    None solves them on the theory grid of the rows); lines stop where a branch ends (fold, jump,
+    no solution).  Panel 6: the
     convergence test of the summary, dev(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^DSMC| / sigma_p,
     versus k0 at the highlighted eps (missing points: no solution), with the 3 sigma line.
-    Returns the (2, 3) array of Axes.
+    Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
     """
     import matplotlib as mpl
 
+    from sonine.report.compute import hierarchy_solutions, theory_grid
     from sonine.report.summary import hierarchy_convergence
+
+    rows = _records(rows)
+    if hierarchy is None:
+        hierarchy = hierarchy_solutions(theory_grid(rows), _dim(rows), max(orders))
 
     grid = st.new_grid(2, 3, axes=axes, figsize=(10.0, 7.0))
     flat = grid.ravel()
@@ -384,7 +421,7 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict, orders=HIERARCHY_ORDERS, a
     handles, labels = flat[0].get_legend_handles_labels()
     if handles:
         flat[0].figure.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8)
-    return grid
+    return flat[0].figure
 
 
 
@@ -401,11 +438,11 @@ FIGURES = {
 
 
 def figure_of(obj):
-    """The Figure of an Axes or of an array of Axes."""
+    """The Figure of a Figure, an Axes or an array of Axes."""
     first = np.asarray(obj, dtype=object).ravel()[0] if not hasattr(obj, "figure") else obj
     return first.figure
 
 
 def save(obj, out_dir: Path, name: str) -> list[Path]:
-    """Save the figure an Axes (or an array of Axes) belongs to, as PNG and PDF."""
+    """Save a Figure (or the one an Axes or array of Axes belongs to) as PNG and PDF."""
     return st.save_figure(figure_of(obj), out_dir, name)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_csv"]
+__all__ = ["table_columns", "write_csv"]
 
 
 def _csv_value(value) -> str:
@@ -22,8 +22,9 @@ def _csv_value(value) -> str:
     return str(value)
 
 
-def write_csv(table: list[dict], path: Path) -> None:
-    """Write the aggregated table to ``path`` (atomically: a temporary file, then rename)."""
+def table_columns(table: list[dict]) -> list[str]:
+    """The column names of a table of dicts in order of first appearance (the CSV's and ``sonine.load``'s);
+    the aggregated table's leading columns when it is empty."""
     from sonine.sweep.aggregate import COLUMNS
 
     names: list[str] = []
@@ -31,8 +32,12 @@ def write_csv(table: list[dict], path: Path) -> None:
         for key in row:
             if key not in names:
                 names.append(key)
-    if not names:
-        names = list(COLUMNS)
+    return names or list(COLUMNS)
+
+
+def write_csv(table: list[dict], path: Path) -> None:
+    """Write the aggregated table to ``path`` (atomically: a temporary file, then rename)."""
+    names = table_columns(table)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "w", newline="") as fh:

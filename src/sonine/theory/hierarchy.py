@@ -348,6 +348,34 @@ class HierarchySolution:
             raise ParameterError(f"k must be an integer in [2, {self.order}], got {k!r}")
         return self.coefficients[:, k - 2]
 
+    def __repr__(self) -> str:
+        """Order, dimension, the eps range and where the branch holds (the arrays are in the fields)."""
+        eps = np.atleast_1d(self.eps)
+        span = f"{eps.size} eps in [{eps.min():g}, {eps.max():g}]" if eps.size else "no eps"
+        valid = np.asarray(self.valid, dtype=bool)
+        if valid.all():
+            state = "all valid"
+        else:
+            state = f"{int(valid.sum())} valid"
+            if self.eps_break is not None:
+                state += f", branch ends at eps = {self.eps_break:g} ({self.reason})"
+        kind = "linearised " if self.linearised else ""
+        return f"HierarchySolution({kind}order k0 = {self.order}, d = {self.dim}, {span}, {state})"
+
+    def to_dict(self) -> dict:
+        """Plain Python: eps, a2..a_k0 as lists (None where invalid), valid, residual and the branch fields."""
+        def plain(x):
+            x = np.asarray(x, dtype=float)
+            return np.where(np.isfinite(x), x, None).tolist()
+
+        out = {"eps": plain(self.eps), "dim": int(self.dim), "order": int(self.order)}
+        for k in range(2, self.order + 1):
+            out[f"a{k}"] = plain(self.coefficient(k))
+        out.update(valid=[bool(v) for v in np.atleast_1d(self.valid)], residual=plain(self.residual),
+                   eps_break=None if self.eps_break is None else float(self.eps_break), reason=self.reason,
+                   linearised=bool(self.linearised))
+        return out
+
 
 def _eps_values(eps) -> np.ndarray:
     e = np.atleast_1d(np.asarray(eps, dtype=float))
