@@ -7,7 +7,7 @@ import pytest
 from scipy import stats
 
 from sonine.dsmc import final_velocities, simulate
-from sonine.dsmc.estimators import histogram_density, histogram_moments
+from sonine.analysis.distribution import distribution_from_histogram, histogram_moments
 from sonine.theory.predictions import a2_a3_closed_form
 
 
@@ -26,11 +26,10 @@ def test_elastic_gas_stays_maxwellian(elastic):
 
 def test_histogram_integrates_to_one_and_reproduces_the_moments(elastic):
     r = elastic
-    dens, _ = histogram_density(r.histogram_edges, r.histogram_counts, r.histogram_overflow)
-    total = np.sum(dens * np.diff(r.histogram_edges)) + r.histogram_overflow / (
-        r.histogram_counts.sum() + r.histogram_overflow)
-    assert total == pytest.approx(1.0, abs=1e-12)
-    hm = histogram_moments(r.histogram_edges, r.histogram_counts, 6)
+    samples = r.histogram_counts.sum() + r.histogram_overflow
+    dist = distribution_from_histogram(r.histogram_edges, r.histogram_counts, r.dim, total=samples)
+    assert dist.integral() + r.histogram_overflow / samples == pytest.approx(1.0, abs=1e-12)
+    hm = histogram_moments(r.histogram_edges, r.histogram_counts, kmax=6)
     # moment errors from the same batches as the coefficients
     per_batch = r.batch_moments[:, : 7]
     err = per_batch.std(axis=0, ddof=1) / math.sqrt(r.batches)

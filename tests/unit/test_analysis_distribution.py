@@ -18,7 +18,7 @@ from sonine.analysis.distribution import (
     sphere_area,
 )
 from sonine.analysis.synthetic import maxwell_speeds, multinomial_histogram
-from sonine.theory.polynomials import maxwell_moment, sonine_polynomial
+from sonine.theory.polynomials import maxwell_moment, moments_from_coefficients, sonine_polynomial
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -94,7 +94,7 @@ def test_replica_errors_match_poisson_for_independent_samples():
 def test_histogram_moments_reproduce_sample_moments_within_errors(dim):
     c = maxwell_speeds(dim, 100_000, seed=77)
     edges = np.linspace(0.0, 8.0, 1601)
-    hist = histogram_moments(edges, np.histogram(c, edges)[0], dim, kmax=6)
+    hist = histogram_moments(edges, np.histogram(c, edges)[0], kmax=6)
     k = np.arange(7)
     sample = np.array([np.mean(c ** (2 * j)) for j in k])
     error = np.array([np.std(c ** (2 * j)) for j in k]) / np.sqrt(c.size)
@@ -139,3 +139,44 @@ def test_rebin_keeps_the_counts():
 def test_bad_histograms_are_refused(edges, counts):
     with pytest.raises(ParameterError):
         distribution_from_histogram(edges, counts, 3)
+
+
+def _sonine_bin_probabilities(edges, coefficients, dim):
+    """Exact bin probabilities of f~ = phi (1 + sum a_p S_p(c^2)): sums of incomplete gamma functions."""
+    from scipy.special import gamma, gammaincc
+
+    from sonine.theory.polynomials import sonine_polynomial_coefficients
+
+    series = np.zeros(max(coefficients) + 1)
+    series[0] = 1.0
+    for p, a in coefficients.items():
+        series[: p + 1] += a * sonine_polynomial_coefficients(p, dim)
+    # int over the shell of phi c^{2n} d^d c = Gamma(n + d/2)/Gamma(d/2) (Q(n + d/2, lo^2) - Q(n + d/2, hi^2))
+    q = np.array([gamma(n + dim / 2) / gamma(dim / 2) * gammaincc(n + dim / 2, np.asarray(edges) ** 2)
+                  for n in range(series.size)])
+    return series @ (q[:, :-1] - q[:, 1:])
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_histogram_moments_are_sheppard_corrected(dim):
+    """Exact bin probabilities of a non-Maxwellian f~: the grouping error is removed, to 1e-8 at h = 0.02."""
+    coefficients = {2: 0.1, 3: -0.05}
+    a = np.zeros(7)
+    a[0], a[2], a[3] = 1.0, 0.1, -0.05
+    exact = moments_from_coefficients(a, dim)
+    for h, tol in ((0.02, 1e-8), (0.1, 1e-5)):
+        edges = np.arange(round(12 / h) + 1) * h
+        got = histogram_moments(edges, _sonine_bin_probabilities(edges, coefficients, dim), kmax=6)
+        np.testing.assert_allclose(got, exact, rtol=tol, atol=0)
+        # the uncorrected midpoint moments are off by O(h^2): the correction matters
+        mid = 0.5 * (edges[1:] + edges[:-1])
+        p = _sonine_bin_probabilities(edges, coefficients, dim)
+        assert abs(np.sum(p * mid**4) / np.sum(p) / exact[2] - 1) > 100 * tol
+
+
+def test_histogram_moments_refuse_unequal_bins_and_positional_kmax():
+    edges = np.array([0.0, 0.5, 1.5, 2.0])
+    with pytest.raises(ParameterError, match="equal bin widths"):
+        histogram_moments(edges, [1, 2, 3])
+    with pytest.raises(TypeError):
+        histogram_moments(np.linspace(0, 1, 4), [1, 2, 3], 3)  # kmax is keyword-only: no silent dim/kmax mix-up

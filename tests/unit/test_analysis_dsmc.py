@@ -29,17 +29,21 @@ def test_elastic_gas_histogram_is_maxwellian(dim):
 
 
 def test_histogram_reproduces_the_measured_moments():
+    """The histogram counts the same (particle, snapshot) pairs as the moments: only the grouping error differs."""
     r = simulate(0.5, 3, 4_000, collisions_per_particle=200.0, warmup_cpp=20.0, seed=7)
     edges, counts = r.histogram_edges, r.histogram_counts
     assert r.histogram_overflow == 0
-    hist = histogram_moments(edges, counts, 3, kmax=6)[1:]
-    # statistical error of the run's moments from its batch means
-    bm = np.asarray(r.batch_moments)
-    sigma = bm[:, 1:7].std(axis=0, ddof=1) / np.sqrt(bm.shape[0])
-    # discretisation error of the shell averages, O(dc^2): Richardson estimate from doubled bins
-    coarse = histogram_moments(*rebin(edges, counts, 2), 3, kmax=6)[1:]
-    discretisation = np.abs(coarse - hist) / 3.0
+    hist = histogram_moments(edges, counts, kmax=6)[1:]
+    # Sheppard's corrections remove the mean grouping error; what remains is random: a speed at
+    # offset u ~ U(-h/2, h/2) from its bin centre moves c^{2k} by ~ 2k c^{2k-1} u, so the sd of the
+    # mean over M samples is h / sqrt(12 M) * sqrt(<(2k c^{2k-1})^2>) (snapshots 1 cpp apart ~ independent)
+    h = edges[1] - edges[0]
+    mid = 0.5 * (edges[1:] + edges[:-1])
+    p = counts / counts.sum()
+    k = np.arange(1, 7)[:, None]
+    grouping = h / np.sqrt(12 * counts.sum()) * np.sqrt(np.sum(p * (2 * k * mid ** (2 * k - 1)) ** 2, axis=1))
     measured = np.asarray(r.moments)[1:7]
-    assert np.all(np.abs(hist - measured) <= 3 * sigma + 2 * discretisation + 1e-12), (hist, measured, sigma)
-    # <c^2> = d/2 exactly in every snapshot (renormalisation): only the discretisation error remains
-    assert abs(hist[0] - 1.5) <= 2 * discretisation[0]
+    assert np.all(np.abs(hist - measured) <= 4 * grouping), ((hist - measured) / grouping)
+    # <c^2> = d/2 exactly in every snapshot (renormalisation), and the uncorrected midpoints are off by h^2/12
+    assert abs(hist[0] - 1.5) <= 4 * grouping[0]
+    assert abs(np.sum(p * mid**2) - 1.5 - h**2 / 12) <= 4 * grouping[0]

@@ -86,7 +86,7 @@ def test_data_end_is_the_first_sparse_bin_beyond_one():
 
 
 def _coefficients_and_errors(edges, counts, dim):
-    a = np.array([coefficients_from_moments(histogram_moments(edges, row, dim, 6), dim)[2:] for row in counts])
+    a = np.array([coefficients_from_moments(histogram_moments(edges, row, kmax=6), dim)[2:] for row in counts])
     return a.mean(axis=0), a.std(axis=0, ddof=1) / np.sqrt(len(a))
 
 

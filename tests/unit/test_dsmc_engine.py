@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from sonine._validate import ParameterError
+from sonine.analysis.distribution import distribution_from_histogram
 from sonine.cli import main
 from sonine.dsmc import SimulationResult, simulate
 from sonine.dsmc.estimators import (
     batch_layout,
     coefficient_errors,
-    histogram_density,
     integrated_autocorrelation_time,
 )
 
@@ -166,9 +166,9 @@ def test_tau_int_of_an_ar1_process():
     assert math.isnan(integrated_autocorrelation_time(np.ones(100)))
 
 
-def test_histogram_density_integrates_to_one():
+def test_histogram_with_overflow_integrates_to_one():
     edges = np.linspace(0, 2, 11)
     counts = np.arange(10)
-    dens, err = histogram_density(edges, counts, overflow=5)
-    assert np.sum(dens * np.diff(edges)) + 5 / 50 == pytest.approx(1.0)
-    assert err.shape == dens.shape
+    dist = distribution_from_histogram(edges, counts, 3, total=counts.sum() + 5)
+    assert dist.integral() + 5 / 50 == pytest.approx(1.0)
+    assert dist.f_err.shape == dist.f.shape

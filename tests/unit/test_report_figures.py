@@ -23,7 +23,7 @@ def data():
         b = float(tail_exponent(e, 3))
         p = crossover_bin_probabilities(EDGES, b, 3) if b < 60 else maxwell_bin_probabilities(EDGES, 3)
         counts = multinomial_histogram(p, 6_000_000, seed=int(round(100 * e)), replicas=4)
-        a = np.array([coefficients_from_moments(histogram_moments(EDGES, c, 3, 6), 3)[2:] for c in counts])
+        a = np.array([coefficients_from_moments(histogram_moments(EDGES, c, kmax=6), 3)[2:] for c in counts])
         row = {"eps": e, "dim": 3, "particles": 1000, "collisions_per_particle": 100.0, "replicas": 4}
         for k in range(2, 7):
             row[f"a{k}"] = float(a[:, k - 2].mean())

@@ -221,20 +221,42 @@ def distribution_from_histogram(edges, counts, dim: int, total=None) -> Distribu
     )
 
 
-def histogram_moments(edges, counts, dim: int, kmax: int = 6) -> np.ndarray:
-    r"""<c^{2k}>, k = 0..kmax, of a speed histogram.
+def histogram_moments(edges, counts, *, kmax: int = 6) -> np.ndarray:
+    r"""<c^{2k}>, k = 0..kmax, of a speed histogram with equal bins of width h (pooled over replicas).
 
-    Each bin contributes its exact shell average of c^{2k} for a density that is
-    constant across the shell, d (c_{i+1}^{2k+d} - c_i^{2k+d}) / ((2k+d)(c_{i+1}^d - c_i^d));
-    the discretisation error is O(bin width^2).  Pooled over replicas.
+    Raw moments m_r of the bin midpoints with Sheppard's corrections,
+
+        <c^r> = sum_j C(r, 2j) (2^{1-2j} - 1) B_{2j} h^{2j} m_{r-2j}     (B_{2j}: Bernoulli numbers),
+
+    which remove the grouping error (<c^2> = m_2 - h^2/12, ...) of a density that
+    vanishes smoothly at both ends.  The speed density c^{d-1} f~(c^2) does at
+    c = 0: in d = 3 the correction is exact to round-off for any such f~, in d = 2
+    it leaves O(h^{2k+2}) in <c^{2k}> (relative 3e-9 at h = 0.02 for a2 = 0.1,
+    a3 = -0.05; the exact shell average of a constant density per shell leaves
+    O(h^2), 6e-4: tests/unit/test_analysis_distribution.py).  Counts beyond the
+    last edge are not included.  ``kmax`` is keyword-only.
     """
-    dim = check_dim(dim)
+    from scipy.special import bernoulli, comb
+
     e = _check_edges(edges)
     n = _check_counts(counts, e.size - 1).sum(axis=0)
-    k = np.arange(kmax + 1)[:, None]
-    top = e[None, 1:] ** (2 * k + dim) - e[None, :-1] ** (2 * k + dim)
-    shell_mean = dim * top / ((2 * k + dim) * (e[None, 1:] ** dim - e[None, :-1] ** dim))
-    return shell_mean @ n / n.sum()
+    widths = np.diff(e)
+    h = float(widths[0])
+    if not np.allclose(widths, h, rtol=1e-9, atol=0.0):
+        raise ParameterError("histogram_moments needs equal bin widths (Sheppard's corrections)")
+    kmax = int(kmax)
+    if kmax < 0:
+        raise ParameterError(f"kmax must be >= 0, got {kmax}")
+    mid = 0.5 * (e[1:] + e[:-1])
+    p = n / n.sum()
+    raw = np.array([np.sum(p * mid ** (2 * k)) for k in range(kmax + 1)])
+    b = bernoulli(2 * kmax)
+    out = np.zeros(kmax + 1)
+    for k in range(kmax + 1):
+        r = 2 * k
+        out[k] = sum(comb(r, 2 * j, exact=True) * (2.0 ** (1 - 2 * j) - 1.0) * b[2 * j] * h ** (2 * j)
+                     * raw[k - j] for j in range(k + 1))
+    return out
 
 
 def sonine_ratio(c, coefficients, dim: int, order: int | None = None, errors=None):

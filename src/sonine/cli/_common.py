@@ -5,13 +5,14 @@ from __future__ import annotations
 import json
 import math
 import sys
+from pathlib import Path
 
 import click
 import numpy as np
 
 from sonine._validate import ParameterError, parse_eps
 
-__all__ = ["EpsGrid", "json_option", "quiet_option", "dim_option", "state_options", "print_json", "to_jsonable"]
+__all__ = ["EpsGrid", "json_option", "quiet_option", "dim_option", "state_options", "store_option", "print_json", "to_jsonable"]
 
 
 class EpsGrid(click.ParamType):
@@ -46,6 +47,12 @@ def state_options(func):
         "--state", default="hcs", show_default=True, metavar="STATE",
         help="Homogeneous state: hcs (cooling), white-noise (stochastic thermostat) or fokker-planck (bath).",
     )(func)
+
+
+def store_option(help_text: str):
+    """``--store FILE``, the sweep's SQLite results store: one declaration for every command that takes it."""
+    return click.option("--store", "store", type=click.Path(dir_okay=False, path_type=Path), required=True,
+                        help=help_text)
 
 
 def to_jsonable(value):

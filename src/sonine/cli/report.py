@@ -6,14 +6,13 @@ from pathlib import Path
 
 import click
 
-from sonine.cli._common import json_option, print_json
+from sonine.cli._common import json_option, print_json, store_option
 
 __all__ = ["report"]
 
 
 @click.command()
-@click.option("--store", "store", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="The sweep's SQLite results store (read only).")
+@store_option("The sweep's SQLite results store (read only).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Directory for the figures (PNG and PDF), results.csv, tail.csv and summary.md.")
 @json_option

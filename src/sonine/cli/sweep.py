@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from sonine._validate import ParameterError, SonineError, check_positive
-from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option
+from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option, store_option
 from sonine.sweep.export import write_csv
 
 __all__ = ["sweep", "export"]
@@ -46,8 +46,7 @@ NUMBER = _Number()
               help="Independent runs per eps.")
 @click.option("--seed", type=click.IntRange(min=0), default=1, show_default=True,
               help="Root seed; run (eps, r) uses SeedSequence([seed, round(eps*1e6), r]).")
-@click.option("--store", "store", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="SQLite results store; created if missing, resumed if it exists.")
+@store_option("SQLite results store; created if missing, resumed if it exists.")
 @click.option("--workers", type=click.IntRange(min=1), default=None,
               help="Local worker processes [default: all cores].")
 @click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
@@ -87,8 +86,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
 
 
 @click.command()
-@click.option("--store", "store", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="The sweep's SQLite results store.")
+@store_option("The sweep's SQLite results store.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Write the aggregated table (one row per eps) to this CSV file.")
 @json_option

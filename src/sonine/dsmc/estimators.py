@@ -1,4 +1,4 @@
-r"""Estimators: moments -> Sonine coefficients, batch-means errors, tau_int, histograms.
+r"""Estimators: moments -> Sonine coefficients, batch-means errors, tau_int, histogram edges.
 
 Pure functions of arrays; no randomness.
 
@@ -27,8 +27,6 @@ __all__ = [
     "batch_layout",
     "batch_means",
     "coefficient_errors",
-    "histogram_density",
-    "histogram_moments",
     "integrated_autocorrelation_time",
     "speed_edges",
 ]
@@ -95,43 +93,5 @@ def speed_edges(c_max: float = 12.0, dc: float = 0.02) -> np.ndarray:
     return np.arange(nbins + 1) * dc
 
 
-def histogram_density(edges, counts, overflow: int = 0):
-    """Normalised speed density n(c) = dN / (N dc) per bin and its Poisson error.
-
-    ``sum(n * widths) + overflow / total = 1``.  The Poisson errors ignore the
-    correlation between snapshots; use per-batch histograms for honest errors.
-    The velocity distribution follows as f(c) = n(c) / (Omega_d c^{d-1}),
-    Omega_3 = 4 pi, Omega_2 = 2 pi.
-    """
-    edges = np.asarray(edges, dtype=float)
-    counts = np.asarray(counts, dtype=float)
-    total = counts.sum() + overflow
-    widths = np.diff(edges)
-    density = counts / (total * widths)
-    error = np.sqrt(counts) / (total * widths)
-    return density, error
-
-
-def histogram_moments(edges, counts, kmax: int = 10) -> np.ndarray:
-    """<c^{2k}>, k = 0..kmax, from a speed histogram with equal bins of width h (overflow ignored).
-
-    Raw moments m_r of the bin midpoints with Sheppard's corrections,
-    <c^r> = sum_j C(r, 2j) (2^{1-2j} - 1) B_{2j} h^{2j} m_{r-2j}
-    (B_{2j}: Bernoulli numbers), which remove the O(h^2) grouping error
-    (<c^2> = m_2 - h^2/12, ...) for a density that vanishes smoothly at the ends.
-    """
-    from scipy.special import bernoulli, comb
-
-    e = np.asarray(edges, dtype=float)
-    n = np.asarray(counts, dtype=float)
-    h = float(e[1] - e[0])
-    mid = 0.5 * (e[1:] + e[:-1])
-    p = n / n.sum()
-    raw = np.array([np.sum(p * mid ** (2 * k)) for k in range(kmax + 1)])
-    b = bernoulli(2 * kmax)
-    out = np.zeros(kmax + 1)
-    for k in range(kmax + 1):
-        r = 2 * k
-        out[k] = sum(comb(r, 2 * j, exact=True) * (2.0 ** (1 - 2 * j) - 1.0) * b[2 * j] * h ** (2 * j)
-                     * raw[k - j] for j in range(k + 1))
-    return out
+# The speed histogram's density and moments: sonine.analysis.distribution
+# (distribution_from_histogram, histogram_moments).
