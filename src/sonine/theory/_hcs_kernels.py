@@ -1,0 +1,331 @@
+r"""Compiled quadrature kernels of the exact HCS solver (:mod:`sonine.theory.hcs`).
+
+Pure ``@njit`` functions over arrays and scalars: they fill arrays the caller
+passes and hold no state.  Notation of SPEC section 7: k = (1+eps)/2, the
+impact direction e, normal components a_i = c_i.e, u = a2 - a1 > 0 for an
+approaching pair, a1' = a1 + k u, a2' = a2 - k u; the weight
+W(c) = b (sqrt(c^2 + b^2/4) - b/2), f = exp(-W) h.
+
+Gain (push-forward form, any d).  Fix e.  A collision changes only particle
+1's normal component, a1' = (1-k) a1 + k a2, so the density of post-collision
+velocities (a', rho) (rho: the unchanged perpendicular part) is
+
+    q(a', rho) = k^-2 Int_0^inf dt  t f(sqrt((a'-t)^2 + rho^2)) g(a' + (1-k) t / k),
+
+t = a' - a1 = k u, where g(a) = Int d^{d-1}rho2 f(sqrt(a^2 + rho2^2)) is the
+one-dimensional marginal of f along e.  Q+(s) is the average of q over the
+direction of e: 2 pi Int_{-1}^{1} dmu q(s mu, s sqrt(1-mu^2)) in d = 3 and
+2 Int_0^pi dtheta q(s cos, s sin) in d = 2.  The integrand is analytic in
+(mu or theta, t) on the panels used, so Gauss-Legendre converges spectrally;
+no pre-collision (1/eps^2) map is needed and nothing stiffens as eps -> 0.
+Every product f g is multiplied by exp(W(s)): since the post-collision energy
+s^2 <= c1^2 + a2^2 and W(sqrt(x+y)) <= W(sqrt x) + W(sqrt y), the scaled
+integrand never overflows, and an equation at speed s is O(1) however deep in
+the tail s lies.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sonine._jit import njit
+
+# t-panel offsets from max(a', 0): the integrand peaks at t = a' (slowest pre-collision speed)
+_T_OFFSETS = np.array([-4.0, -1.5, 0.0, 1.5, 4.0, 9.0, 20.0, 45.0])
+#: contributions below exp(-_PRUNE) of the scaled integrand are dropped (round-off level)
+_PRUNE = 38.0
+
+
+@njit
+def weight(c, b):
+    """W(c) = b (sqrt(c^2 + b^2/4) - b/2), written without cancellation; W = c^2 for b = inf."""
+    if not math.isfinite(b):
+        return c * c
+    beta = 0.5 * b
+    return b * c * c / (math.sqrt(c * c + beta * beta) + beta)
+
+
+@njit
+def gain_points(s, eps, dim, length, b, ang_x, ang_w, gl_x, gl_w, offsets, prune, c1sq, a2sq, wts):
+    """Quadrature points of exp(W(s)) Q+(s): fills c1^2, a2^2 and weights; returns their number.
+
+    Q+(s) exp(W(s)) = sum_i wts[i] h(c1sq[i]) r(a2sq[i]) with h = f exp(W) and r = g exp(W)
+    (see the module docstring).  ``ang_x, ang_w``: the angular rule (mu on [-1, 1] for d = 3,
+    theta on [0, pi] for d = 2) including the factor of the average over e; ``gl_x, gl_w``:
+    a Gauss-Legendre rule on [-1, 1] used on every t-panel.  f and g vanish beyond ``length``.
+    """
+    k = 0.5 * (1.0 + eps)
+    ws = weight(s, b)
+    count = 0
+    nq = gl_x.size
+    edges = np.empty(offsets.size + 2)
+    for ia in range(ang_x.size):
+        if dim == 3:
+            mu = ang_x[ia]
+            ap = s * mu
+            rho2 = s * s * (1.0 - mu * mu)
+        else:
+            th = ang_x[ia]
+            ap = s * math.cos(th)
+            rho2 = (s * math.sin(th)) ** 2
+        if rho2 >= length * length:
+            continue
+        tmax = ap + math.sqrt(length * length - rho2)
+        if k < 1.0:
+            tmax = min(tmax, (length - ap) * k / (1.0 - k))
+        if tmax <= 0.0:
+            continue
+        base = max(ap, 0.0)
+        ne = 0
+        edges[ne] = 0.0
+        ne += 1
+        for j in range(offsets.size):
+            e = base + offsets[j]
+            if e > edges[ne - 1] + 1e-12 and e < tmax - 1e-12:
+                edges[ne] = e
+                ne += 1
+        edges[ne] = tmax
+        ne += 1
+        for p in range(ne - 1):
+            lo = edges[p]
+            hi = edges[p + 1]
+            half = 0.5 * (hi - lo)
+            mid = 0.5 * (hi + lo)
+            for q in range(nq):
+                t = mid + half * gl_x[q]
+                x1 = (ap - t) ** 2 + rho2
+                a2 = ap + (1.0 - k) * t / k
+                if x1 >= length * length or abs(a2) >= length:
+                    continue
+                expo = ws - weight(math.sqrt(x1), b) - weight(abs(a2), b)
+                if expo < -prune:
+                    continue
+                c1sq[count] = x1
+                a2sq[count] = a2 * a2
+                wts[count] = ang_w[ia] * half * gl_w[q] * t / (k * k) * math.exp(expo)
+                count += 1
+    return count
+
+
+@njit
+def weak_moment_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out):
+    r"""K_psi(c1, c2) for psi = c^p (p even, ascending in ``powers``), d = 3, by the exact 1-D reduction.
+
+    K = 1/(4 c1 c2) Int_0^{c1+c2} du { [Psi(x1)]_{lo}^{hi}/(1+eps) - [Psi(x2)]_{lo}^{hi}/(1+eps)
+        - u (hi - lo) (psi(c1) + psi(c2)) },
+
+    Psi(x) = x^{p/2+1}/(p/2+1) the antiderivative of psi in energy, x1 = c1^2 + 2k u a1 + k^2 u^2,
+    x2 = c2^2 - 2k u (a1 + u) + k^2 u^2, a1 in [max(-c1, -c2-u), min(c1, c2-u)] (SPEC section 7).
+    The integrand is a polynomial in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2]: Gauss-Legendre
+    with len(gl_x) >= (p+4)/2 points is exact there.  ``out`` has shape (len(c1), len(powers)).
+    """
+    k = 0.5 * (1.0 + eps)
+    nq = gl_x.size
+    for i in range(c1.size):
+        a = c1[i]
+        bb = c2[i]
+        split = abs(a - bb)
+        for j in range(powers.size):
+            out[i, j] = 0.0
+        for piece in range(2):
+            lo_u = 0.0 if piece == 0 else split
+            hi_u = split if piece == 0 else a + bb
+            if hi_u <= lo_u:
+                continue
+            half = 0.5 * (hi_u - lo_u)
+            mid = 0.5 * (hi_u + lo_u)
+            for q in range(nq):
+                u = mid + half * gl_x[q]
+                lo = max(-a, -bb - u)
+                hi = min(a, bb - u)
+                if hi <= lo:
+                    continue
+                x1h = a * a + 2 * k * u * hi + k * k * u * u
+                x1l = a * a + 2 * k * u * lo + k * k * u * u
+                x2h = bb * bb - 2 * k * u * (hi + u) + k * k * u * u
+                x2l = bb * bb - 2 * k * u * (lo + u) + k * k * u * u
+                # ascending even powers by repeated multiplication (Psi = x^m / m, m = p/2 + 1)
+                p1h = x1h
+                p1l = x1l
+                p2h = x2h
+                p2l = x2l
+                pa = 1.0
+                pb = 1.0
+                m = 0
+                for j in range(powers.size):
+                    while m < 0.5 * powers[j]:
+                        p1h *= x1h
+                        p1l *= x1l
+                        p2h *= x2h
+                        p2l *= x2l
+                        pa *= a * a
+                        pb *= bb * bb
+                        m += 1
+                    gain = (p1h - p1l - p2h + p2l) / ((m + 1.0) * 2 * k)
+                    loss = u * (hi - lo) * (pa + pb)
+                    out[i, j] += half * gl_w[q] * (gain - loss)
+        for j in range(powers.size):
+            out[i, j] /= 4.0 * a * bb
+
+
+@njit
+def _angle_pieces(a, bb, dim, lo_out, hi_out):
+    """Outer cosine-variable pieces on which the inner range of the approaching-pair
+    condition a2 > a1 is smooth; returns their number (see :func:`weak_kernel_values`)."""
+    n = 0
+    top = math.pi if dim == 2 else 1.0
+    if bb < a:
+        r = bb / a
+        if dim == 3:
+            # mu1 < -r: all mu2; -r < mu1 < r: mu2 > a mu1 / bb; mu1 > r: none
+            lo_out[0], hi_out[0] = -1.0, -r
+            lo_out[1], hi_out[1] = -r, r
+            n = 2
+        else:
+            t1 = math.acos(r)
+            t2 = math.pi - t1
+            lo_out[0], hi_out[0] = t1, t2
+            lo_out[1], hi_out[1] = t2, top
+            n = 2
+    else:
+        lo_out[0] = -1.0 if dim == 3 else 0.0
+        hi_out[0] = top
+        n = 1
+    return n
+
+
+@njit
+def weak_kernel_values(c1, c2, eps, dim, tests, tb, tx, theta, gl_x, gl_w, out):
+    r"""K_psi(c1, c2) = E[Theta(u) u (psi(s1') + psi(s2') - psi(c1) - psi(c2))] for a family of tests.
+
+    The expectation is over the directions of c1, c2 and e.
+    d = 3: the cosines mu_i = c_i.e / c_i are independent and uniform on [-1, 1]; the region
+    a2 > a1 is integrated as mu1 outside, mu2 in (max(-1, c1 mu1/c2), 1] inside, the outer
+    variable split at mu1 = +-c2/c1 where the inner range changes form.
+    d = 2: phi, the angle between c1 and c2, and omega, the angle of e from g = c2 - c1
+    (|omega| < pi/2 for an approaching pair), with u = |g| cos(omega) and
+        u a1 = cos^2(omega) (c1 c2 cos(phi) - c1^2) + cos(omega) sin(omega) c1 c2 sin(phi),
+        u a2 = cos^2(omega) (c2^2 - c1 c2 cos(phi)) + cos(omega) sin(omega) c1 c2 sin(phi),
+    K = 1/(2 pi^2) Int_0^pi dphi |g| Int_{-pi/2}^{pi/2} domega cos(omega) [...]: the integrand is
+    analytic except for |g| = sqrt(c1^2 + c2^2 - 2 c1 c2 cos(phi)), whose complex zeros lie at
+    distance ~ |c1 - c2| / sqrt(c1 c2) from phi = 0; the phi panels are graded geometrically there.
+    Test functions: ``tests`` = 0 gives psi = c^p for p in ``tx``; ``tests`` = 1 gives
+    psi_i(c) = exp(theta W_tb(c)) T_i(2 c^2 / tx[0] - 1), i = 0..out.shape[1]-1.
+    ``out`` has shape (len(c1), number of tests).
+    """
+    k = 0.5 * (1.0 + eps)
+    nq = gl_x.size
+    nt = out.shape[1]
+    lo_out = np.empty(2)
+    hi_out = np.empty(2)
+    vals = np.empty(nt)
+    base = np.empty(nt)
+    tmp = np.empty(nt)
+    edges = np.empty(64)
+    for i in range(c1.size):
+        a = c1[i]
+        bb = c2[i]
+        for j in range(nt):
+            out[i, j] = 0.0
+        _psi(a, tests, tb, tx, theta, nt, vals)
+        _psi(bb, tests, tb, tx, theta, nt, tmp)
+        for j in range(nt):
+            base[j] = vals[j] + tmp[j]
+        if dim == 3:
+            npieces = _angle_pieces(a, bb, dim, lo_out, hi_out)
+            for piece in range(npieces):
+                lo = lo_out[piece]
+                hi = hi_out[piece]
+                half = 0.5 * (hi - lo)
+                mid = 0.5 * (hi + lo)
+                for q in range(nq):
+                    v1 = mid + half * gl_x[q]
+                    w1 = half * gl_w[q] * 0.5
+                    a1 = a * v1
+                    z = a1 / bb
+                    if z >= 1.0:
+                        continue
+                    ilo = max(-1.0, z)
+                    ihalf = 0.5 * (1.0 - ilo)
+                    imid = 0.5 * (1.0 + ilo)
+                    for r in range(nq):
+                        a2 = bb * (imid + ihalf * gl_x[r])
+                        u = a2 - a1
+                        if u <= 0.0:
+                            continue
+                        s1 = math.sqrt(max(a * a + 2 * k * u * a1 + k * k * u * u, 0.0))
+                        s2 = math.sqrt(max(bb * bb - 2 * k * u * a2 + k * k * u * u, 0.0))
+                        _psi(s1, tests, tb, tx, theta, nt, vals)
+                        _psi(s2, tests, tb, tx, theta, nt, tmp)
+                        wgt = w1 * ihalf * gl_w[r] * 0.5 * u
+                        for j in range(nt):
+                            out[i, j] += wgt * (vals[j] + tmp[j] - base[j])
+        else:
+            r0 = abs(a - bb) / math.sqrt(a * bb)
+            ne = 0
+            edges[ne] = 0.0
+            ne += 1
+            step = 0.5 * r0
+            while step < 0.5 and ne < 60:
+                if step > 1e-7:
+                    edges[ne] = step
+                    ne += 1
+                step *= 3.0
+            for extra in (0.5, 1.2, 2.2):
+                if extra > edges[ne - 1]:
+                    edges[ne] = extra
+                    ne += 1
+            edges[ne] = math.pi
+            ne += 1
+            for p in range(ne - 1):
+                half = 0.5 * (edges[p + 1] - edges[p])
+                mid = 0.5 * (edges[p + 1] + edges[p])
+                for q in range(nq):
+                    phi = mid + half * gl_x[q]
+                    cp = math.cos(phi)
+                    sp = math.sin(phi)
+                    g = math.sqrt(max(a * a + bb * bb - 2 * a * bb * cp, 0.0))
+                    w1 = half * gl_w[q] * g / (2.0 * math.pi * math.pi)
+                    for r in range(nq):
+                        om = 0.25 * math.pi * (1.0 + gl_x[r])  # omega in (0, pi/2); +-omega below
+                        co = math.cos(om)
+                        so = math.sin(om)
+                        w2 = 0.25 * math.pi * gl_w[r] * co
+                        for sign in (-1.0, 1.0):
+                            ua1 = co * co * (a * bb * cp - a * a) + sign * co * so * a * bb * sp
+                            ua2 = co * co * (bb * bb - a * bb * cp) + sign * co * so * a * bb * sp
+                            uu = g * g * co * co
+                            s1 = math.sqrt(max(a * a + 2 * k * ua1 + k * k * uu, 0.0))
+                            s2 = math.sqrt(max(bb * bb - 2 * k * ua2 + k * k * uu, 0.0))
+                            _psi(s1, tests, tb, tx, theta, nt, vals)
+                            _psi(s2, tests, tb, tx, theta, nt, tmp)
+                            for j in range(nt):
+                                out[i, j] += w1 * w2 * (vals[j] + tmp[j] - base[j])
+
+
+@njit
+def _psi(c, tests, tb, tx, theta, nt, out):
+    if tests == 0:  # even powers, ascending: c^p by repeated multiplication of c^2
+        x = c * c
+        cur = 1.0
+        m = 0
+        for j in range(nt):
+            while m < 0.5 * tx[j]:
+                cur *= x
+                m += 1
+            out[j] = cur
+        return
+    y = 2.0 * c * c / tx[0] - 1.0
+    scale = math.exp(theta * weight(c, tb))
+    t0 = 1.0
+    t1 = y
+    out[0] = scale
+    if nt > 1:
+        out[1] = scale * y
+    for j in range(2, nt):
+        t2 = 2.0 * y * t1 - t0
+        out[j] = scale * t2
+        t0 = t1
+        t1 = t2
