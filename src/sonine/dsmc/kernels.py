@@ -887,8 +887,8 @@ def run_intervals(backend, v, per_interval, eps, temperature, rng_state, aux, co
 
     After renormalisation (T = 1) the fast backend's slow threshold is
     V^2 = KAPPA^2 T and the classes are rebuilt in the same pass.  It lives in this
-    module on purpose: Numba's on-disk cache of a function is refreshed only when its own
-    file changes, so a driver kept elsewhere would go on running stale 
+    module on purpose (it was how staleness was avoided before sonine._jit keyed every
+    kernel's disk cache on the sources its module imports, rng.py included).
     """
     v2_slow = KAPPA * KAPPA * temperature
     no_flags = np.zeros(0, np.uint8)
