@@ -19,6 +19,9 @@ theme:
       primary: indigo
       accent: indigo
 
+extra_css:
+  - stylesheets/extra.css
+
 nav:
   - Home: index.md
   - Getting started: getting-started.md
@@ -36,6 +39,7 @@ nav:
       - Python API: reference/api.md
       - Command line: reference/cli.md
       - Speed: reference/speed.md
+      - Development: development.md
 
 markdown_extensions:
   - admonition
@@ -47,8 +51,15 @@ markdown_extensions:
   - pymdownx.superfences
   - pymdownx.highlight:
       anchor_linenums: false
+      # sonine's output lines start with "#", which the console lexer takes for a root prompt
+      extend_pygments_lang:
+        - name: console
+          lang: text
   - pymdownx.details
   - mkdocs-click
+
+hooks:
+  - docs_ext/mkdocs_hooks.py
 
 plugins:
   - search
@@ -59,6 +70,8 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - docs_ext/griffe_sonine.py:NumpyDescriptions
             docstring_style: numpy
             show_root_heading: true
             show_root_full_path: false
