@@ -134,7 +134,9 @@ def test_cli_json_has_exactly_the_issue_keys(capsys):
                  "--seed", "3", "--json"]) == 0
     captured = capsys.readouterr()
     data = json.loads(captured.out)
-    assert list(data) == SUMMARY_KEYS
+    assert list(data) == SUMMARY_KEYS + [f"a{k}_reliable" for k in range(2, 7)]
+    # 20 snapshots give 2 batches: no batch-means error of this run is trusted (issue 12)
+    assert not any(data[f"a{k}_reliable"] for k in range(2, 7))
     assert data["particles"] == 400 and data["seed"] == 3 and data["samples"] == 20
     assert captured.err == ""
 

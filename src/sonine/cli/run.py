@@ -15,10 +15,18 @@ from sonine._validate import (
 )
 from sonine.cli._common import json_option, print_json, quiet_option
 
-__all__ = ["bench", "format_run", "run"]
+__all__ = ["bench", "format_run", "reliability", "run"]
 
 # Runs expected to take less than this (s) show no progress bar (tqdm's ``delay``).
 _BAR_DELAY = 2.0
+
+
+def reliability(result) -> dict:
+    """{"a2_reliable": ..., "a6_reliable": ...} of one run (:func:`sonine.dsmc.uncertainty.reliable_single_run`)."""
+    from sonine.dsmc.uncertainty import reliable_single_run
+
+    return {f"a{k}_reliable": reliable_single_run(k, result.particles, result.collisions_per_particle,
+                                                  result.batches) for k in range(2, 7)}
 
 
 def format_run(result) -> str:
@@ -35,12 +43,21 @@ def format_run(result) -> str:
         "",
         f"{'k':>3}  {'a_k':>12}  {'error':>10}  {'tau_int':>8}  {'<c^2k>':>14}",
     ]
+    from sonine.dsmc.uncertainty import MIN_BATCHES, RELIABLE_RUN_SIZE
+
+    flags = reliability(r)
     for k in range(2, 7):
         tau = r.tau_int[k]
         lines.append(
             f"{k:>3}  {r.coefficients[k]:>+12.6f}  {r.coefficient_errors[k]:>10.6f}  "
             f"{'-' if not math.isfinite(tau) else format(tau, '.2f'):>8}  {r.moments[k]:>14.6g}"
+            + ("" if flags[f"a{k}_reliable"] else "  (error not reliable*)")
         )
+    if r.batches < MIN_BATCHES:
+        lines.append(f"* {r.batches} batches < {MIN_BATCHES}: too few for a trusted batch-means error (README, errors)")
+    elif not all(flags.values()):
+        lines.append(f"* one run of N x cpp = {r.particles * r.collisions_per_particle:.3g} < {RELIABLE_RUN_SIZE:.3g}: "
+                     "its batch-means error of a4..a6 is too small too often (README, errors)")
     lines += [
         "",
         (f"accepted collisions = {r.accepted_collisions}   rejected pairs = {r.rejected_pairs}   "
@@ -72,7 +89,9 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
     Reduced speed c = v/sqrt(2T/m); time in collisions per particle.  --json
     prints one object (eps, dim, particles, seed, warmup_cpp,
     collisions_per_particle, samples, a2, a2_err, ..., a6_err, tau_a2, counts,
-    timings, version).
+    timings, version, a2_reliable, ..., a6_reliable: whether the batch-means
+    error is trusted: False with fewer than 20 batches, and for a4..a6 below
+    N x cpp = 1.6e8).
     """
     from sonine._validate import check_dim
     from sonine.dsmc import max_particles, simulate
@@ -105,7 +124,7 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
         if bar is not None:
             bar.close()
     if as_json:
-        print_json(result.summary())
+        print_json({**result.summary(), **reliability(result)})
     else:
         click.echo(format_run(result))
 

@@ -57,6 +57,23 @@ def column(rows: list[dict], key: str) -> np.ndarray:
     return np.array([_float(row.get(key)) for row in rows], dtype=float)
 
 
+def reliable(rows: list[dict], key: str) -> np.ndarray:
+    """Whether the error of ``key`` (e.g. "a6") is trusted in each row: the ``{key}_reliable``
+    column of the aggregation (issue 12); True where a table has no such column."""
+    out = []
+    for row in rows:
+        flag = row.get(f"{key}_reliable")
+        out.append(not (flag is False or str(flag).strip().lower() in ("false", "0")) if flag is not None else True)
+    return np.array(out, dtype=bool)
+
+
+def trusted_error(rows: list[dict], key: str) -> np.ndarray:
+    """``{key}_err`` as floats, NaN where the error is not trusted (:func:`reliable`): the
+    error every z-based statement of the summary uses, so unreliable values make none."""
+    err = column(rows, f"{key}_err")
+    return np.where(reliable(rows, key), err, np.nan)
+
+
 def find_row(rows: list[dict], eps: float, tol: float = EPS_TOL) -> dict | None:
     """The row whose eps is within ``tol`` of ``eps`` (None if there is none)."""
     for row in rows:

@@ -25,7 +25,7 @@ import numpy as np
 
 from sonine.analysis.distribution import maxwellian, sonine_ratio
 from sonine.report import style as st
-from sonine.report.compute import HIERARCHY_ORDERS, HIGHLIGHT_EPS, column, highlight_rows
+from sonine.report.compute import HIERARCHY_ORDERS, HIGHLIGHT_EPS, column, highlight_rows, reliable
 
 __all__ = [
     "plot_a2",
@@ -65,11 +65,21 @@ def _dsmc(ax, rows, key, label="DSMC", **kw):
     eps = column(rows, "eps")
     y = column(rows, key)
     err = column(rows, f"{key}_err")
-    ok = np.isfinite(y)
+    good = reliable(rows, key)
+    ok = np.isfinite(y) & good
+    _mark_unreliable(ax, eps, y, good, kw.get("color", st.DSMC_STYLE.get("color")))
     if not ok.any():
         return None
     style = {**st.DSMC_STYLE, **kw}
     return ax.errorbar(eps[ok], y[ok], yerr=np.where(np.isfinite(err[ok]), err[ok], 0.0), label=label, **style)
+
+
+def _mark_unreliable(ax, eps, y, good, color=None):
+    """Values whose error is not trusted (issue 12): crosses, no error bar, one legend entry."""
+    bad = np.isfinite(y) & ~good
+    if bad.any():
+        ax.plot(eps[bad], y[bad], "x", ms=3.5, mew=0.9, color=color or st.COLORS["grey"],
+                label=r"$\sigma$ not reliable at this scale")
 
 
 def _theory_line(ax, theory, key, name, **kw):
@@ -131,7 +141,9 @@ def plot_a456(rows: list[dict], ax=None):
     eps = column(rows, "eps")
     for p in (4, 5, 6):
         y, err = column(rows, f"a{p}"), column(rows, f"a{p}_err")
-        ok = np.isfinite(y)
+        good = reliable(rows, f"a{p}")
+        ok = np.isfinite(y) & good
+        _mark_unreliable(ax, eps, y, good, _P_STYLE[p]["color"])
         if not ok.any():
             continue
         s = _P_STYLE[p]
@@ -159,16 +171,18 @@ def plot_breakdown(rows: list[dict], eps_values=HIGHLIGHT_EPS, ax=None):
             continue
         a = np.abs([_get(row, f"a{k}") for k in p])
         s = np.array([_get(row, f"a{k}_err") for k in p])
-        s = np.where(np.isfinite(s), s, 0.0)
+        fragile = ~np.array([reliable([row], f"a{k}")[0] for k in p])
+        s = np.where(np.isfinite(s) & ~fragile, s, 0.0)
         color = st.eps_color(eps)
         positive = a > 0
         lowest = min(lowest, np.min(a[positive])) if positive.any() else lowest
         lower = np.where(a - s > 0, s, a * (1 - 1e-3))
         ax.errorbar(p, a, yerr=[lower, s], color=color, fmt="-", lw=1.0, elinewidth=0.9, capsize=1.5,
                     label=rf"$\varepsilon = {eps:.1f}$")
-        strong = a > 2 * s
+        strong = (a > 2 * s) & ~fragile
         ax.plot(p[strong], a[strong], "o", color=color, ms=4.5)
-        ax.plot(p[~strong], a[~strong], "o", color=color, mfc="white", ms=4.5)
+        ax.plot(p[~strong & ~fragile], a[~strong & ~fragile], "o", color=color, mfc="white", ms=4.5)
+        ax.plot(p[fragile], a[fragile], "x", color=color, ms=5, mew=1.0)  # sigma not reliable: no bar
     ax.set_yscale("log")
     ax.set_xlabel(r"order $p$")
     ax.set_ylabel(r"$|a_p|$")
@@ -382,7 +396,9 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
     eps = column(rows, "eps")
     for ax, p in zip(flat[:5], range(2, 7)):
         y, err = column(rows, f"a{p}"), column(rows, f"a{p}_err")
-        ok = np.isfinite(y)
+        good = reliable(rows, f"a{p}")
+        _mark_unreliable(ax, eps, y, good)
+        ok = np.isfinite(y) & good
         for k in orders:
             if k < p:
                 continue

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from sonine.report.compute import HIERARCHY_ORDERS, HIGHLIGHT_EPS, RULES, column, find_row
+from sonine.report.compute import HIERARCHY_ORDERS, HIGHLIGHT_EPS, RULES, column, find_row, trusted_error
 
 __all__ = [
     "K_SIGMA",
@@ -119,7 +119,7 @@ def theory_agreement(rows: list[dict], theory: dict) -> list[dict]:
     for key, model, text in COMPARISONS:
         if model not in theory:
             continue
-        result = agreement(eps, column(rows, key), column(rows, f"{key}_err"), _at(theory, eps, model))
+        result = agreement(eps, column(rows, key), trusted_error(rows, key), _at(theory, eps, model))
         out.append({"coefficient": key, "theory": model, "description": text, **result})
     return out
 
@@ -127,7 +127,8 @@ def theory_agreement(rows: list[dict], theory: dict) -> list[dict]:
 def a3_versus_a2(rows: list[dict]) -> dict:
     """Claim 1: |a3/a2| where both are significant (> SIGNIFICANT sigma), and at the highlighted eps."""
     eps = column(rows, "eps")
-    a2, s2, a3, s3 = (column(rows, k) for k in ("a2", "a2_err", "a3", "a3_err"))
+    a2, a3 = column(rows, "a2"), column(rows, "a3")
+    s2, s3 = trusted_error(rows, "a2"), trusted_error(rows, "a3")
     sig = (np.abs(a2) > SIGNIFICANT * s2) & (np.abs(a3) > SIGNIFICANT * s3)
     ratio = np.abs(a3) / np.abs(a2)
     out = {"n_significant": int(sig.sum()), "highlight": []}
@@ -156,7 +157,7 @@ def high_order_growth(rows: list[dict]) -> dict:
     """
     eps = column(rows, "eps")
     a = {p: np.abs(column(rows, f"a{p}")) for p in range(2, 7)}
-    s = {p: column(rows, f"a{p}_err") for p in range(2, 7)}
+    s = {p: trusted_error(rows, f"a{p}") for p in range(2, 7)}
     have = np.all([np.isfinite(a[p]) for p in range(2, 7)], axis=0) if rows else np.zeros(0, bool)
     grows = have & (a[4] < a[5]) & (a[5] < a[6]) & (a[6] - a[4] > K_SIGMA * np.hypot(s[4], s[6]))
     low = np.maximum(a[2], a[3])
@@ -215,7 +216,7 @@ def hierarchy_convergence(rows: list[dict], hierarchy: dict, orders=HIERARCHY_OR
     keep = np.isfinite(eps) & (eps < 1.0 - 1e-12)
     eps = eps[keep]
     sub = [row for row, k in zip(rows, keep) if k]
-    data = {p: (column(sub, f"a{p}"), column(sub, f"a{p}_err")) for p in range(2, 7)}
+    data = {p: (column(sub, f"a{p}"), trusted_error(sub, f"a{p}")) for p in range(2, 7)}
     dev = np.full((eps.size, len(orders)), np.nan)
     for j, k in enumerate(orders):
         sol = hierarchy[k]
@@ -315,6 +316,19 @@ def _g(x, digits=3) -> str:
 FINITE_N_OFFSET_A2 = -1.44
 
 
+def _unreliable_text(rows) -> str:
+    """'a5 at eps 0.10-0.20; a6 at ...' for the coefficients whose ``a{k}_reliable`` is false."""
+    from sonine.report.compute import reliable
+
+    eps = column(rows, "eps")
+    parts = []
+    for p in range(2, 7):
+        bad = ~reliable(rows, f"a{p}") & np.isfinite(column(rows, f"a{p}"))
+        if bad.any():
+            parts.append(f"a{p} at ε = {_fmt_runs(_runs(eps, bad))}")
+    return "; ".join(parts)
+
+
 def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], params: dict | None = None) -> str:
     """The Markdown text of summary.md."""
     L = []
@@ -331,13 +345,17 @@ def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], par
             f"{_float_text(rows[0].get('collisions_per_particle'))} collisions per particle sampled per run, "
             f"{len(rows)} values of ε from {numbers['eps_min']:.2f} to {numbers['eps_max']:.2f}, "
             f"{lo if lo == hi else f'{lo}–{hi}'} replicas per ε. "
-            f"Errors σ are standard errors from the spread between replicas; "
+            f"Errors σ are standard errors from the spread between replicas, "
+            f"its variance pooled over the ε within ±0.05 (README, errors); "
             f"median σ(a2) = {_g(float(np.nanmedian(column(rows, 'a2_err'))), 2)}. "
             f"\"Agrees\" means |z| ≤ {K_SIGMA:g} with z = (DSMC − theory)/σ. "
             f"σ is statistical only: a DSMC of N particles also carries an O(1/N) offset, "
             f"a2(N) − a2(∞) ≈ {FINITE_N_OFFSET_A2:g}/N at ε = 0.3 (`make validate`, "
             f"tests/validate/test_finite_n_offset.py), here ≈ "
             f"{_g(FINITE_N_OFFSET_A2 / float(rows[0].get('particles') or np.nan), 2)}.\n")
+        fragile = _unreliable_text(rows)
+        if fragile:
+            add(f"Errors not reliable at this scale (kept out of every z-based statement below): {fragile}.\n")
     # claim 2
     add("## Theory against DSMC (SPEC §5, claim 2)\n")
     agree = numbers.get("theory_agreement") or []

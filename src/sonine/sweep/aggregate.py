@@ -19,6 +19,17 @@ within-run batch-means error s_k^(i) (SPEC section 4):
   which widens the true distribution, so the flag is conservative in that
   direction only.  It is reported, never used to drop data.
 
+The quoted error ``a{k}_err`` (since issue 12) pools the replica variances of the
+neighbouring eps (:mod:`sonine.dsmc.uncertainty`, :func:`pool_errors`): for R >= 2,
+``a{k}_err`` = sqrt(vhat_k(eps) / R) with vhat_k the pooled per-replica variance of the
+eps within +-0.05; ``a{k}_err_replicas`` keeps the plain spread of this eps alone,
+``a{k}_err_dof`` the pooled degrees of freedom, and ``a{k}_reliable`` says whether
+the error is trusted (False where one replica carries more than half of the pooled
+variance, ``a{k}_dominance``; for k >= 4 with fewer than 60 pooled degrees of freedom,
+or from one replica shorter than N x cpp = 1.6e8 or with fewer than 20 batches).  ``err_source`` is
+"pooled" where neighbouring eps entered the pool (an eps alone keeps its own spread and
+"replicas").  The values ``a{k}`` are unchanged.
+
 Timing fields carry ``seconds`` or ``time`` in their names.
 """
 
@@ -30,7 +41,7 @@ from collections.abc import Iterable
 import numpy as np
 from scipy.special import chdtrc
 
-__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "COLUMNS"]
+__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "pool_errors", "COLUMNS"]
 
 #: chi^2 p-value below which an eps is flagged inconsistent.
 P_INCONSISTENT = 1e-3
@@ -91,6 +102,7 @@ def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) 
     for row in rows:
         by_eps.setdefault(row["eps_key"], []).append(row)
     table = []
+    top_all = 2
     for key in sorted(by_eps):
         group = sorted(by_eps[key], key=lambda row: row["replica"])
         coefficients = np.stack([np.asarray(row["coefficients"], dtype=float) for row in group])
@@ -132,7 +144,50 @@ def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) 
             last_finished_time_utc=max(row["finished_utc"] for row in group),
             version=",".join(sorted({row["version"] for row in group})),
         )
+        entry["_replica_deviations"] = coefficients - coefficients.mean(axis=0) if len(group) >= 2 else None
         table.append(entry)
+        top_all = max(top_all, top)
+    return pool_errors(table, top_k=top_all)
+
+
+def pool_errors(table: list[dict], top_k: int = 6) -> list[dict]:
+    """Replace ``a{k}_err`` by the pooled error of :mod:`sonine.dsmc.uncertainty` (in place; returns table).
+
+    Adds ``a{k}_err_replicas`` (this eps's own spread), ``a{k}_err_dof`` (pooled
+    degrees of freedom), ``a{k}_dominance`` (the largest share of one replica in the
+    pooled variance) and ``a{k}_reliable``.  Rows of one replica keep their
+    batch-means error; their reliability follows :func:`reliable_single_run`.
+    """
+    from sonine.dsmc.engine import _auto_batches
+    from sonine.dsmc.uncertainty import dominance, pooled_variance, reliable, reliable_single_run
+
+    if not table:
+        return table
+    eps = np.array([row["eps"] for row in table], dtype=float)
+    replicas = np.array([row["replicas"] for row in table])
+    ks = list(range(2, top_k + 1))
+    variances = np.full((len(table), len(ks)), np.nan)
+    deviations = [row.pop("_replica_deviations", None) for row in table]
+    deviations = [None if d is None else d[:, 2:top_k + 1] for d in deviations]
+    for i, d in enumerate(deviations):
+        if d is not None:
+            variances[i] = np.sum(d**2, axis=0) / (d.shape[0] - 1)
+    vhat, dof = pooled_variance(eps, variances, np.maximum(replicas - 1, 0))
+    share = dominance(eps, deviations, vhat)
+    for i, row in enumerate(table):
+        multi = replicas[i] >= 2
+        if multi and np.nanmax(dof[i]) > replicas[i] - 1:  # neighbours entered the pool
+            row["err_source"] = "pooled"
+        for j, k in enumerate(ks):
+            if f"a{k}_err" not in row:
+                continue
+            row[f"a{k}_err_replicas"] = row[f"a{k}_err"] if multi else math.nan
+            if multi and math.isfinite(vhat[i, j]) and dof[i, j] > replicas[i] - 1:  # alone: own spread as is
+                row[f"a{k}_err"] = float(math.sqrt(vhat[i, j] / replicas[i]))
+            row[f"a{k}_err_dof"] = float(dof[i, j]) if multi else 0.0
+            row[f"a{k}_dominance"] = float(share[i, j]) if multi else math.nan
+            row[f"a{k}_reliable"] = bool(reliable(k, dof[i, j], share[i, j])) if multi else reliable_single_run(
+                k, int(row["particles"]), float(row["collisions_per_particle"]), _auto_batches(int(row["samples"])))
     return table
 
 
