@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sonine.dsmc.uncertainty import MIN_POOLED_DOF, pooled_variance, reliable, reliable_single_run
+from sonine.dsmc.uncertainty import MAX_DOMINANCE, MIN_POOLED_DOF, pooled_variance, reliable, reliable_single_run
 from sonine.sweep.aggregate import aggregate_rows
 
 KAPPA = 0.45
@@ -113,7 +113,12 @@ def test_aggregate_rows_quote_the_pooled_error_and_keep_the_values():
         assert row["a6_err"] == pytest.approx(math.sqrt(vhat[i] / R), rel=1e-12)
         assert row["a6_err_replicas"] == pytest.approx(x[i].std(ddof=1) / math.sqrt(R), rel=1e-12)
         assert row["a6_err_dof"] == dof[i] and row["err_source"] == "pooled"
-        assert row["a6_reliable"] == (dof[i] >= MIN_POOLED_DOF)
+        assert row["a6_reliable"] == (dof[i] >= MIN_POOLED_DOF and row["a6_dominance"] <= MAX_DOMINANCE)
+    # one replica 200 sigma out (a rare fast particle) carries the pooled variance of its window: marked
+    x[5, 3] = 200 * _sigma(0.5)
+    outlier = [_row(e, r, x[i, r]) for i, e in enumerate(WINDOW) for r in range(R)]
+    assert all(row["a6_dominance"] > MAX_DOMINANCE and not row["a6_reliable"]
+               for row in aggregate_rows(outlier, params))
     # one eps alone: the plain spread, and a4..a6 marked unreliable (15 dof)
     alone = aggregate_rows([r for r in rows if r["eps_key"] == 500_000], params)[0]
     assert alone["a6_err"] == pytest.approx(alone["a6_err_replicas"]) and alone["err_source"] == "replicas"

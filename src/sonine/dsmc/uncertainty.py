@@ -82,7 +82,7 @@ def pooled_variance(eps, variances, dof, half_width: float = POOL_HALF_WIDTH, at
 
 
 def _log_linear_intercept(x, y, w, start: float, iterations: int = 100) -> float:
-    """exp(alpha) of the gamma-family fit y ~ exp(alpha + beta x) with weights w (Newton's method).
+    """exp(alpha) of the gamma-family fit y ~ exp(alpha + beta x) with weights w (Newton, else Fisher scoring).
 
     Solves sum w (y / mu - 1) (1, x) = 0, mu = exp(alpha + beta x): estimating
     equations that are unbiased for sample variances (E s^2 = mu), unlike a fit
@@ -91,13 +91,22 @@ def _log_linear_intercept(x, y, w, start: float, iterations: int = 100) -> float
     """
     theta = np.array([np.log(start), 0.0])
     design = np.stack([np.ones_like(x), x], axis=1)
-    for _ in range(iterations):
-        r = w * y / np.exp(design @ theta)
-        hess = design.T @ (r[:, None] * design)
-        step = np.linalg.solve(hess, design.T @ (r - w))
-        theta = theta + step
-        if np.max(np.abs(step)) < 1e-13:
-            break
+    fisher = design.T @ (w[:, None] * design)  # expected information: safe, linear convergence
+    newton = True
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for _ in range(iterations):
+            r = w * y / np.exp(design @ theta)
+            score = design.T @ (r - w)
+            hess = design.T @ (r[:, None] * design) if newton else fisher
+            step = np.linalg.solve(hess, score) if np.all(np.isfinite(hess)) else np.full(2, np.nan)
+            if newton and not (np.all(np.isfinite(step)) and np.max(np.abs(step)) < 5.0):
+                newton = False  # far from the root: fall back to Fisher scoring
+                step = np.linalg.solve(fisher, score)
+            if not np.all(np.isfinite(step)):
+                return start
+            theta = theta + step
+            if np.max(np.abs(step)) < 1e-13:
+                break
     value = float(np.exp(theta[0]))
     return value if np.isfinite(value) and value > 0 else start
 
@@ -117,12 +126,15 @@ def dominance(eps, deviations, vhat, half_width: float = POOL_HALF_WIDTH) -> np.
     out = np.full(v.shape, np.nan)
     for i in range(e.size):
         near = np.flatnonzero(np.abs(e - e[i]) <= half_width + 1e-9)
-        z2 = [np.asarray(deviations[j], dtype=float) ** 2 / v[j] for j in near
-              if deviations[j] is not None and len(deviations[j]) >= 2]
-        if z2:
-            z2 = np.concatenate(z2, axis=0)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                out[i] = np.nanmax(z2, axis=0) / np.nansum(z2, axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):  # zero variance: NaN, not a mark
+            z2 = [np.asarray(deviations[j], dtype=float) ** 2 / v[j] for j in near
+                  if deviations[j] is not None and len(deviations[j]) >= 2]
+            if z2:
+                z2 = np.concatenate(z2, axis=0)
+                finite = np.isfinite(z2).any(axis=0)
+                top = np.max(np.where(np.isfinite(z2), z2, -np.inf), axis=0)
+                total = np.sum(np.where(np.isfinite(z2), z2, 0.0), axis=0)
+                out[i] = np.where(finite & (total > 0), top / np.where(total > 0, total, 1.0), np.nan)
     return out
 
 
