@@ -13,7 +13,7 @@ from sonine._validate import (
     check_positive,
     check_restitution,
 )
-from sonine.cli._common import json_option, print_json, quiet_option
+from sonine.cli._common import json_option, print_json, quiet_option, state_options
 
 __all__ = ["bench", "format_run", "reliability", "run"]
 
@@ -32,8 +32,11 @@ def reliability(result) -> dict:
 def format_run(result) -> str:
     """The readable table of one :class:`~sonine.dsmc.SimulationResult`."""
     r = result
+    what = "the homogeneous cooling state" if r.state == "hcs" else (
+        f"the driven state {r.state}" + (f" (friction {r.friction:g})" if r.friction is not None else "")
+        + ", exact noise on a physical clock")
     lines = [
-        f"# sonine run: DSMC of the homogeneous cooling state, {r.backend} backend",
+        f"# sonine run: DSMC of {what}, {r.backend} backend",
         "# reduced speed c = v/sqrt(2T/m), T = sum v^2/(dN); time in collisions per particle (cpp);",
         (f"# a_k from <c^2k> (eq:ckak), errors: batch means over {r.batches} blocks of "
          f"{r.batch_length_cpp:g} cpp; tau_int in cpp"),
@@ -65,6 +68,18 @@ def format_run(result) -> str:
         (f"wall = {r.wall_seconds:.2f} s   {r.collisions_per_second:.3e} collisions/s   "
          f"(JIT compile/cache load {r.compile_seconds:.2f} s)   sonine {r.version}"),
     ]
+    if math.isfinite(r.collision_frequency):
+        from sonine.dsmc.engine import maxwell_collision_frequency
+
+        nu_m = maxwell_collision_frequency(r.dim)
+        line = (f"collision frequency nu_c/nu0 = {r.collision_frequency:.5f} +- {r.collision_frequency_err:.5f} "
+                f"(beta_d <|g|> over N pairs per snapshot; Maxwellian {nu_m:.5f}, ratio "
+                f"{r.collision_frequency / nu_m:.5f}, 1 - a2/16 = {1 - r.coefficients[2] / 16:.5f})")
+        lines.append(line)
+    if r.drive:
+        lines.append(f"clock: nu_c/nu0 = {r.drive['collision_frequency_clock']:.5f} +- "
+                     f"{r.drive['collision_frequency_clock_err']:.5f}   <T> = {r.drive['temperature_mean']:.5f} +- "
+                     f"{r.drive['temperature_err']:.5f}   physical time = {r.drive['physical_time']:.4g}")
     return "\n".join(lines)
 
 
@@ -81,9 +96,10 @@ def format_run(result) -> str:
 @click.option("--batches", default=None, type=int, help="Number of batch-means blocks (default: automatic).")
 @click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
               help="fast: exact |g.e| law; reference: plain random pairs with the 2 max|v| majorant.")
+@state_options
 @json_option
 @quiet_option
-def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backend, as_json, quiet):
+def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backend, state, friction, as_json, quiet):
     """Simulate the homogeneous cooling state by DSMC; print a2..a6 with errors.
 
     Reduced speed c = v/sqrt(2T/m); time in collisions per particle.  --json
@@ -92,6 +108,8 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
     timings, version, a2_reliable, ..., a6_reliable: whether the batch-means
     error is trusted: False with fewer than 20 batches, and for a4..a6 below
     N x cpp = 1.6e8).
+    --state white-noise / fokker-planck --friction G runs a driven state with exact
+    noise (SPEC section 8); its JSON adds state, friction and the collision frequency.
     """
     from sonine._validate import check_dim
     from sonine.dsmc import max_particles, simulate
@@ -104,6 +122,9 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
     step = check_positive(interval, "interval")
     if step > 1.0:
         raise ParameterError(f"interval must lie in (0, 1] collisions per particle, got {interval!r}")
+    from sonine.theory.states import as_state
+
+    st = as_state(state, friction)
 
     bar = None
     progress = None
@@ -119,7 +140,7 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
 
     try:
         result = simulate(eps_v, dim_v, n, cpp, seed=seed, warmup_cpp=warm, sample_interval_cpp=step,
-                          batches=batches, backend=backend, histogram=False, progress=progress)
+                          batches=batches, backend=backend, histogram=False, progress=progress, state=st)
     finally:
         if bar is not None:
             bar.close()

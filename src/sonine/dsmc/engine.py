@@ -58,6 +58,7 @@ from sonine.dsmc.estimators import (
 )
 from sonine.dsmc.rng import seed_words, xoshiro_state
 from sonine.theory.polynomials import coefficients_from_moments
+from sonine.theory.states import as_state
 
 __all__ = ["BACKENDS", "DEFAULT_WARMUP_CPP", "KMAX", "SimulationResult", "final_velocities", "max_particles", "simulate"]
 
@@ -75,8 +76,11 @@ _BACKEND_CODE = {"fast": 0, "reference": 1}
 #: Target number of accepted collisions per compiled chunk (between progress calls).
 _CHUNK_COLLISIONS = 2_000_000
 
-#: Temperature after renormalisation (m = 1).
+#: Temperature after renormalisation (m = 1); the steady temperature of the driven runs.
 _TEMPERATURE = 1.0
+
+#: The normal ziggurat of the noise kernels.
+_ZIG = kernels.ziggurat_tables()
 
 
 class _State:
@@ -162,6 +166,13 @@ def _ensure_compiled() -> float:
         hist = np.zeros((1, 601), dtype=np.int64)
         for b in (0, 1):
             state.advance(b, np.array([4], dtype=np.int64), 0.5, mom, hist, np.zeros(1, dtype=np.int64))
+        clock = np.array([0.0, 0.5, 1.0, 2.0])
+        w = _rows(state.v)
+        kernels.run_noise_intervals(w, d, np.array([0.1]), 0.5, clock, state.rng_state, aux,
+                                    np.zeros(kernels.N_COUNTS, dtype=np.int64), np.zeros(8), mom, hist,
+                                    np.zeros(1, dtype=np.int64), np.zeros(1), True, _ZIG)
+        kernels.mean_relative_speed(w, d, 4, state.rng_state)
+        kernels.mean_relative_speed(state.v, d, 4, state.rng_state)
     _COMPILED = True
     return time.perf_counter() - t0
 
@@ -221,6 +232,11 @@ class SimulationResult:
     cpu_seconds: float = math.nan
     version: str = __version__
     extra: dict = field(default_factory=dict)
+    state: str = "hcs"
+    friction: float | None = None
+    collision_frequency: float = math.nan
+    collision_frequency_err: float = math.nan
+    drive: dict = field(default_factory=dict)
 
     @property
     def acceptance_fraction(self) -> float:
@@ -263,6 +279,15 @@ class SimulationResult:
         out["wall_seconds"] = float(self.wall_seconds)
         out["collisions_per_second"] = float(self.collisions_per_second)
         out["version"] = self.version
+        if self.state != "hcs" or math.isfinite(self.collision_frequency):
+            out["state"] = self.state
+            out["friction"] = self.friction
+            out["collision_frequency"] = _nan_to_none(float(self.collision_frequency))
+            out["collision_frequency_err"] = _nan_to_none(float(self.collision_frequency_err))
+            out["collision_frequency_maxwell"] = maxwell_collision_frequency(self.dim)
+            for key in ("collision_frequency_clock", "collision_frequency_clock_err", "temperature_mean"):
+                if key in self.drive:
+                    out[key] = _nan_to_none(float(self.drive[key]))
         return out
 
     def to_dict(self) -> dict:
@@ -270,6 +295,8 @@ class SimulationResult:
         out = {}
         for f in fields(self):
             value = getattr(self, f.name)
+            if f.name in _STATE_FIELDS and _is_default(f.name, value):
+                continue  # an hcs result is written exactly as before the driven states
             if isinstance(value, np.ndarray):
                 value = _nan_to_none(value.tolist())
             elif isinstance(value, tuple):
@@ -306,6 +333,36 @@ class SimulationResult:
         kwargs.setdefault("extra", {})
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in kwargs.items() if k in names})
+
+
+#: Result fields of the driven states; left out of :meth:`SimulationResult.to_dict` at their defaults.
+_STATE_FIELDS = ("state", "friction", "collision_frequency", "collision_frequency_err", "drive")
+
+
+def _is_default(name: str, value) -> bool:
+    if name == "state":
+        return value == "hcs"
+    if name == "friction":
+        return value is None
+    if name == "drive":
+        return not value
+    return isinstance(value, float) and math.isnan(value)
+
+
+def collision_rate_factor(dim: int) -> float:
+    """beta_d = int de Theta(g^.e)(g^.e) over the unit sphere: pi (d = 3), 2 (d = 2)."""
+    return math.pi ** (0.5 * (dim - 1)) / math.gamma(0.5 * (dim + 1))
+
+
+def maxwell_collision_frequency(dim: int) -> float:
+    r"""Collision frequency per particle of the Maxwellian in units of nu0 = n sigma^(d-1) v_T:
+
+        nu_M / nu0 = beta_d <|g|>_M / v_T = beta_d sqrt(2) Gamma((d+1)/2) / Gamma(d/2)
+
+    (2 sqrt(2 pi) = 5.013 in d = 3, sqrt(2) pi = 4.443 in d = 2).  To first order in a2 the
+    collision frequency of f = phi (1 + a2 S2 + ...) is (1 - a2/16) nu_M (SPEC section 8).
+    """
+    return collision_rate_factor(dim) * math.sqrt(2.0) * math.gamma(0.5 * (dim + 1)) / math.gamma(0.5 * dim)
 
 
 def _intervals(total: int, step: int) -> np.ndarray:
@@ -369,8 +426,16 @@ def simulate(
     histogram: bool = True,
     progress=None,
     keep_series: bool = False,
+    state: str | None = None,
+    friction: float | None = None,
+    collision_frequency: bool | None = None,
 ) -> SimulationResult:
-    r"""Simulate the homogeneous cooling state by DSMC and measure a_2..a_10.
+    r"""Simulate a homogeneous granular gas by DSMC and measure a_2..a_10.
+
+    The cooling state (``state="hcs"``, the default) runs as it always has (bit
+    for bit).  ``state="white-noise"`` or ``"fokker-planck"`` (with ``friction``
+    gamma* >= 0) runs the driven gas with exact noise on a physical clock
+    (:func:`_simulate_driven`, SPEC section 8).
 
     Parameters
     ----------
@@ -390,6 +455,12 @@ def simulate(
     progress : optional callable(done_cpp, total_cpp, accepted_collisions), called between chunks.
     keep_series : also return the per-snapshot moments, shape (samples, 11), as
         ``result.extra["moment_series"]`` (for relaxation and autocorrelation studies).
+    state, friction : the homogeneous state (hcs, white-noise, fokker-planck) and the bath's
+        reduced friction gamma* = gamma/nu0 (fokker-planck only).
+    collision_frequency : measure the collision frequency nu_c = beta_d <|g|>, in units of
+        nu0 = n sigma^(d-1) v_T, from N random pairs of every snapshot (batch-means error):
+        ``result.collision_frequency``.  Default: on for the driven states, off for hcs
+        (whose stored results then stay exactly as before).
 
     Returns
     -------
@@ -406,22 +477,18 @@ def simulate(
         raise ParameterError(f"sample_interval_cpp must lie in (0, 1], got {sample_interval_cpp!r}")
     if backend not in BACKENDS:
         raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    st = as_state(state, friction)
+    if not st.is_hcs and backend != "fast":
+        raise ParameterError(f"backend must be 'fast' for state {st.name!r} (its noise kernel), got {backend!r}")
     ss, seed_repr, spawn_key = _seed_sequence(seed)
+    if not st.is_hcs:
+        return _simulate_driven(eps, d, n, cpp, warm, interval, batches, histogram, progress, keep_series, st,
+                                ss, seed_repr, spawn_key)
+    measure_nu = bool(collision_frequency)
 
     per_sample = max(1, round(interval * n / 2))
     interval = 2.0 * per_sample / n
-    n_samples = math.floor(cpp / interval + 1e-9)
-    if n_samples < 1:
-        raise ParameterError(
-            f"collisions_per_particle must be at least one sampling interval ({interval:g} cpp), got {cpp!r}"
-        )
-    if batches is None:
-        n_batches = _auto_batches(n_samples)
-    else:
-        n_batches = int(batches)
-        if n_batches != batches or not 1 <= n_batches <= n_samples:
-            raise ParameterError(f"batches must be an integer in [1, {n_samples}], got {batches!r}")
-    batch_index = batch_layout(n_samples, n_batches)
+    n_samples, n_batches, batch_index = _sampling_layout(cpp, interval, batches)
 
     compile_seconds = _ensure_compiled()
 
@@ -440,16 +507,24 @@ def simulate(
     moments = np.zeros((n_samples, KMAX + 1))
     hist = np.zeros((n_batches, nbins + 1 if histogram else 0), dtype=np.int64)
 
+    nu_series = np.full(n_samples, np.nan)
+    nu_state = xoshiro_state(seed_words(ss, 12)[8:12])  # its own stream: the dynamics never see it
+
     t_start = time.perf_counter()
     c_start = time.process_time()
     done = 0
     for steps, is_sample in ((warm_steps, False), (sample_steps, True)):
         chunk = max(1, _CHUNK_COLLISIONS // max(1, int(steps[0]) if steps.size else 1))
+        if is_sample and measure_nu:
+            chunk = 1  # the pair estimator looks at every snapshot (same dynamics, split calls)
         for start in range(0, steps.size, chunk):
             part = steps[start:start + chunk]
             if is_sample:
                 state.advance(code, part, eps, moments[start:start + chunk], hist,
                               batch_index[start:start + chunk])
+                if measure_nu:  # renormalised: T = 1, v_T = sqrt(2)
+                    g_mean = kernels.mean_relative_speed(state.v, d, n, nu_state)
+                    nu_series[start] = collision_rate_factor(d) * g_mean / math.sqrt(2.0 * _TEMPERATURE)
             else:
                 state.advance(code, part, eps)
             done += int(part.sum())
@@ -457,24 +532,10 @@ def simulate(
                 progress(2.0 * done / n, total_cpp, int(counts[kernels.ACCEPTED]))
     wall = time.perf_counter() - t_start
     cpu = time.process_time() - c_start
+    nu_mean, nu_err = _series_mean(nu_series, batch_index, n_batches) if measure_nu else (math.nan, math.nan)
 
-    mean_moments = moments.mean(axis=0)
-    coeffs = coefficients_from_moments(mean_moments, d)
-    bm = batch_means(moments, batch_index, n_batches)
-    errs = coefficient_errors(bm, d)
-    per_snapshot = coefficients_from_moments(moments, d)
-    tau = np.full(KMAX + 1, np.nan)
-    for k in range(2, KMAX + 1):
-        tau[k] = integrated_autocorrelation_time(per_snapshot[:, k]) * interval
-    if histogram:
-        hist_counts = hist[:, :nbins].sum(axis=0)
-        overflow = int(hist[:, nbins].sum())
-        hist_batch = hist[:, :nbins].copy()
-    else:
-        hist_counts = np.zeros(0, dtype=np.int64)
-        overflow = 0
-        hist_batch = np.zeros((n_batches, 0), dtype=np.int64)
-    accepted = int(counts[kernels.ACCEPTED])
+    mean_moments, coeffs, bm, errs, tau, hist_counts, overflow, hist_batch = _estimates(
+        moments, batch_index, n_batches, d, interval, hist if histogram else None, nbins)
     return SimulationResult(
         restitution=eps,
         dim=d,
@@ -487,21 +548,199 @@ def simulate(
         sample_interval_cpp=interval,
         samples=n_samples,
         batches=n_batches,
-        moments=mean_moments,
-        coefficients=coeffs,
-        coefficient_errors=errs,
-        batch_moments=bm,
-        tau_int=tau,
-        histogram_edges=edges,
-        histogram_counts=hist_counts,
-        histogram_overflow=overflow,
-        histogram_batch_counts=hist_batch,
-        accepted_collisions=accepted,
-        rejected_pairs=int(counts[kernels.REJECTED]),
-        majorant_exceedances=int(counts[kernels.EXCEEDED]),
-        wall_seconds=wall,
-        compile_seconds=compile_seconds,
-        collisions_per_second=accepted / wall if wall > 0 else math.nan,
-        cpu_seconds=cpu,
+        **_measured(mean_moments, coeffs, errs, bm, tau, edges, hist_counts, overflow, hist_batch, counts, wall,
+                    compile_seconds, cpu),
         extra={"moment_series": moments} if keep_series else {},
+        collision_frequency=nu_mean,
+        collision_frequency_err=nu_err,
+    )
+
+
+def _estimates(moments, batch_index, n_batches: int, d: int, interval: float, hist, nbins: int):
+    """Mean moments, a_k, batch means, their errors, tau_int (cpp) and the histogram sums."""
+    mean_moments = moments.mean(axis=0)
+    coeffs = coefficients_from_moments(mean_moments, d)
+    bm = batch_means(moments, batch_index, n_batches)
+    errs = coefficient_errors(bm, d)
+    per_snapshot = coefficients_from_moments(moments, d)
+    tau = np.full(KMAX + 1, np.nan)
+    for k in range(2, KMAX + 1):
+        tau[k] = integrated_autocorrelation_time(per_snapshot[:, k]) * interval
+    if hist is not None:
+        hist_counts = hist[:, :nbins].sum(axis=0)
+        overflow = int(hist[:, nbins].sum())
+        hist_batch = hist[:, :nbins].copy()
+    else:
+        hist_counts = np.zeros(0, dtype=np.int64)
+        overflow = 0
+        hist_batch = np.zeros((n_batches, 0), dtype=np.int64)
+    return mean_moments, coeffs, bm, errs, tau, hist_counts, overflow, hist_batch
+
+
+def _sampling_layout(cpp: float, interval: float, batches):
+    """(snapshots, batches, batch index of each snapshot) of a sampling stage; checks ``batches``."""
+    n_samples = math.floor(cpp / interval + 1e-9)
+    if n_samples < 1:
+        raise ParameterError(
+            f"collisions_per_particle must be at least one sampling interval ({interval:g} cpp), got {cpp!r}"
+        )
+    if batches is None:
+        n_batches = _auto_batches(n_samples)
+    else:
+        n_batches = int(batches)
+        if n_batches != batches or not 1 <= n_batches <= n_samples:
+            raise ParameterError(f"batches must be an integer in [1, {n_samples}], got {batches!r}")
+    return n_samples, n_batches, batch_layout(n_samples, n_batches)
+
+
+def _measured(mean_moments, coeffs, errs, bm, tau, edges, hist_counts, overflow, hist_batch, counts, wall,
+              compile_seconds, cpu) -> dict:
+    """The measured fields of a :class:`SimulationResult` (estimates, counts, timings)."""
+    accepted = int(counts[kernels.ACCEPTED])
+    return dict(
+        moments=mean_moments, coefficients=coeffs, coefficient_errors=errs, batch_moments=bm, tau_int=tau,
+        histogram_edges=edges, histogram_counts=hist_counts, histogram_overflow=overflow,
+        histogram_batch_counts=hist_batch, accepted_collisions=accepted,
+        rejected_pairs=int(counts[kernels.REJECTED]), majorant_exceedances=int(counts[kernels.EXCEEDED]),
+        wall_seconds=wall, compile_seconds=compile_seconds,
+        collisions_per_second=accepted / wall if wall > 0 else math.nan, cpu_seconds=cpu,
+    )
+
+
+def _series_mean(series: np.ndarray, batch_index: np.ndarray, n_batches: int) -> tuple[float, float]:
+    """Mean of a per-snapshot series and its batch-means standard error (NaN for one batch)."""
+    means = batch_means(np.asarray(series, dtype=float)[:, None], batch_index, n_batches)[:, 0]
+    err = float(np.std(means, ddof=1) / math.sqrt(means.size)) if means.size > 1 else math.nan
+    return float(np.mean(series)), err
+
+
+def _rows(v: np.ndarray) -> np.ndarray:
+    """(N, 4) rows [v_k, t_k] of the driven kernels (velocity and last-advance time in one cache line)."""
+    w = np.zeros((v.shape[0], 4))
+    w[:, : v.shape[1]] = v
+    return w
+
+
+def noise_parameters(eps: float, dim: int, state) -> dict:
+    r"""Physical noise of a driven run whose steady temperature is T = 1 (m = 1, n sigma^(d-1) = 1).
+
+    Time unit: nu0 = n sigma^(d-1) v_T = sqrt(2) at T = 1; the pair (i, j) collides at rate
+    beta_d |g| / N.  From gamma* and xi*^2 = gamma* + mu_2/d (SPEC section 8), with mu_2 of
+    the state's linear a2-a3 theory: gamma = gamma* nu0, xi^2 = xi*^2 nu0 v_T^2.  White
+    noise has no other steady state (T only sets the clock), so a small error of that
+    mu_2 only moves T slightly; the bath's gamma* is then the requested one at T = 1 and
+    ``friction_effective`` = gamma / nu0(<T>) at the measured temperature.
+    Also the expected collision frequency (1 - a2/16) nu_M, which converts cpp to time.
+    """
+    from sonine.theory.predictions import a2_a3_linear, cooling_rate
+
+    st = as_state(state)
+    a2, a3 = (float(x) for x in a2_a3_linear(eps, dim, st))
+    mu2 = float(cooling_rate(eps, dim, a2, a3))
+    nu0 = math.sqrt(2.0 * _TEMPERATURE)
+    gamma_star = st.gamma
+    xi2_star = gamma_star + mu2 / dim
+    nu_c = maxwell_collision_frequency(dim) * (1.0 - a2 / 16.0) * nu0
+    return {"gamma": gamma_star * nu0, "xi2": xi2_star * nu0 * 2.0 * _TEMPERATURE, "nu0": nu0,
+            "collision_rate": nu_c, "mu2_theory": mu2, "a2_theory": a2}
+
+
+def _simulate_driven(eps, d, n, cpp, warm, interval, batches, histogram, progress, keep_series, st, ss,
+                     seed_repr, spawn_key) -> SimulationResult:
+    """:func:`simulate` of a driven state: exact noise on a physical clock (SPEC section 8).
+
+    Snapshots at equal physical times, ``interval`` cpp apart at the expected collision
+    frequency; every particle is brought to the snapshot time by its exact noise law, the
+    total momentum (which white noise random-walks) is removed, and the moments are those
+    of the peculiar velocities with T measured on the snapshot (no rescaling: the noise
+    fixes T).  The warm-up is synced every cpp.  ``collisions_per_particle`` reports the
+    collisions actually done.
+    """
+    noise = noise_parameters(eps, d, st)
+    seconds_per_cpp = 1.0 / noise["collision_rate"]
+    n_samples, n_batches, batch_index = _sampling_layout(cpp, interval, batches)
+    compile_seconds = _ensure_compiled()
+
+    v, rng_state, aux = _initial_state(ss, n, d)
+    nu_state = xoshiro_state(seed_words(ss, 12)[8:12])
+    edges = speed_edges() if histogram else np.zeros(0)
+    nbins = max(edges.size - 1, 0)
+    aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
+    w = _rows(v)
+    clock = np.zeros(kernels.N_CLOCK)
+    clock[kernels.CLOCK_GAMMA] = noise["gamma"]
+    clock[kernels.CLOCK_XI2] = noise["xi2"]
+    clock[kernels.CLOCK_BETA] = collision_rate_factor(d)
+    counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
+    scratch = np.zeros(n)
+    n_warm = math.ceil(warm - 1e-9)
+    warm_times = (np.arange(1, n_warm + 1) * (warm / n_warm) if n_warm else np.zeros(0)) * seconds_per_cpp
+    t0 = warm_times[-1] if n_warm else 0.0
+    sample_times = t0 + np.arange(1, n_samples + 1) * interval * seconds_per_cpp
+    moments = np.zeros((n_samples, KMAX + 1))
+    hist = np.zeros((n_batches, nbins + 1 if histogram else 0), dtype=np.int64)
+    temps = np.zeros(n_samples)
+    nu_series = np.zeros(n_samples)
+    accepted_after = np.zeros(n_samples, dtype=np.int64)
+    total_cpp = warm + n_samples * interval
+    per_chunk = max(1, int(_CHUNK_COLLISIONS // max(1.0, interval * n / 2)))
+
+    t_start = time.perf_counter()
+    c_start = time.process_time()
+    no_mom = np.zeros((1, KMAX + 1))
+    no_hist = np.zeros((1, 0), dtype=np.int64)
+    if n_warm:
+        kernels.run_noise_intervals(w, d, warm_times, eps, clock, rng_state, aux, counts, scratch, no_mom,
+                                    no_hist, np.zeros(n_warm, dtype=np.int64), np.zeros(n_warm), False, _ZIG)
+    warm_accepted = int(counts[kernels.ACCEPTED])
+    if progress is not None:
+        progress(warm, total_cpp, warm_accepted)
+    for k in range(n_samples):
+        kernels.run_noise_intervals(w, d, sample_times[k:k + 1], eps, clock, rng_state, aux, counts, scratch,
+                                    moments[k:k + 1], hist, batch_index[k:k + 1], temps[k:k + 1], True, _ZIG)
+        accepted_after[k] = counts[kernels.ACCEPTED]
+        nu_series[k] = collision_rate_factor(d) * kernels.mean_relative_speed(w, d, n, nu_state) / math.sqrt(
+            2.0 * temps[k])
+        if progress is not None and ((k + 1) % per_chunk == 0 or k + 1 == n_samples):
+            progress(warm + (k + 1) * interval, total_cpp, int(counts[kernels.ACCEPTED]))
+    wall = time.perf_counter() - t_start
+    cpu = time.process_time() - c_start
+
+    mean_moments, coeffs, bm, errs, tau, hist_counts, overflow, hist_batch = _estimates(
+        moments, batch_index, n_batches, d, interval, hist if histogram else None, nbins)
+    nu_mean, nu_err = _series_mean(nu_series, batch_index, n_batches)
+    # clock: collisions per particle per unit time over each interval, in units of nu0 = sqrt(2 T)
+    per_interval = np.diff(np.concatenate([[warm_accepted], accepted_after])) * 2.0 / n
+    clock_series = per_interval / (interval * seconds_per_cpp) / np.sqrt(2.0 * temps)
+    nu_clock, nu_clock_err = _series_mean(clock_series, batch_index, n_batches)
+    accepted = int(counts[kernels.ACCEPTED])
+    t_mean = float(temps.mean())
+    drive = {
+        "gamma": noise["gamma"], "xi2": noise["xi2"], "temperature_mean": t_mean,
+        "temperature_err": _series_mean(temps, batch_index, n_batches)[1],
+        "physical_time": float(sample_times[-1] - t0),
+        "collision_frequency_clock": nu_clock, "collision_frequency_clock_err": nu_clock_err,
+        "friction_effective": (noise["gamma"] / math.sqrt(2.0 * t_mean)) if st.name == "fokker-planck" else None,
+    }
+    extra = {"moment_series": moments, "temperature_series": temps} if keep_series else {}
+    return SimulationResult(
+        restitution=eps,
+        dim=d,
+        particles=n,
+        seed=seed_repr,
+        seed_spawn_key=spawn_key,
+        backend="fast",
+        warmup_cpp=2.0 * warm_accepted / n,
+        collisions_per_particle=2.0 * (accepted - warm_accepted) / n,
+        sample_interval_cpp=interval,
+        samples=n_samples,
+        batches=n_batches,
+        **_measured(mean_moments, coeffs, errs, bm, tau, edges, hist_counts, overflow, hist_batch, counts, wall,
+                    compile_seconds, cpu),
+        extra=extra,
+        state=st.name,
+        friction=st.friction,
+        collision_frequency=nu_mean,
+        collision_frequency_err=nu_err,
+        drive=drive,
     )
