@@ -9,7 +9,9 @@ from pathlib import Path
 import click
 
 from sonine._validate import ParameterError, SonineError, check_positive
-from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option, store_option
+from sonine.cli._common import (
+    EpsGrid, dim_option, json_option, print_json, quiet_option, state_options, store_option,
+)
 from sonine.sweep.export import write_csv
 
 __all__ = ["sweep", "export"]
@@ -53,17 +55,23 @@ NUMBER = _Number()
               help="Run the tasks on this Dask scheduler instead of local processes.")
 @click.option("--warmup", "warmup", type=NUMBER, default=None,
               help="Warm-up per run in cpp [default: the engine's, see `sonine run --help`].")
+@state_options
 @quiet_option
 @json_option
-def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, quiet, as_json):
+def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, state, friction,
+          quiet, as_json):
     """Run, or resume, a sweep: one DSMC run per (eps, replica), each committed to STORE as it ends.
 
     Rerunning the same command runs only the missing tasks; adding eps values
     or replicas later leaves the finished ones untouched.  The stored results
     are bit-identical whatever the worker count.  A second sweep on the same
-    store while one runs is refused.
+    store while one runs is refused.  --state white-noise / fokker-planck
+    --friction G sweeps a driven state (its own seeds; the store records it).
     """
     from sonine.sweep import run_sweep
+    from sonine.theory.states import as_state
+
+    st = as_state(state, friction)  # before anything is written
 
     if workers is not None and scheduler is not None:
         raise ParameterError("--workers and --scheduler exclude each other")
@@ -73,6 +81,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     summary = run_sweep(
         eps, dim, particles, collisions, replicas, seed, store,
         workers=workers, scheduler=scheduler, warmup_cpp=warmup, quiet=quiet or as_json,
+        state=st.name, friction=st.friction,
     )
     if as_json:
         print_json(summary)
@@ -93,6 +102,8 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
 def export(store, csv_path, as_json):
     """Export a store's aggregated table: per eps, a2..a6 +- error over the replicas, chi^2, timings.
 
+    Every row starts with the store's state (hcs, white-noise, fokker-planck) and friction.
+
     Safe while a sweep is writing the store (it reads a consistent snapshot).
     """
     from sonine.sweep import open_store
@@ -105,6 +116,8 @@ def export(store, csv_path, as_json):
         raise ParameterError("--csv must not be the store itself")
     with open_store(store, mode="r") as db:
         table = db.aggregate()
+        state, friction = db.params.get("state", "hcs"), db.params.get("friction")
+    table = [{"state": state, "friction": friction, **row} for row in table]
     if csv_path is not None:
         try:
             write_csv(table, csv_path)

@@ -140,6 +140,12 @@ def write_report(store_path, out_dir, hierarchy: bool = True) -> ReportResult:
                 break
     if not rows:
         notes.append("the store holds no finished task")
+    from sonine.report.driven import build_driven_report, is_driven
+
+    if is_driven(params):  # a driven state has its own theories and tail (sonine.report.driven)
+        result = build_driven_report(rows, histograms, params, out_dir)
+        result.notes[:0] = notes
+        return result
     dim = int(params.get("dim", 3))
     return build_report(rows, histograms, dim, out_dir, params=params, hierarchy=hierarchy, notes=notes)
 
@@ -172,5 +178,9 @@ def key_numbers(result: ReportResult) -> dict:
         out["tail_resolved_runs"] = t["resolved_runs"]
         out["tail_b_over_b_maxwell"] = [t["b_maxwell"]["ratio_min"], t["b_maxwell"]["ratio_max"]] if "b_maxwell" in t else None
         out["tail_b_over_b_a2a3"] = [t["b_a2a3"]["ratio_min"], t["b_a2a3"]["ratio_max"]] if "b_a2a3" in t else None
+    if "table" in n:  # a driven store (sonine.report.driven)
+        out["state"], out["friction"] = n["state"], n["friction"]
+        out["driven"] = n["table"]
+        out["tail_fits"] = n["tails"]
     out["notes"] = list(result.notes)
     return out

@@ -139,6 +139,7 @@ def run_task(task: Task, simulate=None) -> dict:
         sample_interval_cpp=p.sample_interval_cpp,
         backend=p.backend,
         histogram=True,
+        **({} if p.state == "hcs" else {"state": p.state, "friction": p.friction}),
     )
     return outcome_from_result(task, result)
 
@@ -308,6 +309,8 @@ def run_sweep(
     *,
     sample_interval_cpp: float = 1.0,
     backend: str = "fast",
+    state: str | None = None,
+    friction: float | None = None,
     _simulate=None,
 ) -> dict:
     """Run (or resume) a sweep: one DSMC run per (eps, replica), stored in an SQLite file.
@@ -317,7 +320,9 @@ def run_sweep(
     collisions_per_particle: sampling length in cpp; replicas: independent runs
     per eps (>= 1); seed: the root seed (int >= 0, SeedSequence or Generator);
     store: path of the results store (created if missing); warmup_cpp: warm-up
-    per run in cpp (None: the engine's DEFAULT_WARMUP_CPP, stored as a number).
+    per run in cpp (None: the engine's DEFAULT_WARMUP_CPP, stored as a number);
+    state, friction: the homogeneous state (hcs, white-noise, fokker-planck with gamma*),
+    part of the store's parameters and of every driven task's seed.
 
     Each task's stream is ``SeedSequence([seed, round(eps*1e6), replica])``,
     so results do not depend on the eps list, on the worker count or on
@@ -343,6 +348,8 @@ def run_sweep(
         warmup_cpp=warmup_cpp,
         sample_interval_cpp=sample_interval_cpp,
         backend=backend,
+        state="hcs" if state is None else state,
+        friction=friction,
     )
     params.check_engine_limits()
     keys = normalize_eps(eps)

@@ -583,6 +583,10 @@ def _build(tmp: Path, params: SweepParams) -> None:
 
 def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
     want = wanted.to_dict()
+    # an hcs sweep's params have no state keys: a driven store's state must still be compared
+    for key, default in (("state", "hcs"), ("friction", None)):
+        if key in stored and key not in want:
+            want[key] = default
     diffs = [f"{key}: store {stored.get(key)!r}, asked {want[key]!r}" for key in want if stored.get(key) != want[key]]
     if diffs:
         raise StoreMismatchError(

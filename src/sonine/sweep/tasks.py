@@ -7,7 +7,13 @@ replica index, never by its position in a list, and its random stream is
 
     numpy.random.SeedSequence([root_seed, eps_key, replica])
 
-so adding eps values or replicas to a sweep later changes no finished task,
+(the cooling state, hcs) or, for a driven state (SPEC section 8),
+
+    numpy.random.SeedSequence([root_seed, eps_key, replica, state_code, friction_key])
+
+with state_code 1 (white-noise) or 2 (fokker-planck) and friction_key =
+round(friction * 10**6) (0 for white noise), so that the hcs seeds are exactly
+those of before the driven states.  Adding eps values or replicas to a sweep later changes no finished task,
 and the stored results do not depend on the worker count or the order in
 which tasks run (HOOMD-style counter-based seeding, STYLE habit 5).
 """
@@ -27,6 +33,7 @@ from sonine._validate import (
     check_restitution,
     parse_eps,
 )
+from sonine.theory.states import as_state
 
 __all__ = [
     "EPS_SCALE",
@@ -42,6 +49,9 @@ __all__ = [
 
 #: eps is identified by round(eps * EPS_SCALE): a grid resolution of 1e-6.
 EPS_SCALE = 1_000_000
+
+#: The seed code of each driven state (hcs adds nothing to the seed).
+STATE_CODES = {"white-noise": 1, "fokker-planck": 2}
 
 
 def eps_key(eps) -> int:
@@ -124,7 +134,9 @@ class SweepParams:
     dim: 2 or 3; particles: N >= 2; collisions_per_particle: sampling length
     in collisions per particle (> 0); warmup_cpp: warm-up length in cpp, or
     None for the engine's default; sample_interval_cpp: cpp between samples;
-    backend: the engine backend; seed: the root seed (int >= 0).
+    backend: the engine backend; seed: the root seed (int >= 0); state: "hcs"
+    (default), "white-noise" or "fokker-planck"; friction: gamma* of the bath.
+    An hcs sweep's :meth:`to_dict` has no state keys, exactly as before.
     """
 
     dim: int
@@ -134,8 +146,13 @@ class SweepParams:
     warmup_cpp: float | None = None
     sample_interval_cpp: float = 1.0
     backend: str = "fast"
+    state: str = "hcs"
+    friction: float | None = None
 
     def __post_init__(self):
+        st = as_state(self.state, self.friction)
+        object.__setattr__(self, "state", st.name)
+        object.__setattr__(self, "friction", st.friction)
         object.__setattr__(self, "dim", check_dim(self.dim))
         object.__setattr__(self, "particles", check_particles(self.particles))
         object.__setattr__(
@@ -170,8 +187,18 @@ class SweepParams:
             )
 
     def to_dict(self) -> dict:
-        """JSON-able dict (the store's ``params`` metadata)."""
-        return asdict(self)
+        """JSON-able dict (the store's ``params`` metadata); hcs: without state and friction."""
+        out = asdict(self)
+        if self.state == "hcs":
+            del out["state"], out["friction"]
+        return out
+
+    @property
+    def seed_extra(self) -> list[int]:
+        """What a driven state adds to each task's seed entropy: [state_code, friction_key]; [] for hcs."""
+        if self.state == "hcs":
+            return []
+        return [STATE_CODES[self.state], round((self.friction or 0.0) * EPS_SCALE)]
 
     @classmethod
     def from_dict(cls, data: dict) -> SweepParams:
@@ -192,16 +219,16 @@ class Task:
 
     @property
     def seed_entropy(self) -> list[int]:
-        """The entropy of this task's SeedSequence: [root_seed, eps_key, replica]."""
-        return [self.params.seed, self.eps_key, self.replica]
+        """The entropy of this task's SeedSequence: [root_seed, eps_key, replica] (+ the state's, if driven)."""
+        return [self.params.seed, self.eps_key, self.replica, *self.params.seed_extra]
 
     def seed_sequence(self) -> np.random.SeedSequence:
-        return task_seed(self.params.seed, self.eps_key, self.replica)
+        return task_seed(self.params.seed, self.eps_key, self.replica, self.params.seed_extra)
 
 
-def task_seed(seed: int, key: int, replica: int) -> np.random.SeedSequence:
-    """SeedSequence([seed, eps_key, replica]): independent of list positions."""
-    return np.random.SeedSequence([int(seed), int(key), int(replica)])
+def task_seed(seed: int, key: int, replica: int, extra=()) -> np.random.SeedSequence:
+    """SeedSequence([seed, eps_key, replica, *extra]): independent of list positions (extra: driven states)."""
+    return np.random.SeedSequence([int(seed), int(key), int(replica), *(int(x) for x in extra)])
 
 
 def make_tasks(keys, replicas: int, params: SweepParams, done=frozenset()) -> list[Task]:

@@ -1,0 +1,308 @@
+r"""The report of a driven store (white noise, Fokker-Planck bath; SPEC section 8).
+
+Written by :func:`build_driven_report` instead of the cooling state's report when
+the store's parameters name a driven ``state``:
+
+- ``fig1_a2``: DSMC a2 +- sigma against eps with the state's theories (linear a2,
+  non-linear a2, linear and non-linear a2-a3) and, dashed, the cooling state's a2-a3
+  theory at the same eps;
+- ``fig2_a3``: the same for a3;
+- ``fig6_tail``: ln f~ against c^(3/2) (white noise) or c^2 (bath) at every eps with a
+  histogram, with the straight-line fit of the tail window and the predicted slope
+  (-A, resp. -k);
+- ``results.csv`` (the aggregated table with ``state`` and ``friction``), ``tail.csv``,
+  ``summary.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from sonine._validate import SonineError
+from sonine.theory.states import as_state
+
+__all__ = ["is_driven", "state_of", "driven_theory", "tail_slope", "build_driven_report", "TAIL_MIN_COUNTS"]
+
+#: Fewest counts a histogram bin needs to enter the tail fit.
+TAIL_MIN_COUNTS = 25
+#: Lower end of the tail window in c (the core, c < 2, is Gaussian-like in every state).
+TAIL_C_LO = 2.0
+
+
+def is_driven(params: dict | None) -> bool:
+    """Whether a store's parameters name a driven state."""
+    return bool(params) and params.get("state", "hcs") != "hcs"
+
+
+def state_of(params: dict):
+    """The :class:`~sonine.theory.states.DrivenState` of a store's parameters."""
+    return as_state(params.get("state", "hcs"), params.get("friction"))
+
+
+def driven_theory(eps, dim: int, state) -> dict[str, np.ndarray]:
+    """The state's theory curves on ``eps`` and the cooling state's a2-a3 theory for comparison."""
+    from sonine.theory import predictions as th
+
+    e = np.asarray(eps, dtype=float)
+    l2, l3 = th.a2_a3_linear(e, dim, state)
+    n2, n3 = th.a2_a3_nonlinear(e, dim, state)
+    h2, h3 = th.a2_a3_linear(e, dim)
+    out = {
+        "eps": e,
+        "a2_linear": np.asarray(th.a2_linear(e, dim, state), dtype=float),
+        "a2_nonlinear": np.asarray(th.a2_nonlinear(e, dim, state), dtype=float),
+        "a2a3_linear_a2": l2, "a2a3_linear_a3": l3, "a2a3_nonlinear_a2": n2, "a2a3_nonlinear_a3": n3,
+        "hcs_a2a3_a2": h2, "hcs_a2a3_a3": h3,
+    }
+    mu2 = th.cooling_rate(e, dim, l2, l3)
+    if state.name == "white-noise":
+        out["tail_slope"] = -np.asarray(th.tail_constant(e, dim, mu2=mu2), dtype=float)
+    else:
+        out["tail_slope"] = -np.asarray(th.tail_bath_coefficient(e, dim, state.friction, mu2=mu2), dtype=float)
+    return out
+
+
+def tail_slope(edges, counts, dim: int, power: float, c_lo: float = TAIL_C_LO,
+               min_counts: float = TAIL_MIN_COUNTS) -> dict | None:
+    r"""Weighted straight-line fit of ln f~ against c^power over the tail window.
+
+    The window runs from ``c_lo`` to the last bin with >= ``min_counts`` counts before
+    the first one with fewer; the weights are 1/sigma^2 of ln f~ (replica spread where
+    there are replicas, Poisson otherwise).  Returns dict(slope, slope_err, intercept,
+    c_lo, c_hi, bins, chi2_dof) or None when fewer than 4 bins qualify.
+    """
+    from sonine.analysis.distribution import distribution_from_histogram
+
+    dist = distribution_from_histogram(edges, np.atleast_2d(counts), dim)
+    c = dist.centres
+    good = dist.counts >= min_counts
+    start = np.searchsorted(c, c_lo)
+    end = start
+    while end < c.size and good[end]:
+        end += 1
+    sel = np.arange(start, end)
+    if sel.size < 4:
+        return None
+    x = c[sel] ** power
+    y = np.log(dist.f[sel])
+    sy = dist.f_err[sel] / dist.f[sel]
+    w = 1.0 / sy**2
+    design = np.stack([np.ones_like(x), x], axis=1)
+    cov = np.linalg.inv(design.T @ (design * w[:, None]))
+    beta = cov @ (design.T @ (w * y))
+    resid = y - design @ beta
+    dof = max(sel.size - 2, 1)
+    return {"slope": float(beta[1]), "slope_err": float(math.sqrt(cov[1, 1])), "intercept": float(beta[0]),
+            "c_lo": float(dist.edges[sel[0]]), "c_hi": float(dist.edges[sel[-1] + 1]), "bins": int(sel.size),
+            "chi2_dof": float(np.sum(w * resid**2) / dof), "x": x, "y": y, "y_err": sy}
+
+
+def _maxwell_local_slope(c_lo: float, c_hi: float, power: float) -> float:
+    """Mean slope of ln phi = -c^2 against c^power over [c_lo, c_hi] (the Gaussian core's, for scale)."""
+    return -(c_hi**2 - c_lo**2) / (c_hi**power - c_lo**power)
+
+
+def _tails(rows, histograms, dim, state, theory_at) -> list[dict]:
+    power = 1.5 if state.name == "white-noise" else 2.0
+    out = []
+    for row in rows:
+        eps = float(row["eps"])
+        hist = histograms.get(eps)
+        if hist is None:
+            continue
+        from sonine.report.compute import TAIL_BIN_WIDTH, _merge_bins
+
+        edges, counts = _merge_bins(np.asarray(hist[0]), np.atleast_2d(hist[1]), TAIL_BIN_WIDTH)
+        fit = tail_slope(edges, counts, dim, power)
+        if fit is None:
+            continue
+        predicted = float(theory_at(eps)["tail_slope"])
+        out.append({"eps": eps, "power": power, "slope": fit["slope"], "slope_err": fit["slope_err"],
+                    "predicted_slope": predicted, "ratio": fit["slope"] / predicted if predicted else math.nan,
+                    "c_lo": fit["c_lo"], "c_hi": fit["c_hi"], "bins": fit["bins"], "chi2_dof": fit["chi2_dof"],
+                    "maxwell_local_slope": _maxwell_local_slope(fit["c_lo"], fit["c_hi"], power), "_fit": fit})
+    return out
+
+
+def _plot_coefficient(rows, theory, k: int):
+    from sonine.report.style import new_axes
+
+    ax = new_axes()
+    e = np.array([float(r["eps"]) for r in rows])
+    y = np.array([np.nan if r.get(f"a{k}") is None else float(r[f"a{k}"]) for r in rows])
+    s = np.array([np.nan if r.get(f"a{k}_err") is None else float(r[f"a{k}_err"]) for r in rows])
+    ax.errorbar(e, y, yerr=s, fmt="o", ms=3.5, color="black", label="DSMC", zorder=3)
+    te = theory["eps"]
+    if k == 2:
+        ax.plot(te, theory["a2_linear"], ls="--", label="linear $a_2$")
+        ax.plot(te, theory["a2_nonlinear"], ls="-.", label="non-linear $a_2$")
+    ax.plot(te, theory[f"a2a3_linear_a{k}"], ls="-", label="$a_2$-$a_3$ theory")
+    ax.plot(te, theory[f"a2a3_nonlinear_a{k}"], ls=":", label="$a_2$-$a_3$, non-linear")
+    ax.plot(te, theory[f"hcs_a2a3_a{k}"], ls=(0, (5, 2)), color="0.6", label="cooling state, $a_2$-$a_3$")
+    ax.axhline(0.0, color="0.8", lw=0.6)
+    ax.set_xlabel(r"$\varepsilon$")
+    ax.set_ylabel(f"$a_{k}$")
+    ax.legend(fontsize=7)
+    return ax
+
+
+def _plot_tails(tails, state):
+    from sonine.report.style import new_axes
+
+    ax = new_axes()
+    xl = r"$c^{3/2}$" if state.name == "white-noise" else r"$c^2$"
+    for t in tails:
+        fit = t["_fit"]
+        line = ax.errorbar(fit["x"], fit["y"], yerr=fit["y_err"], fmt="o", ms=2.5,
+                           label=fr"$\varepsilon$ = {t['eps']:g}: slope {t['slope']:.3f} (theory {t['predicted_slope']:.3f})")
+        xs = np.array([fit["x"][0], fit["x"][-1]])
+        ax.plot(xs, fit["intercept"] + t["slope"] * xs, color=line[0].get_color(), lw=1)
+    ax.set_xlabel(xl)
+    ax.set_ylabel(r"$\ln \tilde f(c)$")
+    ax.legend(fontsize=6)
+    return ax
+
+
+def _z(value, err, model) -> float:
+    if value is None or err is None or not np.isfinite(model) or not err:
+        return math.nan
+    return (float(value) - float(model)) / float(err)
+
+
+def driven_numbers(rows, theory_at, tails, state) -> dict:
+    """Per eps: DSMC a2, a3 +- sigma, the state's theories, their deviations in sigma and the cooling state's."""
+    table = []
+    for r in rows:
+        eps = float(r["eps"])
+        th = theory_at(eps)
+        entry = {"eps": eps, "a2": r.get("a2"), "a2_err": r.get("a2_err"), "a3": r.get("a3"), "a3_err": r.get("a3_err")}
+        for name, key2, key3 in (("linear", "a2_linear", None), ("a2a3", "a2a3_linear_a2", "a2a3_linear_a3"),
+                                 ("a2a3_nonlinear", "a2a3_nonlinear_a2", "a2a3_nonlinear_a3")):
+            entry[f"{name}_a2"] = float(th[key2])
+            entry[f"z_{name}_a2"] = _z(r.get("a2"), r.get("a2_err"), th[key2])
+            if key3:
+                entry[f"{name}_a3"] = float(th[key3])
+                entry[f"z_{name}_a3"] = _z(r.get("a3"), r.get("a3_err"), th[key3])
+        entry["hcs_a2"] = float(th["hcs_a2a3_a2"])
+        entry["hcs_a3"] = float(th["hcs_a2a3_a3"])
+        table.append(entry)
+    return {"state": state.name, "friction": state.friction, "table": table,
+            "tails": [{k: v for k, v in t.items() if k != "_fit"} for t in tails]}
+
+
+def _f(x, fmt="{:+.5f}") -> str:
+    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else fmt.format(x)
+
+
+def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
+    st = numbers["state"] + (f" (friction gamma* = {numbers['friction']:g})" if numbers["friction"] is not None else "")
+    lines = [
+        f"# sonine report: the driven state {st}",
+        "",
+        (f"d = {params.get('dim')}, N = {params.get('particles')}, {params.get('collisions_per_particle')} cpp per run, "
+         f"root seed {params.get('seed')}. DSMC with exact noise on a physical clock (SPEC section 8); reduced "
+         "speed c = v/sqrt(2T/m) of the peculiar velocities; errors are one standard error."),
+        "",
+        "## a2 and a3 against the Sonine theories of this state, and the cooling state at the same eps",
+        "",
+        ("| eps | DSMC a2 | linear a2 (z) | a2-a3 theory a2 (z) | DSMC a3 | a2-a3 theory a3 (z) | "
+         "cooling state a2, a3 (a2-a3 theory) |"),
+        "|---|---|---|---|---|---|---|",
+    ]
+    for t in numbers["table"]:
+        err2 = _f(t["a2_err"], "{:.5f}")
+        err3 = _f(t["a3_err"], "{:.5f}")
+        lines.append(
+            f"| {t['eps']:g} | {_f(t['a2'])} +- {err2} | {t['linear_a2']:+.5f} ({_f(t['z_linear_a2'], '{:+.1f}')}) | "
+            f"{t['a2a3_a2']:+.5f} ({_f(t['z_a2a3_a2'], '{:+.1f}')}) | {_f(t['a3'])} +- {err3} | "
+            f"{t['a2a3_a3']:+.5f} ({_f(t['z_a2a3_a3'], '{:+.1f}')}) | {t['hcs_a2']:+.5f}, {t['hcs_a3']:+.5f} |"
+        )
+    lines.append("")
+    ok = [t for t in numbers["table"] if np.isfinite(t["z_a2a3_a2"])]
+    if ok:
+        worst = max(ok, key=lambda t: abs(t["z_a2a3_a2"]))
+        rel = [abs(t["a2"] - t["a2a3_a2"]) / abs(t["a2a3_a2"]) for t in ok if t["a2a3_a2"]]
+        rel_h = [abs(t["a2"] - t["a2a3_a2"]) / abs(t["hcs_a2"]) for t in ok if t["hcs_a2"]]
+        lines.append(
+            f"The a2-a3 theory of this state is within {max(abs(t['z_a2a3_a2']) for t in ok):.1f} sigma of the DSMC a2 "
+            f"at every eps (largest at eps = {worst['eps']:g}); the largest relative deviation is "
+            f"{100 * max(rel):.1f} % of the theory's a2 (at most {100 * max(rel_h):.1f} % of the cooling state's a2 at "
+            "the same eps). "
+            + " ".join(f"At eps = {t['eps']:g} the driven a2 is {t['a2'] / t['hcs_a2']:.2f} times the cooling "
+                       f"state's a2-a3 value and a3 is {t['a3'] / t['hcs_a3']:.2f} times its a3."
+                       for t in ok if t["hcs_a2"] and t["hcs_a3"] and t["a3"] is not None)
+        )
+        lines.append("")
+    lines.append("## The tail")
+    lines.append("")
+    if numbers["tails"]:
+        kind = "exp(-A c^(3/2)), A of SPEC section 8" if numbers["state"] == "white-noise" else \
+            "exp(-k c^2), k = gamma*/xi*^2 (the bath's Maxwellian)"
+        lines.append(f"Straight-line fit of ln f~ against c^{numbers['tails'][0]['power']:g} (predicted: {kind}, "
+                     "with the mu2 of the a2-a3 theory):")
+        lines.append("")
+        lines.append("| eps | window in c | bins | fitted slope | predicted | ratio | Maxwellian over the window | chi2/dof |")
+        lines.append("|---|---|---|---|---|---|---|---|")
+        for t in numbers["tails"]:
+            lines.append(f"| {t['eps']:g} | {t['c_lo']:.2f} - {t['c_hi']:.2f} | {t['bins']} | {t['slope']:.4f} +- "
+                         f"{t['slope_err']:.4f} | {t['predicted_slope']:.4f} | {t['ratio']:.3f} | "
+                         f"{t['maxwell_local_slope']:.4f} | {t['chi2_dof']:.2f} |")
+        lines.append("")
+        lines.append("The predicted slope is asymptotic (c -> infinity); a window that ends at moderate c lies in "
+                     "the crossover from the Gaussian core, whose own mean slope over the same window is listed "
+                     "for scale.")
+    else:
+        lines.append("No histogram had enough counts beyond c = 2 for a tail fit.")
+    if notes:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
+    return "\n".join(lines) + "\n"
+
+
+def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_dir) -> "ReportResult":
+    """The report of a driven store (see the module notes); plain data in."""
+    from sonine.report import ReportResult, _check_out_dir
+    from sonine.report.figures import save
+    from sonine.sweep.export import write_csv
+
+    out = _check_out_dir(out_dir)
+    state = state_of(params)
+    dim = int(params.get("dim", 3))
+    result = ReportResult()
+    rows = sorted(rows, key=lambda r: float(r["eps"]))
+    eps_rows = np.array([float(r["eps"]) for r in rows])
+    lo = min([0.1] + list(eps_rows))
+    grid = np.unique(np.concatenate([np.round(np.arange(lo, 1.0 + 1e-9, 0.005), 6), eps_rows]))
+    theory = driven_theory(grid, dim, state)
+
+    def theory_at(eps):
+        i = int(np.argmin(np.abs(grid - eps)))
+        return {k: v[i] for k, v in theory.items()}
+
+    if rows:
+        result.paths["fig1_a2"] = save(_plot_coefficient(rows, theory, 2), out, "fig1_a2")
+        result.paths["fig2_a3"] = save(_plot_coefficient(rows, theory, 3), out, "fig2_a3")
+    else:
+        result.notes.append("the store holds no finished task")
+    tails = _tails(rows, histograms or {}, dim, state, theory_at)
+    if tails:
+        result.paths["fig6_tail"] = save(_plot_tails(tails, state), out, "fig6_tail")
+    else:
+        result.notes.append("fig6_tail: not drawn (no histogram with enough counts in the tail)")
+    table = [{"state": state.name, "friction": state.friction, **r} for r in rows]
+    try:
+        write_csv(table, out / "results.csv")
+        write_csv([{k: v for k, v in t.items() if k != "_fit"} for t in tails], out / "tail.csv")
+    except OSError as err:
+        raise SonineError(f"cannot write into {out}: {err.strerror}") from None
+    result.paths["results_csv"] = [out / "results.csv"]
+    result.paths["tail_csv"] = [out / "tail.csv"]
+    numbers = driven_numbers(rows, theory_at, tails, state)
+    md = Path(out) / "summary.md"
+    md.write_text(render_driven_summary(numbers, params, result.notes), encoding="utf-8")
+    result.paths["summary_md"] = [md]
+    result.numbers = numbers
+    result.tails = numbers["tails"]
+    return result

@@ -1,0 +1,119 @@
+"""Sweeps, store, export and report with the driven states; an old (0.1.0) hcs store is unchanged."""
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sonine.cli import main
+from sonine.sweep import open_store, run_sweep
+from sonine.sweep.tasks import SweepParams, Task
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+# the sweep that wrote hcs_store_v010.sqlite (tests/fixtures/README.md)
+OLD = dict(eps="0.5,0.8", dim=3, particles=300, collisions_per_particle=20, seed=7, warmup_cpp=5)
+
+
+@pytest.fixture
+def old_store(tmp_path):
+    path = tmp_path / "old.sqlite"
+    shutil.copy(FIXTURES / "hcs_store_v010.sqlite", path)
+    return path
+
+
+def test_hcs_seeds_and_params_are_those_of_010():
+    p = SweepParams(dim=3, particles=300, collisions_per_particle=20, seed=7, warmup_cpp=5.0)
+    assert Task(500000, 1, p).seed_entropy == [7, 500000, 1]
+    assert p.to_dict() == {"dim": 3, "particles": 300, "collisions_per_particle": 20.0, "seed": 7,
+                           "warmup_cpp": 5.0, "sample_interval_cpp": 1.0, "backend": "fast"}
+    wn = SweepParams(dim=3, particles=300, collisions_per_particle=20, seed=7, state="white-noise")
+    fp = SweepParams(dim=3, particles=300, collisions_per_particle=20, seed=7, state="fokker-planck", friction=0.5)
+    fp0 = SweepParams(dim=3, particles=300, collisions_per_particle=20, seed=7, state="fokker-planck", friction=0.0)
+    seeds = {tuple(Task(500000, 1, q).seed_entropy) for q in (p, wn, fp, fp0)}
+    assert len(seeds) == 4  # state and friction are part of a task's seed
+    assert SweepParams.from_dict(fp.to_dict()) == fp and fp.to_dict()["friction"] == 0.5
+
+
+def test_old_store_opens_exports_and_reports_unchanged(old_store, tmp_path, capsys):
+    with open_store(old_store) as db:
+        assert db.sweep_params.state == "hcs" and "state" not in db.params
+    code = main(["export", "--store", str(old_store), "--json"])
+    out, _ = capsys.readouterr()
+    assert code == 0
+    rows = json.loads(out)
+    expected = json.loads((FIXTURES / "hcs_store_v010_export.json").read_text())
+    assert [{k: v for k, v in r.items() if k not in ("state", "friction")} for r in rows] == expected
+    assert all(r["state"] == "hcs" and r["friction"] is None for r in rows)
+    code = main(["report", "--store", str(old_store), "--out", str(tmp_path / "rep")])
+    capsys.readouterr()
+    assert code == 0
+    for name in ("summary.md", "results.csv", "tail.csv"):
+        stem, ext = name.split(".")
+        assert (tmp_path / "rep" / name).read_text() == (FIXTURES / f"hcs_store_v010_{stem}.{ext}").read_text(), name
+
+
+def test_old_store_resumes_bit_for_bit(old_store):
+    reference = json.loads((FIXTURES / "hcs_reference_v010.json").read_text())["store_full_result_sha256"]
+    with open_store(old_store) as db:
+        before = db.result_texts()
+    summary = run_sweep(OLD["eps"], OLD["dim"], OLD["particles"], OLD["collisions_per_particle"], 3, OLD["seed"],
+                        old_store, workers=1, warmup_cpp=OLD["warmup_cpp"], quiet=True)
+    assert summary["tasks_run"] == 2 and summary["tasks_done_before"] == 4
+    with open_store(old_store) as db:
+        after = db.result_texts()
+        digests = {f"{r['eps_key']}/{r['replica']}": r["result_sha256"] for r in db.rows()}
+    assert {k: after[k] for k in before} == before
+    assert digests == reference  # the new replica-2 rows are those 0.1.0 wrote
+
+
+def test_driven_sweep_store_export_and_report(tmp_path, capsys):
+    store = tmp_path / "wn.sqlite"
+    args = ["sweep", "--state", "white-noise", "--eps", "0.5,0.8", "--particles", "1000", "--collisions", "40",
+            "--warmup", "5", "--replicas", "2", "--store", str(store), "--workers", "1", "--quiet", "--json"]
+    assert main(args) == 0
+    capsys.readouterr()
+    with open_store(store) as db:
+        params = db.params
+        rows = list(db.rows())
+    assert params["state"] == "white-noise" and params["friction"] is None
+    assert all(r["seed"] == [1, r["eps_key"], r["replica"], 1, 0] for r in rows)
+    assert all(json.loads(json.dumps(r["state"])) == "white-noise" for r in rows)
+    # an hcs sweep into the white-noise store is refused, naming the state
+    code = main(["sweep", "--eps", "0.5", "--particles", "1000", "--collisions", "40", "--warmup", "5",
+                 "--store", str(store), "--workers", "1", "--quiet"])
+    _, err = capsys.readouterr()
+    assert code == 2 and "state" in err and len(err.strip().splitlines()) == 1
+    assert main(["export", "--store", str(store), "--json"]) == 0
+    table = json.loads(capsys.readouterr()[0])
+    assert [r["state"] for r in table] == ["white-noise"] * 2
+    out = tmp_path / "rep"
+    assert main(["report", "--store", str(store), "--out", str(out), "--json"]) == 0
+    rep = json.loads(capsys.readouterr()[0])
+    assert rep["summary"]["state"] == "white-noise"
+    names = {Path(p).name for p in rep["files"]}
+    assert {"fig1_a2.png", "fig2_a3.png", "fig6_tail.png", "summary.md", "results.csv"} <= names
+    text = (out / "summary.md").read_text()
+    assert "white-noise" in text and "cooling state" in text and "c^1.5" in text
+    fits = rep["summary"]["tail_fits"]
+    assert fits and all(np.isfinite(f["slope"]) and f["slope"] < 0 for f in fits)
+    # resume: the same command runs nothing new and changes no row
+    before = open_store(store).result_texts()
+    assert main(args) == 0
+    capsys.readouterr()
+    assert open_store(store).result_texts() == before
+
+
+@pytest.mark.parametrize("extra, fragment", [
+    (["--state", "nope"], "state must be one of"),
+    (["--state", "white-noise", "--friction", "0.1"], "friction applies only"),
+    (["--state", "fokker-planck", "--friction", "-1"], "friction must be a finite number >= 0"),
+])
+def test_bad_sweep_state_writes_nothing(tmp_path, capsys, extra, fragment):
+    store = tmp_path / "s.sqlite"
+    code = main(["sweep", "--eps", "0.5", "--particles", "100", "--collisions", "5", "--store", str(store),
+                 "--quiet", *extra])
+    _, err = capsys.readouterr()
+    assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+    assert not store.exists() and not list(tmp_path.iterdir())
