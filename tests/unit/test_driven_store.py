@@ -44,8 +44,7 @@ def test_old_store_opens_exports_and_reports_unchanged(old_store, tmp_path, caps
     assert code == 0
     rows = json.loads(out)
     expected = json.loads((FIXTURES / "hcs_store_v010_export.json").read_text())
-    assert [{k: v for k, v in r.items() if k not in ("state", "friction")} for r in rows] == expected
-    assert all(r["state"] == "hcs" and r["friction"] is None for r in rows)
+    assert rows == expected  # an hcs store's table has no state columns, as before
     code = main(["report", "--store", str(old_store), "--out", str(tmp_path / "rep")])
     capsys.readouterr()
     assert code == 0

@@ -102,7 +102,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
 def export(store, csv_path, as_json):
     """Export a store's aggregated table: per eps, a2..a6 +- error over the replicas, chi^2, timings.
 
-    Every row starts with the store's state (hcs, white-noise, fokker-planck) and friction.
+    A driven store's rows start with its state (white-noise, fokker-planck) and friction.
 
     Safe while a sweep is writing the store (it reads a consistent snapshot).
     """
@@ -116,8 +116,6 @@ def export(store, csv_path, as_json):
         raise ParameterError("--csv must not be the store itself")
     with open_store(store, mode="r") as db:
         table = db.aggregate()
-        state, friction = db.params.get("state", "hcs"), db.params.get("friction")
-    table = [{"state": state, "friction": friction, **row} for row in table]
     if csv_path is not None:
         try:
             write_csv(table, csv_path)

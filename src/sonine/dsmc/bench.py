@@ -7,7 +7,10 @@ For each (d, N, eps) it times, in the same process and interleaved,
 * the plain vectorised-numpy DSMC of ``benchmarks/numpy_baseline.py`` (a biased
   disjoint-pair scheme, a speed baseline only),
 
-each the best of ``repeats`` timings, and prints the ratios.  Rates are per
+each the best of ``repeats`` timings, and prints the ratios.  It also times the
+driven states (white noise, the Fokker-Planck bath at gamma* = 1; exact noise,
+SPEC section 8) against the cooling state's fast backend, interleaved, at the
+sizes of :data:`DRIVEN` (:func:`run_driven_benchmark`).  Rates are per
 CPU second of this process (robust against other processes on a shared
 machine), the wall-clock rates are kept as ``*_wall``.  The JIT compile
 time is measured separately in fresh interpreters: once with an empty Numba
@@ -24,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["FULL", "QUICK", "compile_times", "format_benchmark", "run_benchmark"]
+__all__ = ["DRIVEN", "FULL", "QUICK", "compile_times", "format_benchmark", "run_benchmark", "run_driven_benchmark"]
 
 #: The full grid of issue 5.
 FULL = {"dims": (2, 3), "sizes": (1_000, 10_000, 100_000, 1_000_000), "eps": (0.5, 0.9),
@@ -32,8 +35,11 @@ FULL = {"dims": (2, 3), "sizes": (1_000, 10_000, 100_000, 1_000_000), "eps": (0.
 #: A grid that runs in about a minute.
 QUICK = {"dims": (2, 3), "sizes": (1_000, 100_000), "eps": (0.5,), "seconds": 0.5, "repeats": 2}
 
+#: Where the driven states are timed against the cooling state (issue 9: d = 3, N = 1e5, eps = 0.5).
+DRIVEN = {"cases": ((3, 100_000, 0.5), (2, 100_000, 0.5)), "seconds": 1.0, "repeats": 3}
+
 # Rough rates used only to size each timed run to about ``seconds``.
-_GUESS = {"fast": 1.0e7, "reference": 2.5e6}
+_GUESS = {"fast": 1.0e7, "reference": 2.5e6, "white-noise": 1.5e6, "fokker-planck": 1.5e6}
 
 
 def _load_numpy_baseline():
@@ -47,11 +53,13 @@ def _load_numpy_baseline():
     return module
 
 
-def _time_engine(backend: str, dim: int, particles: int, eps: float, seconds: float, seed: int) -> dict:
+def _time_engine(backend: str, dim: int, particles: int, eps: float, seconds: float, seed: int,
+                 state: str | None = None, friction: float | None = None) -> dict:
     from sonine.dsmc import simulate
 
-    cpp = max(2.0, 2.0 * _GUESS[backend] * seconds / particles)
-    r = simulate(eps, dim, particles, cpp, seed=seed, warmup_cpp=1.0, backend=backend, histogram=True)
+    cpp = max(2.0, 2.0 * _GUESS[state or backend] * seconds / particles)
+    r = simulate(eps, dim, particles, cpp, seed=seed, warmup_cpp=1.0, backend=backend, histogram=True,
+                 state=state, friction=friction)
     return {"collisions_per_second": r.collisions_per_second,
             "collisions_per_cpu_second": r.accepted_collisions / r.cpu_seconds,
             "acceptance_fraction": r.acceptance_fraction,
@@ -78,10 +86,42 @@ def compile_times() -> dict:
     return out
 
 
+def run_driven_benchmark(cases=DRIVEN["cases"], seconds=DRIVEN["seconds"], repeats=DRIVEN["repeats"],
+                         progress=None) -> list[dict]:
+    """Accepted collisions per CPU second: hcs (fast backend) vs white noise vs the bath (gamma* = 1).
+
+    The three are interleaved in this process; each rate is the best of ``repeats``; the
+    ratios ``white_noise_over_hcs`` and ``fokker_planck_over_hcs`` compare like with like.
+    """
+    from sonine.dsmc.engine import _ensure_compiled
+
+    _ensure_compiled()
+    rows = []
+    for d, n, e in cases:
+        runs = {"hcs": [], "white-noise": [], "fokker-planck": []}
+        for rep in range(repeats):
+            runs["hcs"].append(_time_engine("fast", d, n, e, seconds, rep + 1))
+            runs["white-noise"].append(_time_engine("fast", d, n, e, seconds, rep + 1, state="white-noise"))
+            runs["fokker-planck"].append(_time_engine("fast", d, n, e, seconds, rep + 1, state="fokker-planck",
+                                                      friction=1.0))
+        row = {"dim": d, "particles": n, "eps": e}
+        for name, key in (("hcs", "hcs"), ("white-noise", "white_noise"), ("fokker-planck", "fokker_planck")):
+            best = _best(runs[name])
+            row[key] = best["collisions_per_cpu_second"]
+            row[f"{key}_acceptance"] = best["acceptance_fraction"]
+            row[f"{key}_exceedances"] = max(x["majorant_exceedances"] for x in runs[name])
+        row["white_noise_over_hcs"] = row["white_noise"] / row["hcs"]
+        row["fokker_planck_over_hcs"] = row["fokker_planck"] / row["hcs"]
+        rows.append(row)
+        if progress is not None:
+            progress(row)
+    return rows
+
+
 def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], seconds=FULL["seconds"],
                   repeats=FULL["repeats"], numpy_baseline: bool = True, reference: bool = True,
-                  compile: bool = True, progress=None) -> dict:
-    """Time the backends on the grid; returns {"rows": [...], "compile": {...}, "machine": {...}}."""
+                  compile: bool = True, progress=None, driven: bool = True) -> dict:
+    """Time the backends on the grid; returns {"rows": [...], "driven": [...], "compile": {...}, "machine": {...}}."""
     from sonine._version import __version__
     from sonine.dsmc.engine import _ensure_compiled
 
@@ -116,6 +156,7 @@ def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], secon
                     progress(row)
     result = {
         "rows": rows,
+        "driven": run_driven_benchmark(seconds=seconds, repeats=repeats) if driven else [],
         "compile": compile_times() if compile else None,
         "machine": {"cpus": os.cpu_count(), "load_average": list(os.getloadavg()),
                     "python": sys.version.split()[0], "version": __version__,
@@ -149,6 +190,16 @@ def format_benchmark(result: dict) -> str:
             f"{r['fast_acceptance']:>9.3f} {_fmt(r['reference_acceptance'], '>8.3f')} "
             f"{r['fast_wall'] / 1e6:>10.2f}"
         )
+    if result.get("driven"):
+        lines.append("# driven states (exact noise) against the cooling state's fast backend, interleaved "
+                     "(rates in 1e6 accepted collisions per CPU second):")
+        lines.append(f"{'d':>2} {'N':>9} {'eps':>5} {'hcs':>8} {'wn':>8} {'fp(G=1)':>8} {'wn/hcs':>7} {'fp/hcs':>7} "
+                     f"{'acc_wn':>7}")
+        for r in result["driven"]:
+            lines.append(f"{r['dim']:>2} {r['particles']:>9} {r['eps']:>5.2f} {r['hcs'] / 1e6:>8.2f} "
+                         f"{r['white_noise'] / 1e6:>8.2f} {r['fokker_planck'] / 1e6:>8.2f} "
+                         f"{r['white_noise_over_hcs']:>7.3f} {r['fokker_planck_over_hcs']:>7.3f} "
+                         f"{r['white_noise_acceptance']:>7.3f}")
     if result.get("compile"):
         c = result["compile"]
         lines.append(f"# JIT: compile {c['compile_seconds']:.2f} s (empty cache), "

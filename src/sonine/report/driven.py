@@ -291,9 +291,8 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         result.paths["fig6_tail"] = save(_plot_tails(tails, state), out, "fig6_tail")
     else:
         result.notes.append("fig6_tail: not drawn (no histogram with enough counts in the tail)")
-    table = [{"state": state.name, "friction": state.friction, **r} for r in rows]
     try:
-        write_csv(table, out / "results.csv")
+        write_csv(rows, out / "results.csv")  # the table of `sonine export --csv`, state and friction first
         write_csv([{k: v for k, v in t.items() if k != "_fit"} for t in tails], out / "tail.csv")
     except OSError as err:
         raise SonineError(f"cannot write into {out}: {err.strerror}") from None

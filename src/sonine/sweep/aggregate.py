@@ -109,6 +109,8 @@ def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) 
         errors = np.stack([np.asarray(row["coefficient_errors"], dtype=float) for row in group])
         top = coefficients.shape[1] - 1 if kmax is None else min(kmax, coefficients.shape[1] - 1)
         entry = {"eps": group[0]["eps"], **_params_fields(params), "replicas": len(group)}
+        if params.get("state", "hcs") != "hcs":  # a driven store's rows name its state (hcs rows as before)
+            entry = {"state": params["state"], "friction": params.get("friction"), **entry}
         entry["err_source"] = "replicas" if len(group) >= 2 else "batch"
         flagged = []
         p_values = []

@@ -1,0 +1,71 @@
+"""Validation tier of the driven states (opt-in: ``pytest -m validate``; minutes per case on one core).
+
+White noise at eps = 0.2, 0.5, 0.8 (d = 3) and 0.5 (d = 2), each with sigma(a2) <= 1.5e-4,
+against the white-noise a2-a3 theory (SPEC section 8), and the slope of the c^(3/2) tail at
+eps = 0.5 against A.  ``python tests/validate/test_driven_validate.py`` runs the same cases
+and prints their numbers as JSON.
+"""
+
+import json
+import sys
+
+import pytest
+
+import sonine
+from sonine.report.compute import TAIL_BIN_WIDTH, _merge_bins
+from sonine.report.driven import _maxwell_local_slope, tail_slope
+from sonine.theory import a2_a3_linear, a2_a3_nonlinear, a2_linear, cooling_rate, tail_constant
+
+pytestmark = pytest.mark.validate
+
+CASES = [(0.2, 3, 31), (0.5, 3, 32), (0.8, 3, 33), (0.5, 2, 34)]
+N, CPP, WARMUP = 100_000, 800, 50
+
+
+def run_case(eps: float, dim: int, seed: int) -> dict:
+    """One white-noise run and its comparison with the theories."""
+    res = sonine.simulate(eps, dim, N, CPP, seed=seed, warmup_cpp=WARMUP, state="white-noise")
+    l2, l3 = (float(x) for x in a2_a3_linear(eps, dim, "white-noise"))
+    n2, n3 = (float(x) for x in a2_a3_nonlinear(eps, dim, "white-noise"))
+    out = {"eps": eps, "dim": dim, "particles": N, "cpp": CPP, "seed": seed,
+           "a2": float(res.coefficients[2]), "a2_err": float(res.coefficient_errors[2]),
+           "a3": float(res.coefficients[3]), "a3_err": float(res.coefficient_errors[3]),
+           "a2_linear": float(a2_linear(eps, dim, "white-noise")), "a2a3_a2": l2, "a2a3_a3": l3,
+           "a2a3_nonlinear_a2": n2, "a2a3_nonlinear_a3": n3,
+           "exceedances": res.majorant_exceedances, "temperature": res.drive["temperature_mean"],
+           "collision_frequency": res.collision_frequency, "cpu_seconds": res.cpu_seconds}
+    edges, counts = _merge_bins(res.histogram_edges, res.histogram_counts[None, :], TAIL_BIN_WIDTH)
+    fit = tail_slope(edges, counts, dim, 1.5)
+    a_pred = float(tail_constant(eps, dim, mu2=cooling_rate(eps, dim, l2, l3)))
+    out.update(tail_slope=fit["slope"], tail_slope_err=fit["slope_err"], tail_c_lo=fit["c_lo"],
+               tail_c_hi=fit["c_hi"], tail_A=a_pred,
+               tail_maxwell_slope=_maxwell_local_slope(fit["c_lo"], fit["c_hi"], 1.5))
+    return out
+
+
+@pytest.fixture(scope="module", params=CASES, ids=[f"eps{e}-d{d}" for e, d, _ in CASES])
+def case(request):
+    return run_case(*request.param)
+
+
+def test_white_noise_a2_a3_against_the_theory(case):
+    assert case["a2_err"] <= 1.5e-4
+    assert case["exceedances"] == 0
+    assert abs(case["temperature"] - 1.0) < 2e-3  # the noise was set for T = 1 from the theory's mu2
+    if case["eps"] >= 0.5:  # where the Sonine theories are expected to hold (at 0.2 the numbers are reported)
+        assert abs(case["a2"] - case["a2a3_a2"]) <= 4 * case["a2_err"] + 5e-4
+        assert abs(case["a3"] - case["a2a3_a3"]) <= 4 * case["a3_err"] + 5e-4
+
+
+def test_tail_slope_at_05_against_A(case):
+    if case["eps"] != 0.5 or case["dim"] != 3:
+        pytest.skip("the tail slope is checked at eps = 0.5, d = 3")
+    slope, a = case["tail_slope"], case["tail_A"]
+    # overpopulated against the Maxwellian over the same window, and within 15 % of -A
+    assert slope > case["tail_maxwell_slope"]
+    assert abs(slope / -a - 1) <= 0.15
+
+
+if __name__ == "__main__":
+    json.dump([run_case(*c) for c in CASES], sys.stdout, indent=1, default=float)
+    print()
