@@ -44,13 +44,20 @@ def test_old_store_opens_exports_and_reports_unchanged(old_store, tmp_path, caps
     assert code == 0
     rows = json.loads(out)
     expected = json.loads((FIXTURES / "hcs_store_v010_export.json").read_text())
-    assert rows == expected  # an hcs store's table has no state columns, as before
+    # every 0.1.0 column keeps its value and no state column appears (issue 12 adds error marks)
+    assert [{k: r[k] for k in e} for r, e in zip(rows, expected)] == expected
+    assert not any("state" in r or "friction" in r for r in rows)
     code = main(["report", "--store", str(old_store), "--out", str(tmp_path / "rep")])
     capsys.readouterr()
     assert code == 0
-    for name in ("summary.md", "results.csv", "tail.csv"):
+    import csv
+
+    for name in ("results.csv", "tail.csv"):
         stem, ext = name.split(".")
-        assert (tmp_path / "rep" / name).read_text() == (FIXTURES / f"hcs_store_v010_{stem}.{ext}").read_text(), name
+        with open(tmp_path / "rep" / name) as fh_new, open(FIXTURES / f"hcs_store_v010_{stem}.{ext}") as fh_old:
+            new, old = list(csv.DictReader(fh_new)), list(csv.DictReader(fh_old))
+        assert [{k: r[k] for k in o} for r, o in zip(new, old)] == old, name
+    assert "the driven state" not in (tmp_path / "rep" / "summary.md").read_text()
 
 
 def test_old_store_resumes_bit_for_bit(old_store):
