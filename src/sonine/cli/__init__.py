@@ -17,6 +17,7 @@ from sonine._version import __version__
 # Sub-commands live in their own modules: name -> (module, attribute).
 _COMMANDS = {
     "theory": ("sonine.cli.theory", "theory"),
+    "solve": ("sonine.cli.solve", "solve"),
     "run": ("sonine.cli.run", "run"),
     "bench": ("sonine.cli.run", "bench"),
     "sweep": ("sonine.cli.sweep", "sweep"),

@@ -354,6 +354,15 @@ class HCSSolution:
     length: float
     message: str = ""
     moments: dict = field(default_factory=dict)
+    newton_converged: bool = True
+
+    def with_tolerance(self, tolerance: float) -> "HCSSolution":
+        """The same solution judged against another refinement tolerance."""
+        ok = bool(self.newton_converged and np.isfinite(self.refinement_change)
+                  and self.refinement_change <= tolerance)
+        msg = "" if ok else ("Newton did not converge" if not self.newton_converged
+                             else f"refinement change {self.refinement_change:.2e} > {tolerance:.1e}")
+        return replace(self, converged=ok, message=msg)
 
     @property
     def lambda_(self) -> float:
@@ -524,8 +533,8 @@ def _tail_fit(op: CollisionOperator, h: np.ndarray):
 def _solve_one(eps: float, dim: int, res: Resolution, prev: HCSSolution | None, b: float | None = None):
     op = CollisionOperator(eps, dim, res, b=b)
     h0, lam0 = _predict(prev, op)
-    if eps >= 1.0:
-        h, lam, resid, ok = h0, 0.0, float(np.max(np.abs(op.collision(h0) / (1 + op.frequency @ h0)))), True
+    if eps >= 1.0:  # the Maxwellian, exactly (the truncated equation is not used)
+        h, lam, resid, ok = h0, 0.0, 0.0, True
     else:
         h, lam, resid, ok, _ = _newton(op, h0, lam0)
     return op, h, lam, resid, ok
@@ -549,6 +558,7 @@ def _finish(op, h, lam, resid, ok, change, tol, seconds, res) -> HCSSolution:
         coefficients=coeffs, mu2=mu2, lam=float(lam), tail_b=tb, tail_prefactor=tB, tail_window=win,
         residual=resid, refinement_change=float(change), converged=converged, seconds=seconds,
         resolution=res, weight_b=op.b, length=op.length, message=msg, moments=moments,
+        newton_converged=bool(ok),
     )
 
 

@@ -1,0 +1,86 @@
+"""``sonine solve``: the exact homogeneous cooling state on an eps grid (table or JSON)."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from sonine._validate import check_positive
+from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option
+
+__all__ = ["solve", "format_table"]
+
+_COLUMNS = [("eps", "{:.4g}")] + [(f"a{p}", "{:+.9f}") for p in range(2, 7)] + [
+    ("mu2", "{:.9f}"), ("tail_b", "{:.4f}"), ("tail_prefactor", "{:.4g}"),
+    ("residual", "{:.1e}"), ("refinement_change", "{:.1e}"), ("converged", "{}"), ("seconds", "{:.1f}"),
+]
+
+
+def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
+    """Aligned table of ``sonine solve`` rows; a row that is not converged is marked ``NO``."""
+    lines = [
+        f"# sonine solve, d = {dim}: exact scaled HCS (deterministic Boltzmann solver, sonine.theory.hcs)",
+        "# a_p = moments of f (not fitted); mu2: cooling rate; tail_b, tail_prefactor: fit of f ~ B exp(-b c)",
+        f"# refinement_change: largest change of a2..a6 under one refinement (tolerance {tolerance:g});"
+        " converged NO: do not use the numbers",
+    ]
+    cells = [[name for name, _ in _COLUMNS]]
+    for row in rows:
+        line = []
+        for name, fmt in _COLUMNS:
+            v = row[name]
+            if name == "converged":
+                line.append("yes" if v else "NO")
+            elif v is None:
+                line.append("-")
+            else:
+                line.append(fmt.format(v))
+        cells.append(line)
+    widths = [max(len(c[i]) for c in cells) for i in range(len(_COLUMNS))]
+    for c in cells:
+        lines.append("  ".join(t.rjust(w) for t, w in zip(c, widths)))
+    bad = [r["eps"] for r in rows if not r["converged"]]
+    if bad:
+        lines.append(f"# NOT converged at eps = {', '.join(f'{e:g}' for e in bad)}")
+    return "\n".join(lines)
+
+
+@click.command("solve")
+@click.option("--eps", "eps", type=EpsGrid(), default="0.1:1.0:0.01", show_default=True,
+              help="Restitution: a value, a comma list or an inclusive start:stop:step range in (0, 1].")
+@dim_option
+@click.option("--tolerance", default=None,
+              help="Largest accepted refinement change of a2..a6 (default 1e-7 in d = 3, 1e-6 in d = 2).")
+@click.option("--nodes", type=click.IntRange(16, 400), default=None,
+              help="Chebyshev nodes in c^2 (default 60 in d = 3, 84 in d = 2).")
+@json_option
+@quiet_option
+def solve(eps, dim, tolerance, nodes, as_json, quiet):
+    """Solve the scaled stationary Boltzmann equation of the HCS exactly for each eps.
+
+    Reduced speed c = v/sqrt(2T/m).  Results are cached on disk by (eps, d, resolution)
+    in $SONINE_CACHE_DIR (default ~/.cache/sonine/hcs).  A point whose refinement change
+    exceeds the tolerance, or whose Newton iteration failed, is printed with converged
+    false (exit status 0).
+    """
+    from sonine.theory.hcs import DEFAULT_TOLERANCE, Resolution
+    from sonine.sweep.hcs_cache import solve_cached
+
+    tol = DEFAULT_TOLERANCE[dim] if tolerance is None else check_positive(tolerance, "tolerance")
+    res = Resolution.default(dim) if nodes is None else Resolution(nodes=nodes)
+    bar = None
+    if not quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(set(map(float, eps))), unit="eps", file=sys.stderr, delay=2.0, leave=False,
+                   desc="sonine solve")
+    sols = solve_cached(eps, dim, resolution=res, tolerance=tol,
+                        progress=(lambda s: bar.update(1)) if bar is not None else None)
+    if bar is not None:
+        bar.close()
+    rows = [s.as_dict() for s in sols]
+    if as_json:
+        print_json(rows)
+    else:
+        click.echo(format_table(rows, dim, tol))

@@ -1,0 +1,51 @@
+"""``sonine solve``: JSON keys, the cache (a tmp dir), flags and bad input."""
+
+import json
+
+import pytest
+
+from sonine.cli import main
+
+KEYS = {"eps", "dim", "a2", "a3", "a4", "a5", "a6", "a7", "a8", "a9", "a10", "mu2", "tail_b",
+        "tail_prefactor", "residual", "refinement_change", "converged", "seconds"}
+
+
+@pytest.fixture(autouse=True)
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("SONINE_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def test_json_keys_and_cache(capsys, cache):
+    assert main(["solve", "--eps", "0.95,1.0", "--nodes", "32", "--json", "--quiet"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["eps"] for r in rows] == [0.95, 1.0]
+    for r in rows:
+        assert set(r) == KEYS
+    files = sorted(p.name for p in cache.iterdir())
+    assert len(files) == 2 and all(f.endswith(".npz") for f in files)
+    mtimes = {p: p.stat().st_mtime_ns for p in cache.iterdir()}
+    # a second call reads the cache (nothing rewritten) and gives the same numbers
+    assert main(["solve", "--eps", "0.95,1.0", "--nodes", "32", "--json", "--quiet"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert [r["a2"] for r in again] == [r["a2"] for r in rows]
+    assert {p: p.stat().st_mtime_ns for p in cache.iterdir()} == mtimes
+
+
+def test_unconverged_is_flagged_in_table_and_json(capsys):
+    assert main(["solve", "--eps", "0.95", "--nodes", "32", "--tolerance", "1e-15", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "NO" in out and "NOT converged at eps = 0.95" in out
+    assert main(["solve", "--eps", "0.95", "--nodes", "32", "--tolerance", "1e-15", "--json", "--quiet"]) == 0
+    assert json.loads(capsys.readouterr().out)[0]["converged"] is False
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--eps", "1.5"], "eps"), (["--eps", "0"], "eps"), (["--dim", "4"], "dim"),
+    (["--tolerance", "-1"], "tolerance"), (["--tolerance", "abc"], "tolerance"), (["--nodes", "3"], "nodes"),
+])
+def test_bad_input_one_line_exit_2(capsys, cache, args, word):
+    assert main(["solve", "--quiet"] + args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and word in err
+    assert not cache.exists()
