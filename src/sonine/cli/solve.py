@@ -53,7 +53,7 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
 @click.option("--tolerance", default=None,
               help="Largest accepted refinement change of a2..a6 (default 1e-7 in d = 3, 1e-6 in d = 2).")
 @click.option("--nodes", type=click.IntRange(16, 400), default=None,
-              help="Chebyshev nodes in c^2 (default 60 in d = 3, 84 in d = 2).")
+              help="Chebyshev nodes in c^2 (default: 60 in d = 3 for eps >= 0.45, 90 below; 84 / 112 in d = 2).")
 @json_option
 @quiet_option
 def solve(eps, dim, tolerance, nodes, as_json, quiet):
@@ -68,7 +68,7 @@ def solve(eps, dim, tolerance, nodes, as_json, quiet):
     from sonine.sweep.hcs_cache import solve_cached
 
     tol = DEFAULT_TOLERANCE[dim] if tolerance is None else check_positive(tolerance, "tolerance")
-    res = Resolution.default(dim) if nodes is None else Resolution(nodes=nodes)
+    res = None if nodes is None else Resolution(nodes=nodes)
     bar = None
     if not quiet:
         from tqdm import tqdm

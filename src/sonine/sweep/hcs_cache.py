@@ -83,20 +83,23 @@ def solve_cached(eps, dim: int, *, resolution: Resolution | None = None, toleran
     from sonine.theory.hcs import DEFAULT_TOLERANCE
 
     values = [float(e) for e in np.atleast_1d(np.asarray(eps, dtype=float))]
-    res = Resolution.default(dim) if resolution is None else resolution
+
+    def res_for(e: float) -> Resolution:
+        return Resolution.default(dim, e) if resolution is None else resolution
+
     tol = DEFAULT_TOLERANCE[int(dim)] if tolerance is None else float(tolerance)
     found: dict[float, HCSSolution] = {}
     for e in set(values):
-        sol = _load(cache_path(e, dim, res, directory))
+        sol = _load(cache_path(e, dim, res_for(e), directory))
         if sol is not None:
             found[e] = sol
     missing = sorted({e for e in values if e not in found}, reverse=True)
     if missing:
         def done(sol):
-            _save(sol, cache_path(sol.eps, dim, res, directory))
+            _save(sol, cache_path(sol.eps, dim, res_for(sol.eps), directory))
             if progress is not None:
                 progress(sol)
 
-        for sol in solve_hcs(missing, dim, resolution=res, tolerance=tol, progress=done):
+        for sol in solve_hcs(missing, dim, resolution=resolution, tolerance=tol, progress=done):
             found[sol.eps] = sol
     return [found[e].with_tolerance(tol) for e in values]

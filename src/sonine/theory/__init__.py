@@ -7,6 +7,7 @@ from sonine.theory.collision import (
     collisional_moment,
     collisional_moment_jacobian,
 )
+from sonine.theory.hcs import HCSSolution, Resolution, solve_hcs, solve_hcs_weak
 from sonine.theory.hierarchy import (
     HierarchySolution,
     hierarchy_residual,
@@ -52,6 +53,10 @@ __all__ = [
     "collision_prefactor",
     "collisional_moment",
     "collisional_moment_jacobian",
+    "HCSSolution",
+    "Resolution",
+    "solve_hcs",
+    "solve_hcs_weak",
     "HierarchySolution",
     "hierarchy_residual",
     "solve_hierarchies",

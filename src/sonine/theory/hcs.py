@@ -120,9 +120,13 @@ class Resolution:
         )
 
     @classmethod
-    def default(cls, dim: int) -> "Resolution":
-        """The default discretisation: 60 nodes in d = 3, 84 in d = 2 (its h needs more)."""
-        return cls(nodes=60) if check_dim(dim) == 3 else cls(nodes=84)
+    def default(cls, dim: int, eps: float = 1.0) -> "Resolution":
+        """The default discretisation: in d = 3 60 nodes for eps >= 0.45 and 90 below (the
+        refinement change at eps = 0.3 is 5e-6 with 60 and 5e-9 with 90); d = 2 needs more (84, 112)."""
+        small = float(eps) < 0.45
+        if check_dim(dim) == 3:
+            return cls(nodes=90 if small else 60)
+        return cls(nodes=112 if small else 84)
 
     def key(self) -> str:
         return f"n{self.nodes}-r{self.radial}-a{self.angular}-p{self.panel:g}-w{self.weight_cut:g}"
@@ -574,6 +578,7 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
     change of a_2..a_6 is the reported error estimate (the refined solution is returned).
     ``tolerance`` (default 1e-7 in d = 3, 1e-6 in d = 2) bounds it; a solve above it, or one
     whose Newton iteration failed, has ``converged = False``.  eps in (0, 1], d = 2, 3.
+    ``resolution`` None: :meth:`Resolution.default` at each eps.
     ``progress``: optional callable called with each finished solution.
     Returns the solutions in the order of ``restitution``.
     """
@@ -585,9 +590,10 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
         raise ParameterError("eps must be a value or a non-empty one-dimensional list in (0, 1]")
     for e in eps:
         check_restitution(e)
-    res = Resolution.default(d) if resolution is None else resolution
     tol = DEFAULT_TOLERANCE[d] if tolerance is None else check_positive(tolerance, "tolerance")
-    fine = res.refined() if refine else res
+
+    def res_for(e: float) -> Resolution:
+        return Resolution.default(d, e) if resolution is None else resolution
     targets = sorted(set(float(e) for e in eps), reverse=True)
     path = []
     last = 1.0
@@ -601,6 +607,8 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
     prev_c = prev_f = None
     for e, wanted in path:
         start = time.perf_counter()
+        res = res_for(e)
+        fine = res.refined() if refine else res
         op, h, lam, resid, ok = _solve_one(e, d, res, prev_c)
         coarse = _finish(op, h, lam, resid, ok, 0.0, math.inf, 0.0, res)
         if not wanted:
@@ -697,7 +705,7 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
     exact), and converged.  A cross-check of :func:`solve_hcs`, not a replacement (slower).
     """
     d = check_dim(dim)
-    res = Resolution() if resolution is None else resolution
+    res = Resolution.default(d, eps) if resolution is None else resolution
     gal = _WeakGalerkin(eps, d, res)
     c = gal.basis.c
     if start is None:
