@@ -121,9 +121,9 @@ class Resolution:
 
     @classmethod
     def default(cls, dim: int, eps: float = 1.0) -> "Resolution":
-        """The default discretisation: in d = 3 60 nodes for eps >= 0.45 and 90 below (the
+        """The default discretisation: in d = 3 60 nodes for eps >= 0.5 and 90 below (the
         refinement change at eps = 0.3 is 5e-6 with 60 and 5e-9 with 90); d = 2 needs more (84, 112)."""
-        small = float(eps) < 0.45
+        small = float(eps) < 0.5
         if check_dim(dim) == 3:
             return cls(nodes=90 if small else 60)
         return cls(nodes=112 if small else 84)
