@@ -359,7 +359,7 @@ def maxwell_collision_frequency(dim: int) -> float:
 
         nu_M / nu0 = beta_d <|g|>_M / v_T = beta_d sqrt(2) Gamma((d+1)/2) / Gamma(d/2)
 
-    (2 sqrt(2 pi) = 5.013 in d = 3, sqrt(2) pi = 4.443 in d = 2).  To first order in a2 the
+    (2 sqrt(2 pi) = 5.013 in d = 3, sqrt(2 pi) = 2.507 in d = 2).  To first order in a2 the
     collision frequency of f = phi (1 + a2 S2 + ...) is (1 - a2/16) nu_M (SPEC section 8).
     """
     return collision_rate_factor(dim) * math.sqrt(2.0) * math.gamma(0.5 * (dim + 1)) / math.gamma(0.5 * dim)
