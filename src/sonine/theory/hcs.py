@@ -220,7 +220,7 @@ def _cw_prime(c, b):
 class CollisionOperator:
     r"""The discretised collision operator at one (eps, d, resolution), on the nodes of h.
 
-    exp(W(c_n)) I[f, f](c_n) = sum_jk G[n, j, k] h_j h_k - (V h)_n h_n, with G the gain
+    exp(W(c_n)) I[f, f] at c = c_n = sum_jk G[n, j, k] h_j h_k - (V h)_n h_n, with G the gain
     tensor (push-forward form) and V the collision frequency nu(c_n) = (V h)_n.  Moments:
     Int psi f d^dc = moment_vector(psi) @ h.  This object knows nothing of the scaling
     term, so a driven state (SPEC section 8) can reuse it with another left-hand side.
@@ -307,7 +307,7 @@ class CollisionOperator:
 
     # --- evaluation ----------------------------------------------------------
     def collision(self, h: np.ndarray) -> np.ndarray:
-        """exp(W(c_n)) I[f, f](c_n) at the nodes."""
+        """exp(W(c_n)) I[f, f] at c = c_n at the nodes."""
         return np.einsum("njk,j,k->n", self.gain, h, h) - (self.frequency @ h) * h
 
     def collision_jacobian(self, h: np.ndarray) -> np.ndarray:
