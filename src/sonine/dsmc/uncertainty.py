@@ -2,7 +2,7 @@ r"""The uncertainty rule of sonine's a_k: replica variances pooled across neighb
 
 Why.  a5 and a6 rest on <c^10> and <c^12>, which rare fast particles carry: at
 N = 1e4, 1000 cpp, eps = 0.5 the sampling distribution of one run's a6 has
-skewness 3.1 and excess kurtosis 14 (``benchmarks/coverage_study.py``).  The
+skewness 2.98 and excess kurtosis 13.3 over 320 runs (``benchmarks/coverage_study.py``).  The
 variance of R = 16 such replicas is then itself a noisy estimate, and it is
 small exactly when the replicas missed the rare large values, i.e. when their
 mean is off: the interval mean +- s/sqrt(R) under-covers.  The variance of one
