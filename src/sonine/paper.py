@@ -13,8 +13,10 @@ Two scales:
   sigma(a2) <= 3e-4 at every epsilon (``make paper``);
 * ``full`` - at least the paper's statistical power at every epsilon: standard
   errors no larger than 80 independent snapshots of 2e7 particles would give
-  (checked after the run from the measured variances and autocorrelation
-  times; see :func:`paper_equivalent_errors`).
+  (see :func:`paper_equivalent_errors`).  An adaptive sweep
+  (``run_sweep(target_power=1)``): 8 replicas per epsilon first, then more, in
+  rounds, only where sigma(a_k)/sigma_paper > 1 for some k = 2..6, so each
+  epsilon gets the fewest replicas that reach the paper's power (at most 32).
 """
 
 from __future__ import annotations
@@ -44,15 +46,21 @@ class PaperScale:
     eps: str = PAPER_EPS
     dim: int = 3
     seed: int = 2006
+    #: adaptive scales: first_replicas in round 1, then more until sigma(a_k)/sigma_paper <= target_power,
+    #: at most ``replicas`` per eps
+    target_power: float | None = None
+    first_replicas: int | None = None
 
 
 SCALES = {
     # sigma(a2) ~ 1.9e-4 at the worst eps (var x 2 tau_int ~ 4.4 measured at eps = 0.1, N = 1e4);
     # 16 replicas keep the replica-spread error estimate within ~40% of that at 4 sigma.
     "quick": PaperScale("quick", particles=10_000, collisions_per_particle=1000, replicas=16),
-    # N x cpp x R = 9.6e9 snapshot-velocities >= 1.6e9 x 2 tau_int with tau_int(a2) <= 2.6 cpp
-    # (its largest measured value, at eps = 1); checked after the run in paper_power.csv.
-    "full": PaperScale("full", particles=100_000, collisions_per_particle=3000, replicas=32),
+    # at most N x cpp x R = 9.6e9 snapshot-velocities >= 1.6e9 x 2 tau_int with tau_int(a2) <= 2.6 cpp
+    # (its largest measured value, at eps = 1).  The quick run's power ratios 4.9-6.8 (16 x 1e7)
+    # put the paper's power at ~13-25 replicas of 3e8 per eps: found adaptively, from 8.
+    "full": PaperScale("full", particles=100_000, collisions_per_particle=3000, replicas=32,
+                       target_power=1.0, first_replicas=8),
 }
 
 
@@ -161,9 +169,12 @@ def run_paper(scale: str, out_dir, workers=None, scheduler=None, quiet=False) ->
         raise ParameterError(f"out must be a directory, got the file {out}")
     out.mkdir(parents=True, exist_ok=True)
     store = out / f"sweep-{cfg.name}.sqlite"
+    adaptive = cfg.target_power is not None
     summary = run_sweep(
-        cfg.eps, cfg.dim, cfg.particles, cfg.collisions_per_particle, cfg.replicas, cfg.seed, store,
+        cfg.eps, cfg.dim, cfg.particles, cfg.collisions_per_particle,
+        cfg.first_replicas if adaptive else cfg.replicas, cfg.seed, store,
         workers=workers, scheduler=scheduler, quiet=quiet,
+        **({"target_power": cfg.target_power, "max_replicas": cfg.replicas} if adaptive else {}),
     )
     report = write_report(store, out)
     power = _write_power(store, out)

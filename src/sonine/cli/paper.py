@@ -36,7 +36,11 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
     if not (quiet or as_json):
         click.echo(
             f"sonine paper --scale {scale}: eps = {cfg.eps}, d = {cfg.dim}, N = {cfg.particles}, "
-            f"{cfg.collisions_per_particle:g} cpp x {cfg.replicas} replicas per eps, seed {cfg.seed}",
+            f"{cfg.collisions_per_particle:g} cpp x "
+            + (f"{cfg.first_replicas} replicas per eps first, more (up to {cfg.replicas}) where "
+               f"sigma(a_k)/sigma_paper > {cfg.target_power:g}" if cfg.target_power is not None
+               else f"{cfg.replicas} replicas per eps")
+            + f", seed {cfg.seed}",
             err=True,
         )
     result = run_paper(scale, out, workers=workers, scheduler=scheduler, quiet=quiet or as_json)

@@ -55,11 +55,17 @@ NUMBER = _Number()
               help="Run the tasks on this Dask scheduler instead of local processes.")
 @click.option("--warmup", "warmup", type=NUMBER, default=None,
               help="Warm-up per run in cpp [default: the engine's, see `sonine run --help`].")
+@click.option("--target-error", "target_error", type=NUMBER, default=None, metavar="E",
+              help="Adaptive: add replicas per eps, in rounds, until the quoted sigma(a2) <= E.")
+@click.option("--target-power", "target_power", type=NUMBER, default=None, metavar="P",
+              help="Adaptive: add replicas until sigma(a_k)/sigma_paper <= P for k = 2..6 (P = 1: the paper's power).")
+@click.option("--max-replicas", "max_replicas", type=NUMBER, default=None, metavar="R",
+              help="Adaptive: at most R replicas per eps [default: 64]; --replicas is the first round's count.")
 @state_options
 @quiet_option
 @json_option
-def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, state, friction,
-          quiet, as_json):
+def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, target_error,
+          target_power, max_replicas, state, friction, quiet, as_json):
     """Run, or resume, a sweep: one DSMC run per (eps, replica), each committed to STORE as it ends.
 
     Rerunning the same command runs only the missing tasks; adding eps values
@@ -67,6 +73,12 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     are bit-identical whatever the worker count.  A second sweep on the same
     store while one runs is refused.  --state white-noise / fokker-planck
     --friction G sweeps a driven state (its own seeds; the store records it).
+
+    --target-error E or --target-power P make the sweep adaptive: after each
+    round, the eps short of the target get more replicas (sigma ~ 1/sqrt(R),
+    at most doubling per round, at most --max-replicas), decided only from the
+    stored results, so a rerun resumes the same rounds.  The bar shows the eps
+    still short; --json gives per eps the replicas used and the final sigma.
     """
     from sonine.sweep import run_sweep
     from sonine.theory.states import as_state
@@ -82,6 +94,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
         eps, dim, particles, collisions, replicas, seed, store,
         workers=workers, scheduler=scheduler, warmup_cpp=warmup, quiet=quiet or as_json,
         state=st.name, friction=st.friction,
+        target_error=target_error, target_power=target_power, max_replicas=max_replicas,
     )
     if as_json:
         print_json(summary)
@@ -92,6 +105,17 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
         f"in {summary['wall_seconds']:.1f} s, {summary['collisions_per_second']:.3g} collisions/s; "
         f"`sonine export --store {summary['store']} --json` shows the table"
     )
+    if "adaptive" in summary:
+        ad = summary["adaptive"]
+        used = [e["replicas"] for e in ad["eps"]]
+        target = f"sigma(a2) <= {ad['target_error']:g}" if ad["target_error"] is not None else \
+            f"sigma(a_k)/sigma_paper <= {ad['target_power']:g}"
+        short = ad["eps_short"]
+        click.echo(
+            f"adaptive ({target}): {ad['rounds']} rounds, {min(used)}-{max(used)} replicas per eps; "
+            + ("target met at every eps" if not short else
+               f"{len(short)} eps short at --max-replicas {ad['max_replicas']}: " + ", ".join(f"{e:g}" for e in short))
+        )
 
 
 @click.command()

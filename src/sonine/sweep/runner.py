@@ -33,9 +33,10 @@ import numpy as np
 from sonine._validate import ParameterError, SonineError
 from sonine._version import __version__
 from sonine.sweep.store import Store, StoreError, open_store
-from sonine.sweep.tasks import SweepParams, Task, eps_from_key, make_tasks, normalize_eps
+from sonine.sweep.tasks import SweepParams, Task, eps_from_key, eps_key, make_round_tasks, make_tasks, normalize_eps
 
-__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler"]
+__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler",
+           "check_targets", "evaluate_targets", "next_replicas", "plan_adaptive"]
 
 #: Result fields that differ between identical runs; kept out of the stored ``result`` text.
 _TIMING_KEYS = {"wall_seconds", "compile_seconds", "collisions_per_second", "version"}
@@ -235,6 +236,16 @@ class _Progress:
             self.bar.set_postfix_str(f"{rate:.3g} collisions/s", refresh=False)
             self.bar.update(1)
 
+    def show_round(self, plan: dict, total: int) -> None:
+        """An adaptive sweep's round: the new total and the eps still short of the target."""
+        if self.bar is None:
+            return
+        short = _short_eps(plan)
+        listed = ", ".join(f"{e:g}" for e in short[:4]) + (", ..." if len(short) > 4 else "")
+        self.bar.total = total
+        self.bar.set_description_str(f"sweep round {plan['round']}, {len(short)} eps short ({listed})", refresh=False)
+        self.bar.refresh()
+
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
@@ -242,6 +253,145 @@ class _Progress:
 
 def _describe(task: Task) -> str:
     return f"eps={task.eps:g} replica {task.replica}"
+
+
+# ---------------------------------------------------------------- adaptive precision
+
+
+#: Replicas per eps of an adaptive sweep when --max-replicas is not given.
+DEFAULT_MAX_REPLICAS = 64
+#: The most an eps's replica count grows in one round (a noisy sigma cannot overshoot by more).
+_GROWTH = 2
+
+
+def check_targets(target_error, target_power, max_replicas, replicas) -> tuple[float | None, float | None, int | None]:
+    """Checked (target_error, target_power, max_replicas) of an adaptive sweep; ParameterError otherwise.
+
+    At most one target; a target is a finite number > 0; max_replicas an integer >= 1
+    (default :data:`DEFAULT_MAX_REPLICAS`) and >= the first round's replicas; without a
+    target max_replicas is refused (it would mean nothing).
+    """
+    from sonine._validate import check_positive
+
+    if target_error is not None and target_power is not None:
+        raise ParameterError("give at most one of target_error and target_power")
+    if target_error is None and target_power is None:
+        if max_replicas is not None:
+            raise ParameterError("max_replicas needs target_error or target_power")
+        return None, None, None
+    if target_error is not None:
+        target_error = check_positive(target_error, "target_error")
+    if target_power is not None:
+        target_power = check_positive(target_power, "target_power")
+    max_replicas = DEFAULT_MAX_REPLICAS if max_replicas is None else _check_count(max_replicas, "max_replicas")
+    if replicas > max_replicas:
+        raise ParameterError(f"max_replicas must be >= replicas ({replicas}), got {max_replicas}")
+    return target_error, target_power, max_replicas
+
+
+def _histograms(rows) -> dict:
+    """{eps: (edges, counts of shape (replicas, nbins))} of the given task rows (as Store.histograms)."""
+    groups: dict[float, list[dict]] = {}
+    for row in rows:
+        groups.setdefault(float(row["eps"]), []).append(row)
+    out = {}
+    for eps, group in groups.items():
+        if group[0].get("histogram_counts") is None:
+            raise SonineError(f"the stored runs at eps={eps:g} hold no velocity histogram (needed for target_power)")
+        out[eps] = (np.asarray(group[0]["histogram_edges"], dtype=float),
+                    np.stack([np.asarray(row["histogram_counts"], dtype=np.int64) for row in group]))
+    return out
+
+
+def evaluate_targets(rows, params: dict, target_error=None, target_power=None) -> dict[int, dict]:
+    """Per eps key, how far the stored ``rows`` are from the target.
+
+    The errors are the sweep's quoted ones, :func:`sonine.sweep.aggregate.aggregate_rows`
+    (``a{k}_err``, pooled over neighbouring eps).  target_error: ratio = a2_err / E.
+    target_power: ratio = max over k = 2..6 of sigma(a_k)/sigma_paper / P, with sigma_paper
+    from :func:`sonine.paper.paper_power` (``ratio_a{k}``, the quoted error).  Each entry:
+    {"eps", "replicas", "ratio", "met" (ratio <= 1), "sigma" {a2..a6}, and for power
+    "power" {a2..a6} and "limiting_k"}.
+    """
+    from sonine.sweep.aggregate import aggregate_rows
+
+    rows = list(rows)
+    table = aggregate_rows(rows, params)
+    power = {}
+    if target_power is not None:
+        from sonine.paper import paper_power  # the paper's error model lives with the paper
+
+        for entry in paper_power(table, _histograms(rows), int(params["dim"])):
+            power[entry["eps"]] = entry
+    out = {}
+    for row in table:
+        sigma = {f"a{k}": float(row[f"a{k}_err"]) for k in range(2, 7)}
+        entry = {"eps": row["eps"], "replicas": int(row["replicas"]), "sigma": sigma}
+        if target_power is None:
+            ratio = sigma["a2"] / target_error
+        else:
+            p = power[float(row["eps"])]
+            entry["power"] = {f"a{k}": p[f"ratio_a{k}"] for k in range(2, 7)}
+            limiting = max(range(2, 7), key=lambda k: -math.inf if math.isnan(p[f"ratio_a{k}"]) else p[f"ratio_a{k}"])
+            entry["limiting_k"] = limiting
+            ratios = [p[f"ratio_a{k}"] for k in range(2, 7)]
+            ratio = math.nan if any(math.isnan(r) for r in ratios) else max(ratios) / target_power
+        entry["ratio"] = float(ratio)
+        entry["met"] = bool(ratio <= 1.0)  # NaN (no error yet) is not met
+        out[eps_key(row["eps"])] = entry
+    return out
+
+
+def next_replicas(replicas: int, ratio: float, max_replicas: int) -> int:
+    """Replicas for the next round of an eps at ``ratio`` = sigma/target with ``replicas`` now.
+
+    sigma falls as 1/sqrt(R), so R * ratio^2 replicas meet the target; a round adds at
+    least one and at most doubles R (a noisy sigma from few replicas must not overshoot far),
+    and never passes max_replicas.  ratio <= 1: unchanged.
+    """
+    if ratio <= 1.0:
+        return replicas
+    want = replicas * ratio**2 if math.isfinite(ratio) else _GROWTH * replicas
+    want = math.ceil(want * (1 - 1e-12))
+    return int(min(max_replicas, max(replicas + 1, min(_GROWTH * replicas, want))))
+
+
+def plan_adaptive(rows, keys, params: dict, first: int, max_replicas: int,
+                  target_error=None, target_power=None) -> dict:
+    """Replay an adaptive sweep's rounds from its stored task ``rows``; the round to run now.
+
+    Round 1 runs replicas 0..first-1 at every eps.  When a round is complete, each eps
+    gets :func:`next_replicas` from :func:`evaluate_targets` of the rows of that round and
+    before (replica < its count), so a decision depends only on results that any run of
+    the sweep stores identically (each task's seed is fixed): an interrupted sweep
+    resumes into the same rounds.  Returns {"targets" {key: replicas}, "round",
+    "finished", "evaluation" (of the last complete round; None before), "history"
+    (the targets of every round so far)}.
+    """
+    rows = [row for row in rows if row["eps_key"] in set(keys)]
+    done = {(row["eps_key"], row["replica"]) for row in rows}
+    targets = {k: first for k in keys}
+    evaluation = None
+    history = [targets]
+    while True:
+        if any((k, r) not in done for k in keys for r in range(targets[k])):
+            return {"targets": targets, "round": len(history), "finished": False, "evaluation": evaluation,
+                    "history": history}
+        used = [row for row in rows if row["replica"] < targets[row["eps_key"]]]
+        evaluation = evaluate_targets(used, params, target_error, target_power)
+        new = {k: next_replicas(targets[k], evaluation[k]["ratio"], max_replicas) for k in keys}
+        if new == targets:
+            return {"targets": targets, "round": len(history), "finished": True, "evaluation": evaluation,
+                    "history": history}
+        targets = new
+        history.append(targets)
+
+
+def _short_eps(plan: dict) -> list[float]:
+    """The eps still short of the target (all of them before the first evaluation)."""
+    if plan["evaluation"] is None:
+        return [eps_from_key(k) for k in sorted(plan["targets"])]
+    return [e["eps"] for k, e in sorted(plan["evaluation"].items()) if not e["met"]]
 
 
 def _run_tasks(store: Store, tasks: list[Task], executor: Executor | None, simulate, progress: _Progress) -> int:
@@ -311,6 +461,9 @@ def run_sweep(
     backend: str = "fast",
     state: str | None = None,
     friction: float | None = None,
+    target_error: float | None = None,
+    target_power: float | None = None,
+    max_replicas: int | None = None,
     _simulate=None,
 ) -> dict:
     """Run (or resume) a sweep: one DSMC run per (eps, replica), stored in an SQLite file.
@@ -330,6 +483,17 @@ def run_sweep(
     ``executor`` (any concurrent.futures.Executor, left open), else
     ``scheduler="tcp://HOST:PORT"`` (a Dask cluster), else ``workers``
     local processes (default: all cores; 1 runs in this process).
+
+    Adaptive precision: with ``target_error=E`` (or ``target_power=P``) the
+    sweep runs in rounds.  Round 1 runs ``replicas`` per eps; after each
+    complete round every eps whose quoted sigma(a2) is above E (or whose
+    sigma(a_k)/sigma_paper exceeds P for some k = 2..6) gets more replicas
+    (:func:`next_replicas`, at most ``max_replicas``, default 64), until every
+    eps meets the target or has max_replicas.  The decisions are replayed from
+    the stored results (:func:`plan_adaptive`), so a killed sweep resumes into
+    the same rounds and the same final store.  The summary then holds
+    ``adaptive``: per eps the replicas used, the final sigma(a2..a6), the
+    ratio to the target and whether it is met.
 
     Returns a summary dict: store, tasks_total, tasks_done_before, tasks_run,
     wall_seconds, accepted_collisions, collisions_per_second, workers, scheduler.
@@ -354,6 +518,8 @@ def run_sweep(
     params.check_engine_limits()
     keys = normalize_eps(eps)
     replicas = _check_count(replicas, "replicas")
+    target_error, target_power, max_replicas = check_targets(target_error, target_power, max_replicas, replicas)
+    adaptive = max_replicas is not None
     chosen = [name for name, value in (("workers", workers), ("executor", executor), ("scheduler", scheduler))
               if value is not None]
     if len(chosen) > 1:
@@ -385,8 +551,14 @@ def run_sweep(
     stored = 0
     try:
         done_before = db.done()
-        wanted = {(k, r) for k in keys for r in range(replicas)}
-        tasks = make_tasks(keys, replicas, params, done=done_before)
+        plan = None
+        if adaptive:
+            plan = _replan(db, keys, replicas, max_replicas, target_error, target_power)
+            tasks = make_round_tasks(plan["targets"], params, done=done_before)
+            wanted = {(k, r) for k, n in plan["targets"].items() for r in range(n)}
+        else:
+            wanted = {(k, r) for k in keys for r in range(replicas)}
+            tasks = make_tasks(keys, replicas, params, done=done_before)
         n_workers: int | None
         if client is not None:
             executor_used = client.get_executor(pure=False)
@@ -398,17 +570,30 @@ def run_sweep(
         elif executor is not None:
             executor_used, n_workers, where = executor, None, f"executor {type(executor).__name__}"
         else:
-            n_workers = min(workers or default_workers(), max(len(tasks), 1))
+            # an adaptive sweep's later rounds may have more tasks than its first
+            n_workers = workers or default_workers()
+            if not adaptive:
+                n_workers = min(n_workers, max(len(tasks), 1))
             executor_used = None if n_workers == 1 else "pool"
             where = f"{n_workers} local worker{'s' if n_workers != 1 else ''}"
         invocation = db.begin_invocation(keys, replicas, where)
         progress = _Progress(total=len(wanted), initial=len(wanted) - len(tasks), quiet=quiet)
+        if plan is not None:
+            progress.show_round(plan, len(wanted))
         try:
-            if tasks:
-                if executor_used == "pool":
-                    pool = _local_pool(n_workers)
-                    executor_used = pool
-                stored = _run_tasks(db, tasks, executor_used, _simulate, progress)
+            while True:
+                if tasks:
+                    if pool is None and executor_used == "pool":  # one pool for all rounds
+                        pool = _local_pool(n_workers)
+                        executor_used = pool
+                    stored += _run_tasks(db, tasks, executor_used, _simulate, progress)
+                if plan is None:
+                    break
+                plan = _replan(db, keys, replicas, max_replicas, target_error, target_power)
+                if plan["finished"]:
+                    break
+                tasks = make_round_tasks(plan["targets"], params, done=db.done())
+                progress.show_round(plan, sum(plan["targets"].values()))
             status = "complete"
         except KeyboardInterrupt:
             status = "interrupted"
@@ -432,12 +617,14 @@ def run_sweep(
             client.close()
 
     wall = time.perf_counter() - start
-    return {
+    if plan is not None:
+        wanted = {(k, r) for k, n in plan["targets"].items() for r in range(n)}
+    summary = {
         "store": str(store_path),
         "eps": [eps_from_key(k) for k in keys],
         "replicas": replicas,
         "tasks_total": len(wanted),
-        "tasks_done_before": len(wanted) - len(tasks),
+        "tasks_done_before": len(wanted & done_before),
         "tasks_run": stored,
         "workers": n_workers,
         "scheduler": scheduler,
@@ -446,3 +633,24 @@ def run_sweep(
         "collisions_per_second": progress.collisions / wall if wall > 0 else float("nan"),
         "status": status,
     }
+    if plan is not None:
+        evaluation = plan["evaluation"]
+        summary["adaptive"] = {
+            "target_error": target_error,
+            "target_power": target_power,
+            "max_replicas": max_replicas,
+            "first_replicas": replicas,
+            "rounds": plan["round"],
+            "replicas_per_round": [[t[k] for k in sorted(t)] for t in plan["history"]],
+            "all_met": all(e["met"] for e in evaluation.values()),
+            "eps_short": _short_eps(plan),
+            "eps": [evaluation[k] for k in sorted(evaluation)],
+        }
+    return summary
+
+
+def _replan(db: Store, keys, first: int, max_replicas: int, target_error, target_power) -> dict:
+    """:func:`plan_adaptive` of what ``db`` holds now."""
+    wanted = set(keys)
+    rows = [row for row in db.rows() if row["eps_key"] in wanted]
+    return plan_adaptive(rows, keys, db.params, first, max_replicas, target_error, target_power)

@@ -44,6 +44,7 @@ __all__ = [
     "normalize_eps",
     "root_seed",
     "make_tasks",
+    "make_round_tasks",
     "task_seed",
 ]
 
@@ -242,4 +243,18 @@ def make_tasks(keys, replicas: int, params: SweepParams, done=frozenset()) -> li
         for r in range(replicas)
         for k in keys
         if (k, r) not in done
+    ]
+
+
+def make_round_tasks(targets: dict, params: SweepParams, done=frozenset()) -> list[Task]:
+    """The tasks (eps_key, r) for r < targets[eps_key] not in ``done`` (an adaptive sweep's round).
+
+    Replica-major like :func:`make_tasks`, which it equals for equal targets.
+    """
+    top = max(targets.values(), default=0)
+    return [
+        Task(k, r, params)
+        for r in range(top)
+        for k in sorted(targets)
+        if r < targets[k] and (k, r) not in done
     ]
