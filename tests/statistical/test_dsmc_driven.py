@@ -55,7 +55,7 @@ def wn05_half():
 
 
 def test_white_noise_at_08_agrees_with_the_a2_a3_theory():
-    res = sonine.simulate(0.8, 3, 20_000, 900, seed=23, warmup_cpp=20, state="white-noise")
+    res = sonine.simulate(0.8, 3, 20_000, 1200, seed=23, warmup_cpp=20, state="white-noise")
     th2, th3 = (float(x) for x in a2_a3_linear(0.8, 3, "white-noise"))
     s2, s3 = res.coefficient_errors[2], res.coefficient_errors[3]
     assert s2 <= 3e-4

@@ -74,7 +74,7 @@ def test_old_store_resumes_bit_for_bit(old_store):
     assert digests == reference  # the new replica-2 rows are those 0.1.0 wrote
 
 
-def test_driven_sweep_store_export_and_report(tmp_path, capsys):
+def test_driven_sweep_store_export_and_report(tmp_path, capsys, old_store):
     store = tmp_path / "wn.sqlite"
     args = ["sweep", "--state", "white-noise", "--eps", "0.5,0.8", "--particles", "1000", "--collisions", "40",
             "--warmup", "5", "--replicas", "2", "--store", str(store), "--workers", "1", "--quiet", "--json"]
@@ -104,6 +104,27 @@ def test_driven_sweep_store_export_and_report(tmp_path, capsys):
     assert "white-noise" in text and "cooling state" in text and "c^1.5" in text
     fits = rep["summary"]["tail_fits"]
     assert fits and all(np.isfinite(f["slope"]) and f["slope"] < 0 for f in fits)
+    assert "## Against the cooling state's DSMC at the same eps\n\nNot available: a store holds one state" in text
+    # against the cooling state's DSMC: the 0.1.0 hcs store has the same eps and d
+    assert main(["report", "--store", str(store), "--out", str(tmp_path / "rep2"), "--cooling-store",
+                 str(old_store)]) == 0
+    capsys.readouterr()
+    text2 = (tmp_path / "rep2" / "summary.md").read_text()
+    with open_store(old_store) as db:
+        cooling = {float(r["eps"]): r for r in db.aggregate()}
+    for eps in (0.5, 0.8):
+        assert f"| {eps:g} | " in text2.split("## Against the cooling state's DSMC")[1]
+        assert f"{cooling[eps]['a2']:+.5f} +- {cooling[eps]['a2_err']:.5f}" in text2
+    for bad, fragment in (([str(tmp_path / "rep3"), "--cooling-store", str(store)], "must be a cooling-state"),
+                          ([str(tmp_path / "rep4"), "--cooling-store", str(tmp_path / "none.sqlite")], "")):
+        code = main(["report", "--store", str(store), "--out", *bad])
+        _, err = capsys.readouterr()
+        assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / bad[0]).exists()
+    code = main(["report", "--store", str(old_store), "--out", str(tmp_path / "rep5"), "--cooling-store",
+                 str(old_store)])
+    _, err = capsys.readouterr()
+    assert code == 2 and "applies only to a driven store" in err and not (tmp_path / "rep5").exists()
     # resume: the same command runs nothing new and changes no row
     before = open_store(store).result_texts()
     assert main(args) == 0

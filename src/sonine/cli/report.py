@@ -15,8 +15,11 @@ __all__ = ["report"]
 @store_option("The sweep's SQLite results store (read only).")
 @click.option("--out", "out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Directory for the figures (PNG and PDF), results.csv, tail.csv and summary.md.")
+@click.option("--cooling-store", "cooling_store", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A driven store's summary compares its a2, a3 with this cooling-state (hcs) store's DSMC "
+                   "at the same eps (same d).")
 @json_option
-def report(store, out, as_json):
+def report(store, out, cooling_store, as_json):
     """Draw the report of a sweep: fig1..fig7 (PNG + PDF), results.csv, tail.csv and summary.md.
 
     fig1_a2, fig2_a3, fig3_a456, fig4_breakdown (issue 3); fig5_distribution,
@@ -26,7 +29,7 @@ def report(store, out, as_json):
     """
     from sonine.report import key_numbers, write_report
 
-    result = write_report(store, out)
+    result = write_report(store, out, cooling_store=cooling_store)
     if as_json:
         print_json({"out": str(out), "files": [str(p) for p in result.files], "summary": key_numbers(result)})
         return

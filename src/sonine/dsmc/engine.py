@@ -48,7 +48,7 @@ from sonine._validate import (
     check_restitution,
 )
 from sonine._version import __version__
-from sonine.dsmc import kernels
+from sonine.dsmc import kernels, kernels_noise
 from sonine.dsmc.estimators import (
     batch_layout,
     batch_means,
@@ -80,7 +80,7 @@ _CHUNK_COLLISIONS = 2_000_000
 _TEMPERATURE = 1.0
 
 #: The normal ziggurat of the noise kernels.
-_ZIG = kernels.ziggurat_tables()
+_ZIG = kernels_noise.ziggurat_tables()
 
 
 class _State:
@@ -168,10 +168,10 @@ def _ensure_compiled() -> float:
             state.advance(b, np.array([4], dtype=np.int64), 0.5, mom, hist, np.zeros(1, dtype=np.int64))
         clock = np.array([0.0, 0.5, 1.0, 2.0])
         w = _rows(state.v)
-        kernels.run_noise_intervals(w, d, np.array([0.1]), 0.5, clock, state.rng_state, aux,
-                                    np.zeros(kernels.N_COUNTS, dtype=np.int64), np.zeros(8), mom, hist,
-                                    np.zeros(1, dtype=np.int64), np.zeros(1), True, _ZIG)
-        kernels.mean_relative_speed(w, d, 4, state.rng_state)
+        kernels_noise.run_noise_intervals(w, d, np.array([0.1]), 0.5, clock, state.rng_state, aux,
+                                          np.zeros(kernels.N_COUNTS, dtype=np.int64), np.zeros(8), mom, hist,
+                                          np.zeros(1, dtype=np.int64), np.zeros(1), True, _ZIG)
+        kernels_noise.mean_adjacent_speed(w, d)
         kernels.mean_relative_speed(state.v, d, 4, state.rng_state)
     _COMPILED = True
     return time.perf_counter() - t0
@@ -662,15 +662,14 @@ def _simulate_driven(eps, d, n, cpp, warm, interval, batches, histogram, progres
     compile_seconds = _ensure_compiled()
 
     v, rng_state, aux = _initial_state(ss, n, d)
-    nu_state = xoshiro_state(seed_words(ss, 12)[8:12])
     edges = speed_edges() if histogram else np.zeros(0)
     nbins = max(edges.size - 1, 0)
     aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
     w = _rows(v)
-    clock = np.zeros(kernels.N_CLOCK)
-    clock[kernels.CLOCK_GAMMA] = noise["gamma"]
-    clock[kernels.CLOCK_XI2] = noise["xi2"]
-    clock[kernels.CLOCK_BETA] = collision_rate_factor(d)
+    clock = np.zeros(kernels_noise.N_CLOCK)
+    clock[kernels_noise.CLOCK_GAMMA] = noise["gamma"]
+    clock[kernels_noise.CLOCK_XI2] = noise["xi2"]
+    clock[kernels_noise.CLOCK_BETA] = collision_rate_factor(d)
     counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
     scratch = np.zeros(n)
     n_warm = math.ceil(warm - 1e-9)
@@ -690,16 +689,17 @@ def _simulate_driven(eps, d, n, cpp, warm, interval, batches, histogram, progres
     no_mom = np.zeros((1, KMAX + 1))
     no_hist = np.zeros((1, 0), dtype=np.int64)
     if n_warm:
-        kernels.run_noise_intervals(w, d, warm_times, eps, clock, rng_state, aux, counts, scratch, no_mom,
-                                    no_hist, np.zeros(n_warm, dtype=np.int64), np.zeros(n_warm), False, _ZIG)
+        kernels_noise.run_noise_intervals(w, d, warm_times, eps, clock, rng_state, aux, counts, scratch, no_mom,
+                                          no_hist, np.zeros(n_warm, dtype=np.int64), np.zeros(n_warm), False, _ZIG)
     warm_accepted = int(counts[kernels.ACCEPTED])
     if progress is not None:
         progress(warm, total_cpp, warm_accepted)
     for k in range(n_samples):
-        kernels.run_noise_intervals(w, d, sample_times[k:k + 1], eps, clock, rng_state, aux, counts, scratch,
-                                    moments[k:k + 1], hist, batch_index[k:k + 1], temps[k:k + 1], True, _ZIG)
+        kernels_noise.run_noise_intervals(w, d, sample_times[k:k + 1], eps, clock, rng_state, aux, counts,
+                                          scratch, moments[k:k + 1], hist, batch_index[k:k + 1], temps[k:k + 1],
+                                          True, _ZIG)
         accepted_after[k] = counts[kernels.ACCEPTED]
-        nu_series[k] = collision_rate_factor(d) * kernels.mean_relative_speed(w, d, n, nu_state) / math.sqrt(
+        nu_series[k] = collision_rate_factor(d) * kernels_noise.mean_adjacent_speed(w, d) / math.sqrt(
             2.0 * temps[k])
         if progress is not None and ((k + 1) % per_chunk == 0 or k + 1 == n_samples):
             progress(warm + (k + 1) * interval, total_cpp, int(counts[kernels.ACCEPTED]))

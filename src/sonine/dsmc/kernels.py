@@ -176,6 +176,17 @@ def _mul_index(w, n):
     return _mulhi(w, n), w * n
 
 
+@njit(inline="always")
+def _pair_word(w, nu, nm1):
+    """A uniform ordered pair i != j of N = ``nu`` particles and a uniform u in [0, 1) from one word
+    (:mod:`sonine.dsmc.rng`); ``nm1`` = N - 1.  Returns (i, j, u)."""
+    iu, r1 = _mul_index(w, nu)
+    ju, r2 = _mul_index(r1, nm1)
+    if ju >= iu:
+        ju += _ONE
+    return np.int64(iu), np.int64(ju), to_unit(r2)
+
+
 @njit
 def max_speed2(v):
     """max_k |v_k|^2 over all particles."""
@@ -557,15 +568,9 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
     ru = np.empty(LOOKAHEAD, np.float64)
     for k in range(LOOKAHEAD if prefetch else 0):
         w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        iu, r1 = _mul_index(w, nu)
-        ju, r2 = _mul_index(r1, nm1)
-        if ju >= iu:
-            ju += _ONE
-        ri[k] = np.int64(iu)
-        rj[k] = np.int64(ju)
-        ru[k] = to_unit(r2)
-        _prefetch_row(v, np.int64(iu))
-        _prefetch_row(v, np.int64(ju))
+        ri[k], rj[k], ru[k] = _pair_word(w, nu, nm1)
+        _prefetch_row(v, ri[k])
+        _prefetch_row(v, rj[k])
     head = 0
     table[:] = 0
     bid = np.int32(0)
@@ -601,25 +606,17 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
                     break
                 countdown -= 1
                 w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-                iu, r1 = _mul_index(w, nu)
-                ju, r2 = _mul_index(r1, nm1)
-                if ju >= iu:
-                    ju += _ONE
                 if prefetch:
                     # the oldest proposal of the look-ahead ring; the fresh one replaces it
                     i = ri[head]
                     j = rj[head]
                     u = ru[head]
-                    ri[head] = np.int64(iu)
-                    rj[head] = np.int64(ju)
-                    ru[head] = to_unit(r2)
-                    _prefetch_row(v, np.int64(iu))
-                    _prefetch_row(v, np.int64(ju))
+                    ri[head], rj[head], ru[head] = _pair_word(w, nu, nm1)
+                    _prefetch_row(v, ri[head])
+                    _prefetch_row(v, rj[head])
                     head = (head + 1) & _LMASK
                 else:
-                    i = np.int64(iu)
-                    j = np.int64(ju)
-                    u = to_unit(r2)
+                    i, j, u = _pair_word(w, nu, nm1)
             hi = i & _TMASK
             hj = j & _TMASK
             if table[hi] == bid or table[hj] == bid:
@@ -916,230 +913,8 @@ def run_intervals(backend, v, per_interval, eps, temperature, rng_state, aux, co
 
 
 # --------------------------------------------------------------------------------------
-# driven states: exact noise on a physical clock (SPEC section 8)
+# collision frequency (both states; the driven kernels are in sonine.dsmc.kernels_noise)
 # --------------------------------------------------------------------------------------
-#
-# dv = -gamma v dt + xi dW per component (white noise: gamma = 0) between collisions.  In a
-# homogeneous gas a particle's velocity between its own collisions is a Brownian / Ornstein-
-# Uhlenbeck process with an exact Gaussian transition law, so it is advanced by that law
-# from its last time tp[k] whenever it is touched: when proposed, and at every sync.  There
-# is no time step.  Candidate pairs come at the times of a Poisson process of rate
-# LAMBDA = beta_d g_max (N - 1) / 2 (pair rate beta_d |g| / N, n sigma^(d-1) = 1), exponential
-# gaps on the physical clock; g_max = 2 max|v| (1 + 1e-12) over the realised velocities,
-# raised after every noise update and every collision, so it follows the noise; a candidate
-# is accepted with probability |g| / g_max and scattered with the exact |g.e| law of the fast
-# backend.  A realised |g| above g_max is counted as an exceedance.
-
-#: Slots of the driven kernels' float state ``clock``: physical time, noise parameters.
-CLOCK_T = 0
-CLOCK_GAMMA = 1
-CLOCK_XI2 = 2
-CLOCK_BETA = 3
-N_CLOCK = 4
-
-
-#: Layers of the normal ziggurat (Doornik's ZIGNOR form of Marsaglia & Tsang 2000).
-ZIG_LAYERS = 128
-_ZIG_R = 3.442619855899
-_ZIG_V = 9.91256303526217e-3
-_ZIG_MASK = np.uint64(ZIG_LAYERS - 1)
-
-
-def ziggurat_tables() -> np.ndarray:
-    """The ziggurat's layer edges x_0..x_128 and ratios x_{i+1}/x_i, shape (2, 129) (exact normal law)."""
-    c = ZIG_LAYERS
-    x = np.zeros(c + 1)
-    f = math.exp(-0.5 * _ZIG_R * _ZIG_R)
-    x[0] = _ZIG_V / f
-    x[1] = _ZIG_R
-    for i in range(2, c):
-        x[i] = math.sqrt(-2.0 * math.log(_ZIG_V / x[i - 1] + f))
-        f = math.exp(-0.5 * x[i] * x[i])
-    ratio = np.zeros(c + 1)
-    ratio[:c] = x[1:] / x[:c]
-    return np.stack([x, ratio])
-
-
-@njit(inline="always")
-def _normal(zig, s0, s1, s2, s3):
-    """One standard normal by the ziggurat (about 1.03 words on average) and the new rng state.
-
-    One word gives the layer (its low 7 bits) and the abscissa (its top 53 bits); the
-    wedges and the tail (Marsaglia 1964) are sampled exactly.
-    """
-    while True:
-        w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        i = np.int64(w & _ZIG_MASK)
-        u = 2.0 * to_unit(w) - 1.0
-        if abs(u) < zig[1, i]:
-            return u * zig[0, i], s0, s1, s2, s3
-        if i == 0:
-            while True:  # the tail beyond R
-                w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-                w2, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-                x = -math.log(1.0 - to_unit(w)) / _ZIG_R
-                y = -math.log(1.0 - to_unit(w2))
-                if y + y >= x * x:
-                    break
-            return (_ZIG_R + x) if u >= 0.0 else -(_ZIG_R + x), s0, s1, s2, s3
-        x = u * zig[0, i]
-        f0 = math.exp(-0.5 * (zig[0, i] * zig[0, i] - x * x))
-        f1 = math.exp(-0.5 * (zig[0, i + 1] * zig[0, i + 1] - x * x))
-        w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        if f1 + to_unit(w) * (f0 - f1) < 1.0:
-            return x, s0, s1, s2, s3
-
-
-@njit(inline="always")
-def _noise_law(dt, gamma, xi2):
-    """(decay, sigma) of the exact transition over dt: v -> decay v + sigma N(0, 1) per component.
-
-    White noise (gamma = 0): decay 1, sigma^2 = xi2 dt; Ornstein-Uhlenbeck: decay exp(-gamma dt),
-    sigma^2 = xi2 (1 - exp(-2 gamma dt)) / (2 gamma).
-    """
-    if gamma == 0.0:
-        return 1.0, math.sqrt(xi2 * dt)
-    return math.exp(-gamma * dt), math.sqrt(-xi2 * math.expm1(-2.0 * gamma * dt) / (2.0 * gamma))
-
-
-@njit(inline="always")
-def _advance_particle(v, k, dt, gamma, xi2, three, zig, s0, s1, s2, s3):
-    """Advance particle k over dt >= 0 by the exact noise law; returns (|v_k|^2, rng)."""
-    decay, sigma = _noise_law(dt, gamma, xi2)
-    z0, s0, s1, s2, s3 = _normal(zig, s0, s1, s2, s3)
-    z1, s0, s1, s2, s3 = _normal(zig, s0, s1, s2, s3)
-    x = decay * v[k, 0] + sigma * z0
-    y = decay * v[k, 1] + sigma * z1
-    v[k, 0] = x
-    v[k, 1] = y
-    if three:
-        z2, s0, s1, s2, s3 = _normal(zig, s0, s1, s2, s3)
-        z = decay * v[k, 2] + sigma * z2
-        v[k, 2] = z
-        return x * x + y * y + z * z, s0, s1, s2, s3
-    return x * x + y * y, s0, s1, s2, s3
-
-
-@njit
-def collide_noise(w, d, t_end, eps, clock, rng_state, aux, counts, zig):
-    """Candidate pairs on the physical clock up to ``t_end``, with exact noise (in place).
-
-    ``w`` (N, 4): row k holds v_k (columns 0..d-1) and, in column 3, the time particle k was
-    last advanced (one cache line per particle); ``clock``: [t, gamma, xi2, beta_d];
-    ``aux[0]``: max |v|^2 over the realised velocities (updated); ``zig``:
-    :func:`ziggurat_tables`.  The candidate that would fall beyond ``t_end`` is dropped
-    (memorylessness: the next call redraws it).  For N >= PREFETCH_MIN the indices and
-    acceptance variates are drawn LOOKAHEAD candidates ahead and their rows prefetched
-    (i.i.d. words: the law is unchanged, as in the fast backend).
-    """
-    n = w.shape[0]
-    three = d == 3
-    s0, s1, s2, s3 = rng_state[0], rng_state[1], rng_state[2], rng_state[3]
-    t = clock[CLOCK_T]
-    gamma = clock[CLOCK_GAMMA]
-    xi2 = clock[CLOCK_XI2]
-    rate = clock[CLOCK_BETA] * 0.5 * (n - 1.0)  # LAMBDA / g_max
-    vmax2 = aux[0]
-    gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-    inv_lam = 1.0 / (rate * gmax)
-    alpha = 0.25 * (1.0 + eps)
-    beta = 0.5 * (1.0 + eps)
-    nu = np.uint64(n)
-    nm1 = np.uint64(n - 1)
-    prefetch = n >= PREFETCH_MIN
-    ri = np.empty(LOOKAHEAD, np.int64)
-    rj = np.empty(LOOKAHEAD, np.int64)
-    ru = np.empty(LOOKAHEAD, np.float64)
-    for k in range(LOOKAHEAD if prefetch else 0):
-        x, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        iu, r1 = _mul_index(x, nu)
-        ju, r2 = _mul_index(r1, nm1)
-        if ju >= iu:
-            ju += _ONE
-        ri[k] = np.int64(iu)
-        rj[k] = np.int64(ju)
-        ru[k] = to_unit(r2)
-        _prefetch_row(w, np.int64(iu))
-        _prefetch_row(w, np.int64(ju))
-    head = 0
-    acc = 0
-    rej = 0
-    exc = 0
-    while True:
-        x, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        t_next = t - math.log(1.0 - to_unit(x)) * inv_lam
-        if t_next >= t_end:
-            break
-        t = t_next
-        x, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        iu, r1 = _mul_index(x, nu)
-        ju, r2 = _mul_index(r1, nm1)
-        if ju >= iu:
-            ju += _ONE
-        if prefetch:
-            i = ri[head]
-            j = rj[head]
-            u = ru[head]
-            ri[head] = np.int64(iu)
-            rj[head] = np.int64(ju)
-            ru[head] = to_unit(r2)
-            _prefetch_row(w, np.int64(iu))
-            _prefetch_row(w, np.int64(ju))
-            head = (head + 1) & _LMASK
-        else:
-            i = np.int64(iu)
-            j = np.int64(ju)
-            u = to_unit(r2)
-        a2, s0, s1, s2, s3 = _advance_particle(w, i, t - w[i, 3], gamma, xi2, three, zig, s0, s1, s2, s3)
-        b2, s0, s1, s2, s3 = _advance_particle(w, j, t - w[j, 3], gamma, xi2, three, zig, s0, s1, s2, s3)
-        w[i, 3] = t
-        w[j, 3] = t
-        gx = w[i, 0] - w[j, 0]
-        gy = w[i, 1] - w[j, 1]
-        g2 = gx * gx + gy * gy
-        gz = 0.0
-        if three:
-            gz = w[i, 2] - w[j, 2]
-            g2 += gz * gz
-        if u * u * gmax * gmax >= g2:
-            rej += 1
-        else:
-            if g2 > gmax * gmax:
-                exc += 1  # a realised |g| above the majorant: counted (expected 0)
-            a2, b2, s0, s1, s2, s3 = _scatter(w, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
-            acc += 1
-        if a2 > vmax2 or b2 > vmax2:
-            vmax2 = max(a2, b2)
-            gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-            inv_lam = 1.0 / (rate * gmax)
-    clock[CLOCK_T] = t
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
-    aux[0] = vmax2
-    counts[ACCEPTED] += acc
-    counts[REJECTED] += rej
-    counts[EXCEEDED] += exc
-
-
-@njit
-def sync_noise(w, d, t, clock, rng_state, zig):
-    """Advance every particle (rows of ``w``, see :func:`collide_noise`) to time ``t`` by the exact
-    noise law; the clock is set to ``t``."""
-    n = w.shape[0]
-    three = d == 3
-    s0, s1, s2, s3 = rng_state[0], rng_state[1], rng_state[2], rng_state[3]
-    gamma = clock[CLOCK_GAMMA]
-    xi2 = clock[CLOCK_XI2]
-    for k in range(n):
-        _, s0, s1, s2, s3 = _advance_particle(w, k, t - w[k, 3], gamma, xi2, three, zig, s0, s1, s2, s3)
-        w[k, 3] = t
-    clock[CLOCK_T] = t
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
 
 
 @njit
@@ -1152,12 +927,7 @@ def mean_relative_speed(v, d, pairs, rng_state):
     total = 0.0
     for _ in range(pairs):
         w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-        iu, r1 = _mul_index(w, nu)
-        ju, _r2 = _mul_index(r1, nm1)
-        if ju >= iu:
-            ju += _ONE
-        i = np.int64(iu)
-        j = np.int64(ju)
+        i, j, _ = _pair_word(w, nu, nm1)
         g2 = 0.0
         for a in range(d):
             g2 += (v[i, a] - v[j, a]) ** 2
@@ -1167,65 +937,3 @@ def mean_relative_speed(v, d, pairs, rng_state):
     rng_state[2] = s2
     rng_state[3] = s3
     return total / max(pairs, 1)
-
-
-@njit
-def shift_and_sample(w, d, moments, hist, inv_dc, scratch):
-    r"""Remove the total momentum (no rescaling) and, with ``moments`` of length 11, sample.
-
-    Velocities are columns 0..d-1 of ``w``.  <c^{2k}>, k = 0..10, of the peculiar
-    velocities, c^2 = v^2/(2T), T = sum v^2/(d N) of this state (eq:ckT), and the speed
-    histogram as :func:`renormalise_classify` does.  Returns (T, max |v|^2).  Subtracting
-    the mean velocity leaves the driven dynamics of the peculiar velocities unchanged (the
-    noise is additive, the friction linear).
-    """
-    n = w.shape[0]
-    mean = np.zeros(3)
-    for k in range(n):
-        for a in range(d):
-            mean[a] += w[k, a]
-    mean /= n
-    best = 0.0
-    total = 0.0
-    for k in range(n):
-        q = 0.0
-        for a in range(d):
-            x = w[k, a] - mean[a]
-            w[k, a] = x
-            q += x * x
-        scratch[k] = q
-        total += q
-        best = max(best, q)
-    t_now = total / (d * n)
-    if moments.shape[0] == 11:
-        if hist.shape[0] > 0:
-            _histogram(scratch[:n], 0.5 / t_now, inv_dc, hist)
-        _power_sums(scratch[:n], 1.0, moments)
-        inv2t = d * n / (2.0 * moments[1])
-        f = 1.0 / n
-        for m in range(1, 11):
-            f *= inv2t
-            moments[m] *= f
-        moments[0] = 1.0
-    return t_now, best
-
-
-@njit
-def run_noise_intervals(w, d, t_ends, eps, clock, rng_state, aux, counts, scratch, moments_out, hist_out,
-                        hist_row, temps, sample, zig):
-    """Advance to each time of ``t_ends`` in turn: candidates with exact noise, sync every particle,
-    remove the momentum and (with ``sample``) take a snapshot; ``temps[k]`` gets T at time k.
-
-    The driven counterpart of :func:`run_intervals` (kept in this module for the same reason).
-    """
-    no_moments = np.zeros(0)
-    no_hist = np.zeros(0, np.int64)
-    for k in range(t_ends.shape[0]):
-        collide_noise(w, d, t_ends[k], eps, clock, rng_state, aux, counts, zig)
-        sync_noise(w, d, t_ends[k], clock, rng_state, zig)
-        if sample:
-            t_now, vmax2 = shift_and_sample(w, d, moments_out[k], hist_out[hist_row[k]], aux[1], scratch)
-        else:
-            t_now, vmax2 = shift_and_sample(w, d, no_moments, no_hist, aux[1], scratch)
-        temps[k] = t_now
-        aux[0] = vmax2

@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from sonine._validate import SonineError
+from sonine._validate import ParameterError, SonineError
 
 __all__ = ["ReportResult", "build_report", "write_report", "make_report", "key_numbers"]
 
@@ -119,8 +119,12 @@ def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, p
     return result
 
 
-def write_report(store_path, out_dir, hierarchy: bool = True) -> ReportResult:
-    """Open the store read-only, read its table and histograms, and :func:`build_report`."""
+def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None) -> ReportResult:
+    """Open the store read-only, read its table and histograms, and :func:`build_report`.
+
+    ``cooling_store``: an hcs store of the same d whose DSMC a2, a3 a driven store's summary
+    compares with at the same eps (driven stores only).
+    """
     from sonine.sweep import StoreError, open_store
 
     notes = []
@@ -142,12 +146,30 @@ def write_report(store_path, out_dir, hierarchy: bool = True) -> ReportResult:
         notes.append("the store holds no finished task")
     from sonine.report.driven import build_driven_report, is_driven
 
+    if cooling_store is not None and not is_driven(params):
+        raise ParameterError(f"--cooling-store applies only to a driven store; {store_path} is a cooling-state store")
     if is_driven(params):  # a driven state has its own theories and tail (sonine.report.driven)
-        result = build_driven_report(rows, histograms, params, out_dir)
+        cooling_rows = _cooling_rows(cooling_store, int(params.get("dim", 3))) if cooling_store is not None else None
+        result = build_driven_report(rows, histograms, params, out_dir, cooling_rows)
         result.notes[:0] = notes
         return result
     dim = int(params.get("dim", 3))
     return build_report(rows, histograms, dim, out_dir, params=params, hierarchy=hierarchy, notes=notes)
+
+
+def _cooling_rows(path, dim: int) -> list[dict]:
+    """The aggregated rows of the cooling-state store at ``path`` (its d must be ``dim``)."""
+    from sonine.report.driven import is_driven
+    from sonine.sweep import open_store
+
+    with open_store(path, mode="r") as store:
+        params = store.params
+        if is_driven(params):
+            raise ParameterError(f"--cooling-store must be a cooling-state (hcs) store, {path} holds "
+                                 f"{params.get('state')!r}")
+        if int(params.get("dim", 3)) != dim:
+            raise ParameterError(f"--cooling-store must have d = {dim}, {path} has d = {params.get('dim')}")
+        return store.aggregate()
 
 
 def make_report(store_path, out_dir) -> dict:

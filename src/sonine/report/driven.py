@@ -11,7 +11,8 @@ the store's parameters name a driven ``state``:
   histogram, with the straight-line fit of the tail window and the predicted slope
   (-A, resp. -k);
 - ``results.csv`` (the aggregated table with ``state`` and ``friction``), ``tail.csv``,
-  ``summary.md``.
+  ``summary.md`` (with the cooling state's DSMC a2, a3 at the same eps when a cooling-state
+  store is given, else a line saying it is not available).
 """
 
 from __future__ import annotations
@@ -172,8 +173,17 @@ def _z(value, err, model) -> float:
     return (float(value) - float(model)) / float(err)
 
 
-def driven_numbers(rows, theory_at, tails, state) -> dict:
-    """Per eps: DSMC a2, a3 +- sigma, the state's theories, their deviations in sigma and the cooling state's."""
+def _cooling_row(cooling_rows, eps):
+    """The cooling-state DSMC row at ``eps`` (to 1e-9), or None."""
+    for c in cooling_rows or ():
+        if abs(float(c["eps"]) - eps) <= 1e-9:
+            return c
+    return None
+
+
+def driven_numbers(rows, theory_at, tails, state, cooling_rows=None) -> dict:
+    """Per eps: DSMC a2, a3 +- sigma, the state's theories, their deviations in sigma and the cooling state's
+    (its a2-a3 theory and, where ``cooling_rows`` has that eps, its DSMC a2, a3 +- sigma)."""
     table = []
     for r in rows:
         eps = float(r["eps"])
@@ -188,8 +198,14 @@ def driven_numbers(rows, theory_at, tails, state) -> dict:
                 entry[f"z_{name}_a3"] = _z(r.get("a3"), r.get("a3_err"), th[key3])
         entry["hcs_a2"] = float(th["hcs_a2a3_a2"])
         entry["hcs_a3"] = float(th["hcs_a2a3_a3"])
+        c = _cooling_row(cooling_rows, eps)
+        for k in (2, 3):
+            for suffix in ("", "_err"):
+                value = None if c is None else c.get(f"a{k}{suffix}")
+                entry[f"hcs_dsmc_a{k}{suffix}"] = None if value is None else float(value)
         table.append(entry)
     return {"state": state.name, "friction": state.friction, "table": table,
+            "cooling_dsmc": cooling_rows is not None,
             "tails": [{k: v for k, v in t.items() if k != "_fit"} for t in tails]}
 
 
@@ -236,6 +252,7 @@ def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
                        for t in ok if t["hcs_a2"] and t["hcs_a3"] and t["a3"] is not None)
         )
         lines.append("")
+    lines += _cooling_dsmc_section(numbers)
     lines.append("## The tail")
     lines.append("")
     if numbers["tails"]:
@@ -261,8 +278,32 @@ def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_dir) -> "ReportResult":
-    """The report of a driven store (see the module notes); plain data in."""
+def _cooling_dsmc_section(numbers: dict) -> list[str]:
+    """summary.md lines: the driven DSMC a2, a3 against the cooling state's DSMC at the same eps."""
+    lines = ["## Against the cooling state's DSMC at the same eps", ""]
+    have = [t for t in numbers["table"] if t["hcs_dsmc_a2"] is not None and t["a2"] is not None]
+    if not have:
+        why = ("the cooling-state store has none of this store's eps" if numbers["cooling_dsmc"] else
+               "a store holds one state; `sonine report --cooling-store` with an hcs store of the same d adds it")
+        return lines + [f"Not available: {why}. The table above compares with the cooling state's a2-a3 theory.", ""]
+    lines += ["| eps | driven a2 | cooling a2 | ratio | driven a3 | cooling a3 | ratio |", "|---|---|---|---|---|---|---|"]
+    for t in have:
+        r2 = t["a2"] / t["hcs_dsmc_a2"] if t["hcs_dsmc_a2"] else math.nan
+        r3 = (t["a3"] / t["hcs_dsmc_a3"] if t["a3"] is not None and t["hcs_dsmc_a3"] else math.nan)
+        lines.append(f"| {t['eps']:g} | {_f(t['a2'])} +- {_f(t['a2_err'], '{:.5f}')} | {_f(t['hcs_dsmc_a2'])} +- "
+                     f"{_f(t['hcs_dsmc_a2_err'], '{:.5f}')} | {_f(r2, '{:.3f}')} | {_f(t['a3'])} +- "
+                     f"{_f(t['a3_err'], '{:.5f}')} | {_f(t['hcs_dsmc_a3'])} +- {_f(t['hcs_dsmc_a3_err'], '{:.5f}')} | "
+                     f"{_f(r3, '{:.3f}')} |")
+    z = [(t["eps"], t["z_a2a3_a2"], _z(t["hcs_dsmc_a2"], t["hcs_dsmc_a2_err"], t["hcs_a2"])) for t in have]
+    lines += ["", "Deviation of DSMC a2 from the a2-a3 theory of its own state, in sigma (driven; cooling): "
+              + "; ".join(f"eps = {e:g}: {_f(a, '{:+.1f}')}; {_f(b, '{:+.1f}')}" for e, a, b in z) + ".", ""]
+    return lines
+
+
+def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_dir,
+                        cooling_rows: list[dict] | None = None) -> "ReportResult":
+    """The report of a driven store (see the module notes); plain data in.  ``cooling_rows``: the
+    aggregated rows of a cooling-state (hcs) store of the same d, compared at the same eps."""
     from sonine.report import ReportResult, _check_out_dir
     from sonine.report.figures import save
     from sonine.sweep.export import write_csv
@@ -298,7 +339,7 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         raise SonineError(f"cannot write into {out}: {err.strerror}") from None
     result.paths["results_csv"] = [out / "results.csv"]
     result.paths["tail_csv"] = [out / "tail.csv"]
-    numbers = driven_numbers(rows, theory_at, tails, state)
+    numbers = driven_numbers(rows, theory_at, tails, state, cooling_rows)
     md = Path(out) / "summary.md"
     md.write_text(render_driven_summary(numbers, params, result.notes), encoding="utf-8")
     result.paths["summary_md"] = [md]
