@@ -3,6 +3,12 @@ virtual environment outside the checkout, and run from a directory that is not t
 
 Nothing in the installed package may reach back into the source tree (data files, the Numba
 cache, paths): the copy the wheel is built from is deleted before anything runs.
+
+The wheel itself is installed with ``--no-deps``: its dependencies are the test environment's
+already-installed ones, made visible by a path entry (not a site directory, so the checkout's
+editable ``sonine`` stays invisible), and the wheel's declared requirements are checked against
+pyproject.toml instead.  Resolving numpy, numba, scipy ... again would only test pip and cost
+minutes of a 15-minute CI budget.
 """
 
 from __future__ import annotations
@@ -12,7 +18,9 @@ import os
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tarfile
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -53,15 +61,22 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
         metadata = whl.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "sonine/dsmc/kernels.py" in names and not any(n.startswith(("tests/", "docs/")) for n in names)
     assert "License-Expression: MIT" in metadata  # the SPDX string, not the deprecated table
+    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    required = {line.split(":", 1)[1].strip().replace(" ", "") for line in metadata.splitlines()
+                if line.startswith("Requires-Dist:") and "extra ==" not in line}
+    assert {d.split("#")[0].strip().replace(" ", "") for d in declared} == required
     with tarfile.open(sdists[0]) as sdist:
         assert any(n.endswith("/pyproject.toml") for n in sdist.getnames())
     shutil.rmtree(source)  # nothing below may depend on the tree the wheel came from
 
     venv = tmp_path / "venv"
-    _run([sys.executable, "-m", "venv", str(venv)], tmp_path, env)
+    _run([sys.executable, "-m", "venv", "--without-pip", str(venv)], tmp_path, env)  # this pip installs into it
     bin_dir = venv / "bin"
-    _run([str(bin_dir / "python"), "-m", "pip", "install", "--quiet", "--disable-pip-version-check",
-          "--no-compile", str(wheels[0])],
+    venv_site = Path(_run([str(bin_dir / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          tmp_path, env).stdout.strip())
+    (venv_site / "test-dependencies.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    _run([sys.executable, "-m", "pip", "--python", str(bin_dir / "python"), "install", "--quiet",
+          "--disable-pip-version-check", "--no-compile", "--no-deps", str(wheels[0])],
          tmp_path, env)
     work = tmp_path / "work"
     work.mkdir()
