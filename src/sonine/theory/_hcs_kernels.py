@@ -329,3 +329,41 @@ def _psi(c, tests, tb, tx, theta, nt, out):
         out[j] = scale * t2
         t0 = t1
         t1 = t2
+
+
+
+@njit
+def _barycentric_terms(nodes, bw, yi, terms):
+    """terms_j = bw_j / (yi - nodes_j); returns the index of a node equal to yi, else -1."""
+    for j in range(nodes.size):
+        diff = yi - nodes[j]
+        if diff == 0.0:
+            return j
+        terms[j] = bw[j] / diff
+    return -1
+
+
+@njit
+def barycentric_matrix(nodes, bw, y, out):
+    """Barycentric interpolation rows: out[i, j] with h(y_i) = sum_j out[i, j] h(nodes_j).
+
+    ``bw``: the barycentric weights of ``nodes`` (second form, Berrut-Trefethen); a point
+    that coincides with a node gets the unit row.  ``out`` has shape (len(y), len(nodes)).
+    """
+    terms = np.empty(nodes.size)
+    for i in range(y.size):
+        hit = _barycentric_terms(nodes, bw, y[i], terms)
+        if hit >= 0:
+            out[i, :] = 0.0
+            out[i, hit] = 1.0
+        else:
+            out[i, :] = terms / terms.sum()
+
+
+@njit
+def barycentric_values(nodes, bw, values, y, out):
+    """The barycentric interpolant of ``values`` (given at ``nodes``) at the points ``y``, into ``out``."""
+    terms = np.empty(nodes.size)
+    for i in range(y.size):
+        hit = _barycentric_terms(nodes, bw, y[i], terms)
+        out[i] = values[hit] if hit >= 0 else np.dot(terms, values) / terms.sum()

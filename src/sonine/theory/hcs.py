@@ -48,7 +48,8 @@ check of each discretisation.
 
 Results (:class:`HCSSolution`) hold f on its nodes and as a callable, a_2..a_10
 as moments of f, a_p = p! Gamma(d/2)/Gamma(p + d/2) Int S_p(c^2) f d^dc (not fitted),
-mu_2 (from the weak kernel with psi = c^2, independent of lambda) and lambda, the
+mu_2 (from the weak kernel with psi = c^2 in closed form, :func:`cooling_rate_of`,
+independent of lambda) and lambda, the
 tail exponent b and prefactor B fitted on a stated window, the residual, the
 largest change of a_2..a_6 under one refinement, a converged flag and the seconds.
 A solve that does not converge, or whose refinement change exceeds the tolerance,
@@ -57,12 +58,13 @@ is marked ``converged = False``; no number is returned unmarked.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.special import ellipe, gammaln
+from scipy.special import ellipe, ellipk, gammaln
 
 from sonine._validate import ParameterError, check_dim, check_positive
 from sonine.theory import _hcs_kernels as kern
@@ -75,6 +77,7 @@ __all__ = [
     "solve_hcs",
     "hcs_scaling_term",
     "weak_collisional_moments",
+    "cooling_rate_of",
     "weight_exponent",
     "DEFAULT_TOLERANCE",
 ]
@@ -147,8 +150,13 @@ def _speed_at_weight(cut: float, b: float) -> float:
     return math.sqrt(cut + (cut / b) ** 2) if math.isfinite(b) else math.sqrt(cut)
 
 
+@functools.lru_cache(maxsize=64)
 def _gauss(n: int):
-    return np.polynomial.legendre.leggauss(n)
+    """Gauss-Legendre nodes and weights on [-1, 1] (cached, read-only)."""
+    x, w = np.polynomial.legendre.leggauss(n)
+    x.flags.writeable = False
+    w.flags.writeable = False
+    return x, w
 
 
 def _panels(edges: np.ndarray, n: int):
@@ -179,16 +187,17 @@ class _Basis:
 
     def matrix(self, y) -> np.ndarray:
         """Barycentric interpolation matrix P with h(y) = P @ h_nodes (y in x units)."""
-        y = np.asarray(y, dtype=float).ravel()
-        diff = y[:, None] - self.x[None, :]
-        exact = diff == 0.0
-        diff[exact] = 1.0
-        t = self.bw / diff
-        p = t / t.sum(axis=1, keepdims=True)
-        rows = exact.any(axis=1)
-        if rows.any():
-            p[rows] = exact[rows].astype(float)
+        y = np.ascontiguousarray(y, dtype=float).ravel()
+        p = np.empty((y.size, self.n))
+        kern.barycentric_matrix(self.x, self.bw, y, p)
         return p
+
+    def values(self, h, y) -> np.ndarray:
+        """h(y) = P @ h without forming P."""
+        y = np.ascontiguousarray(y, dtype=float).ravel()
+        out = np.empty(y.size)
+        kern.barycentric_values(self.x, self.bw, np.ascontiguousarray(h, dtype=float), y, out)
+        return out
 
     def derivative(self) -> np.ndarray:
         """dh/dx at the nodes: D @ h (barycentric differentiation matrix)."""
@@ -398,7 +407,7 @@ def _evaluate_f(h, n, length, b, c):
     out = np.zeros(flat.shape)
     if inside.any():
         ci = flat[inside]
-        out[inside] = np.exp(-_w(ci, b)) * (basis.matrix(ci * ci) @ h)
+        out[inside] = np.exp(-_w(ci, b)) * basis.values(h, ci * ci)
     return out.reshape(c.shape)
 
 
@@ -511,6 +520,46 @@ def weak_collisional_moments(f, eps: float, dim: int, powers=(2, 4, 6, 8), lengt
     return -0.5 * om * ((w * F1 * F2) @ out)
 
 
+def _relative_speed_cubed(c1, c2, dim: int) -> np.ndarray:
+    r"""<|c1 - c2|^3> over the angle between c1 and c2 (isotropic, closed form).
+
+    d = 3: [(c1+c2)^5 - |c1-c2|^5] / (10 c1 c2), written as a sum without cancellation;
+    d = 2: (2/pi) (c1+c2)^3 [2 (2-m) E(m) - (1-m) K(m)] / 3, m = 4 c1 c2 / (c1+c2)^2.
+    """
+    c1, c2 = np.asarray(c1, dtype=float), np.asarray(c2, dtype=float)
+    x, y = c1 + c2, np.abs(c1 - c2)
+    if dim == 3:
+        return (x**4 + x**3 * y + x**2 * y**2 + x * y**3 + y**4) / (5.0 * np.maximum(c1, c2))
+    m = np.where(x > 0, 4 * c1 * c2 / np.where(x > 0, x, 1.0) ** 2, 0.0)
+    mk = np.where(m < 1.0, (1.0 - m) * ellipk(np.minimum(m, 1.0 - 1e-300)), 0.0)
+    return (2.0 / np.pi) * x**3 * (2.0 * (2.0 - m) * ellipe(m) - mk) / 3.0
+
+
+def cooling_rate_of(f, eps: float, dim: int, length: float, radial: int = 16, panel: float = 0.5) -> float:
+    r"""mu_2 of an isotropic f from the weak form with psi = c^2, in closed form over the angles.
+
+    A collision changes c1^2 + c2^2 by -(1 - eps^2) u^2 / 2 (u = g.e), so
+    K_{c^2}(c1, c2) = -(1 - eps^2)/2 C_d <|c1 - c2|^3>, C_d = E_e[Theta(u) u^3] / |g|^3 = 1/8 (d = 3),
+    2/(3 pi) (d = 2), and mu_2 = -1/2 Omega_d Int Int F(c1) F(c2) K dc1 dc2 (SPEC section 7, weak form;
+    the (c1, c2) quadrature split at c1 = c2).  Independent of lambda and of the gain tensor.
+    """
+    d = check_dim(dim)
+    c1, c2, w = _quadrature_pairs(length, 0.0, radial, panel)
+    om = _omega(d)
+    f1 = _unique_values(f, c1)
+    F1 = om * c1 ** (d - 1) * f1
+    F2 = om * c2 ** (d - 1) * f(c2)
+    cd = 1.0 / 8.0 if d == 3 else 2.0 / (3.0 * math.pi)
+    kernel = -0.5 * (1.0 - eps * eps) * cd * _relative_speed_cubed(c1, c2, d)
+    return float(-0.5 * om * np.sum(w * F1 * F2 * kernel))
+
+
+def _unique_values(f, c):
+    """f(c) evaluated once per distinct value of c."""
+    u, inv = np.unique(c, return_inverse=True)
+    return f(u)[inv]
+
+
 def _tail_fit(op: CollisionOperator, h: np.ndarray):
     """Fit ln f = ln B - b c on a window well inside the domain (clear of the truncation at L).
 
@@ -544,16 +593,15 @@ def _solve_one(eps: float, dim: int, res: Resolution, prev: HCSSolution | None, 
     return op, h, lam, resid, ok
 
 
-def _finish(op, h, lam, resid, ok, change, tol, seconds, res) -> HCSSolution:
+def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = True) -> HCSSolution:
     coeffs, moments = _coefficients(op, h)
-    if op.eps >= 1.0:
+    if op.eps >= 1.0 or not with_mu2:  # mu2 = 0 at eps = 1; skipped for intermediate solutions
         mu2 = 0.0
     else:
         f = lambda c: _evaluate_f(h, op.basis.n, op.length, op.b, c)  # noqa: E731
         # beyond W = 50 the pairs add < 1e-18 to mu_2
         top = min(op.length, _speed_at_weight(50.0, op.b))
-        mu2 = float(weak_collisional_moments(f, op.eps, op.dim, (2,), length=top,
-                                             radial=res.radial, panel=res.panel, angular=res.angular + 4)[0])
+        mu2 = cooling_rate_of(f, op.eps, op.dim, top, radial=res.radial, panel=res.panel)
     tb, tB, win = _tail_fit(op, h)
     converged = bool(ok and np.isfinite(change) and change <= tol)
     msg = "" if converged else ("Newton did not converge" if not ok else f"refinement change {change:.2e} > {tol:.1e}")
@@ -610,7 +658,7 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
         res = res_for(e)
         fine = res.refined() if refine else res
         op, h, lam, resid, ok = _solve_one(e, d, res, prev_c)
-        coarse = _finish(op, h, lam, resid, ok, 0.0, math.inf, 0.0, res)
+        coarse = _finish(op, h, lam, resid, ok, 0.0, math.inf, 0.0, res, with_mu2=not (wanted and refine))
         if not wanted:
             prev_c = coarse
             continue
@@ -618,8 +666,8 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
             opf, hf, lamf, residf, okf = _solve_one(e, d, fine, prev_f if prev_f is not None else coarse)
             if not okf:  # the coarse solution is the better start
                 opf, hf, lamf, residf, okf = _solve_one(e, d, fine, coarse)
-            finef = _finish(opf, hf, lamf, residf, okf, 0.0, math.inf, 0.0, fine)
-            change = max(abs(finef.coefficients[p] - coarse.coefficients[p]) for p in range(2, 7))
+            finec, _ = _coefficients(opf, hf)
+            change = max(abs(finec[p] - coarse.coefficients[p]) for p in range(2, 7))
             sol = _finish(opf, hf, lamf, residf, ok and okf, change, tol, time.perf_counter() - start, fine)
             prev_f = sol
         else:
