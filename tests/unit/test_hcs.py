@@ -98,9 +98,10 @@ def test_near_elastic_agrees_with_order_10_hierarchy(dim):
 
 
 def test_two_paths_agree_fast_instance():
-    """Path 2 (weak Petrov-Galerkin) against path 1 (strong collocation) at eps = 0.9, d = 3."""
-    strong = solve_hcs(0.9, 3, resolution=FAST, refine=False)[0]
-    weak = solve_hcs_weak(0.9, 3, Resolution(nodes=30, radial=14, angular=12), start=strong)
+    """Path 2 (weak Petrov-Galerkin) against path 1 (strong collocation) at eps = 0.5, d = 3,
+    both at reduced resolution (the full-resolution check at 0.1, 0.5, 0.9 is in tests/validate)."""
+    strong = solve_hcs(0.5, 3, resolution=FAST, refine=False, max_step=1.0)[0]
+    weak = solve_hcs_weak(0.5, 3, Resolution(nodes=40, radial=12, angular=12, weight_cut=45.0), start=strong)
     assert weak["converged"]
     assert abs(weak["coefficients"][2] - strong.coefficients[2]) < 1e-7
 

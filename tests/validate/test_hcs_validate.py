@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from sonine.sweep.hcs_cache import solve_cached
-from sonine.theory.hcs import DEFAULT_TOLERANCE, Resolution, solve_hcs_weak
+from sonine.theory.hcs import DEFAULT_TOLERANCE, solve_hcs_weak
 
 pytestmark = pytest.mark.validate
 
@@ -24,6 +24,6 @@ def test_full_grid_meets_the_refinement_tolerance(dim, tmp_path):
 @pytest.mark.parametrize("eps", [0.1, 0.5, 0.9])
 def test_two_paths_agree(dim, eps, tmp_path):
     strong = solve_cached([eps], dim, directory=tmp_path)[0]
-    weak = solve_hcs_weak(eps, dim, Resolution(nodes=40 if dim == 3 else 60, radial=14, angular=12), start=strong)
+    weak = solve_hcs_weak(eps, dim, start=strong)  # path 2 at its default resolution (weak_resolution)
     assert weak["converged"]
     assert abs(weak["coefficients"][2] - strong.coefficients[2]) < DEFAULT_TOLERANCE[dim]

@@ -53,7 +53,7 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
 @click.option("--tolerance", default=None,
               help="Largest accepted refinement change of a2..a6 (default 1e-7 in d = 3, 1e-6 in d = 2).")
 @click.option("--nodes", type=click.IntRange(16, 400), default=None,
-              help="Chebyshev nodes in c^2 (default: 60 in d = 3 for eps >= 0.5, 90 below; 84 / 112 in d = 2).")
+              help="Chebyshev nodes in c^2 (default: 60 in d = 3 for eps >= 0.5, 90 below; 84 / 112 / 140 in d = 2, below 0.3).")
 @json_option
 @quiet_option
 def solve(eps, dim, tolerance, nodes, as_json, quiet):

@@ -121,13 +121,60 @@ def weak_moment_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out):
     The integrand is a polynomial in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2]: Gauss-Legendre
     with len(gl_x) >= (p+4)/2 points is exact there.  ``out`` has shape (len(c1), len(powers)).
     """
+    _weak_kernel_d3(c1, c2, eps, 0, powers, gl_x, gl_w, out)
+
+
+@njit
+def _energy_tests(x, mode, tx, psi, big_psi):
+    """psi_j and an antiderivative Psi_j (in energy x = c^2) of the test functions at x.
+
+    mode 0: psi = x^{p/2} for the ascending even p in ``tx``, Psi = x^{p/2+1} / (p/2+1);
+    mode 1: psi_i = T_i(z), z = 2x/tx[0] - 1, Psi_i = (tx[0]/2) int T_i dz (constants dropped:
+    int T_0 = T_1, int T_1 = T_2 / 4, int T_i = T_{i+1} / (2 (i+1)) - T_{i-1} / (2 (i-1))).
+    """
+    nt = psi.size
+    if mode == 0:
+        _even_powers(x, tx, psi)
+        for j in range(nt):
+            big_psi[j] = psi[j] * x / (0.5 * tx[j] + 1.0)
+        return
+    half = 0.5 * tx[0]
+    z = x / half - 1.0
+    t_prev = 1.0
+    t_cur = z
+    psi[0] = 1.0
+    big_psi[0] = half * z
+    for i in range(1, nt):
+        t_next = 2.0 * z * t_cur - t_prev
+        psi[i] = t_cur
+        if i == 1:
+            big_psi[1] = 0.25 * half * t_next
+        else:
+            big_psi[i] = 0.5 * half * (t_next / (i + 1.0) - t_prev / (i - 1.0))
+        t_prev = t_cur
+        t_cur = t_next
+
+
+@njit
+def _weak_kernel_d3(c1, c2, eps, mode, tx, gl_x, gl_w, out):
+    """The d = 3 u-reduction shared by :func:`weak_moment_kernel_d3` and :func:`weak_chebyshev_kernel_d3`."""
     k = 0.5 * (1.0 + eps)
     nq = gl_x.size
+    nt = out.shape[1]
+    scratch = np.empty(nt)
+    p1h = np.empty(nt)
+    p1l = np.empty(nt)
+    p2h = np.empty(nt)
+    p2l = np.empty(nt)
+    ta = np.empty(nt)
+    tb = np.empty(nt)
     for i in range(c1.size):
         a = c1[i]
         bb = c2[i]
         split = abs(a - bb)
-        for j in range(powers.size):
+        _energy_tests(a * a, mode, tx, ta, scratch)
+        _energy_tests(bb * bb, mode, tx, tb, scratch)
+        for j in range(nt):
             out[i, j] = 0.0
         for piece in range(2):
             lo_u = 0.0 if piece == 0 else split
@@ -142,31 +189,16 @@ def weak_moment_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out):
                 hi = min(a, bb - u)
                 if hi <= lo:
                     continue
-                x1h = a * a + 2 * k * u * hi + k * k * u * u
-                x1l = a * a + 2 * k * u * lo + k * k * u * u
-                x2h = bb * bb - 2 * k * u * (hi + u) + k * k * u * u
-                x2l = bb * bb - 2 * k * u * (lo + u) + k * k * u * u
-                # ascending even powers by repeated multiplication (Psi = x^m / m, m = p/2 + 1)
-                p1h = x1h
-                p1l = x1l
-                p2h = x2h
-                p2l = x2l
-                pa = 1.0
-                pb = 1.0
-                m = 0
-                for j in range(powers.size):
-                    while m < 0.5 * powers[j]:
-                        p1h *= x1h
-                        p1l *= x1l
-                        p2h *= x2h
-                        p2l *= x2l
-                        pa *= a * a
-                        pb *= bb * bb
-                        m += 1
-                    gain = (p1h - p1l - p2h + p2l) / ((m + 1.0) * 2 * k)
-                    loss = u * (hi - lo) * (pa + pb)
-                    out[i, j] += half * gl_w[q] * (gain - loss)
-        for j in range(powers.size):
+                _energy_tests(a * a + 2 * k * u * hi + k * k * u * u, mode, tx, scratch, p1h)
+                _energy_tests(a * a + 2 * k * u * lo + k * k * u * u, mode, tx, scratch, p1l)
+                _energy_tests(bb * bb - 2 * k * u * (hi + u) + k * k * u * u, mode, tx, scratch, p2h)
+                _energy_tests(bb * bb - 2 * k * u * (lo + u) + k * k * u * u, mode, tx, scratch, p2l)
+                wq = half * gl_w[q]
+                span = u * (hi - lo)
+                for j in range(nt):
+                    gain = (p1h[j] - p1l[j] - p2h[j] + p2l[j]) / (2 * k)
+                    out[i, j] += wq * (gain - span * (ta[j] + tb[j]))
+        for j in range(nt):
             out[i, j] /= 4.0 * a * bb
 
 
@@ -306,16 +338,21 @@ def weak_kernel_values(c1, c2, eps, dim, tests, tb, tx, theta, gl_x, gl_w, out):
 
 
 @njit
+def _even_powers(x, powers, out):
+    """out[j] = x^(powers[j]/2) for ascending even powers, by repeated multiplication."""
+    cur = 1.0
+    m = 0
+    for j in range(powers.size):
+        while m < 0.5 * powers[j]:
+            cur *= x
+            m += 1
+        out[j] = cur
+
+
+@njit
 def _psi(c, tests, tb, tx, theta, nt, out):
-    if tests == 0:  # even powers, ascending: c^p by repeated multiplication of c^2
-        x = c * c
-        cur = 1.0
-        m = 0
-        for j in range(nt):
-            while m < 0.5 * tx[j]:
-                cur *= x
-                m += 1
-            out[j] = cur
+    if tests == 0:
+        _even_powers(c * c, tx, out)
         return
     y = 2.0 * c * c / tx[0] - 1.0
     scale = math.exp(theta * weight(c, tb))
@@ -367,3 +404,15 @@ def barycentric_values(nodes, bw, values, y, out):
     for i in range(y.size):
         hit = _barycentric_terms(nodes, bw, y[i], terms)
         out[i] = values[hit] if hit >= 0 else np.dot(terms, values) / terms.sum()
+
+
+@njit
+def weak_chebyshev_kernel_d3(c1, c2, eps, xt, gl_x, gl_w, out):
+    r"""K_psi(c1, c2) in d = 3 for psi_i(c) = T_i(2 c^2 / xt - 1), i < out.shape[1], by the exact 1-D reduction.
+
+    As :func:`weak_moment_kernel_d3` with Psi_i(x) = (xt/2) int T_i(2x/xt - 1): the integrand is a
+    polynomial of degree 2 i + 2 in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2], so Gauss-Legendre
+    with len(gl_x) >= out.shape[1] + 1 points is exact (no angular quadrature error however
+    high the degree of the test functions).
+    """
+    _weak_kernel_d3(c1, c2, eps, 1, np.array([xt]), gl_x, gl_w, out)

@@ -37,8 +37,12 @@ in the continuum); Newton's method solves them as least squares with mass and
 <c^2> imposed exactly.  The least-squares residual is the ``residual`` reported.
 
 Path 2 ("weak") is a Petrov-Galerkin form of the same equation (SPEC section 7,
-weak form) with test functions psi_i = exp(W/2) T_i(2 c^2/L^2 - 1) and the weak
-kernel K_psi(c1, c2) of :func:`sonine.theory._hcs_kernels.weak_kernel_values`:
+weak form) with test functions psi_i = exp(theta W) T_i(c^2/L^2 - 1) and the weak
+kernel K_psi(c1, c2): in d = 3 theta = 0 and K_psi exactly by the 1-D u-reduction
+(:func:`sonine.theory._hcs_kernels.weak_chebyshev_kernel_d3`, no angular quadrature
+error at any test degree); in d = 2 theta = 1/2 and the 2-D angular quadrature of
+:func:`sonine.theory._hcs_kernels.weak_kernel_values`.  Newton steps are taken in the
+nodal values of f (not h), where the weakly weighted tail is well conditioned:
 
     -lambda Int F c psi' dc = 1/2 Omega_d Int Int F(c1) F(c2) K_psi(c1, c2) dc1 dc2,  F = Omega_d c^{d-1} f.
 
@@ -79,6 +83,7 @@ __all__ = [
     "weak_collisional_moments",
     "cooling_rate_of",
     "weight_exponent",
+    "weak_resolution",
     "DEFAULT_TOLERANCE",
 ]
 
@@ -125,11 +130,12 @@ class Resolution:
     @classmethod
     def default(cls, dim: int, eps: float = 1.0) -> "Resolution":
         """The default discretisation: in d = 3 60 nodes for eps >= 0.5 and 90 below (the
-        refinement change at eps = 0.3 is 5e-6 with 60 and 5e-9 with 90); d = 2 needs more (84, 112)."""
+        refinement change at eps = 0.3 is 5e-6 with 60 and 5e-9 with 90); d = 2 needs more: 84,
+        112 below 0.5 and 140 below 0.3 (at eps = 0.1 the change is 4.1e-6 with 112, 3.3e-7 with 140)."""
         small = float(eps) < 0.5
         if check_dim(dim) == 3:
             return cls(nodes=90 if small else 60)
-        return cls(nodes=112 if small else 84)
+        return cls(nodes=140 if float(eps) < 0.3 else 112 if small else 84)
 
     def key(self) -> str:
         return f"n{self.nodes}-r{self.radial}-a{self.angular}-p{self.panel:g}-w{self.weight_cut:g}"
@@ -686,16 +692,16 @@ class _WeakGalerkin:
     r"""Path 2: -lambda Int F c psi_i' dc = 1/2 Omega Int Int F1 F2 K_{psi_i} (SPEC section 7, weak form).
 
     Test functions psi_i(c) = exp(theta W(c)) T_i(2 c^2 / X_t - 1), i = 0..N-2, X_t = 2 L^2
-    (every post-collision speed of a pair inside [0, L] lies in [0, sqrt 2 L]); theta = 1/2
-    weighs the tail's equations against the core's.  Trial space as path 1 (h at the
-    Chebyshev nodes in c^2).  K_psi from :func:`_hcs_kernels.weak_kernel_values`; the (c1, c2)
-    quadrature is split at c1 = c2.  Shares no collision integral with path 1.
+    (every post-collision speed of a pair inside [0, L] lies in [0, sqrt 2 L]).  d = 3:
+    theta = 0, polynomial tests, K_psi exact (:func:`_hcs_kernels.weak_chebyshev_kernel_d3`);
+    d = 2: theta = 1/2 weighs the tail's equations against the core's, K_psi from
+    :func:`_hcs_kernels.weak_kernel_values`.  Trial space as path 1 (h at the Chebyshev nodes
+    in c^2); the (c1, c2) quadrature is split at c1 = c2.  Shares no collision integral with path 1.
     """
-
-    theta = 0.5
 
     def __init__(self, eps: float, dim: int, res: Resolution):
         self.eps, self.dim, self.res = float(eps), int(dim), res
+        self.theta = 0.0 if self.dim == 3 else 0.5
         self.b = weight_exponent(self.eps, self.dim)
         self.length = _speed_at_weight(res.weight_cut, self.b)
         self.basis = _Basis(res.nodes, self.length)
@@ -718,9 +724,17 @@ class _WeakGalerkin:
         self.lhs = (dpsi * (om * qw * qc**d * np.exp(-_w(qc, self.b)))[:, None]).T @ self.basis.matrix(qc**2)
         # collision tensor T[i, j, k] = 1/2 Omega Sum_pairs w K_i(c1, c2) F_j(c1) F_k(c2)
         c1, c2, w = _quadrature_pairs(self.length, 0.0, res.radial, res.panel)
-        gx, gw = _gauss(res.angular)
+        # psi_i(s') <= exp(theta (W1 + W2)) (energy falls, W is subadditive in c^2), so a pair adds
+        # at most ~exp(-(1 - theta)(W1 + W2)) to an O(1) equation: drop it below round-off
+        keep = (1.0 - self.theta) * (_w(c1, self.b) + _w(c2, self.b)) <= kern._PRUNE
+        c1, c2, w = c1[keep], c2[keep], w[keep]
         kv = np.empty((c1.size, nt))
-        kern.weak_kernel_values(c1, c2, self.eps, d, 1, self.b, np.array([xt]), self.theta, gx, gw, kv)
+        if d == 3:  # polynomial tests: the exact 1-D reduction, no angular quadrature error
+            gx, gw = _gauss(nt + 1)
+            kern.weak_chebyshev_kernel_d3(c1, c2, self.eps, xt, gx, gw, kv)
+        else:
+            gx, gw = _gauss(res.angular)
+            kern.weak_kernel_values(c1, c2, self.eps, d, 1, self.b, np.array([xt]), self.theta, gx, gw, kv)
         tensor = np.zeros((nt, n, n))
         starts = np.flatnonzero(np.r_[True, c1[1:] != c1[:-1]])
         ends = np.r_[starts[1:], c1.size]
@@ -744,6 +758,12 @@ class _WeakGalerkin:
         return np.hstack([jh, -(self.lhs @ h)[:, None]])
 
 
+def weak_resolution(dim: int) -> Resolution:
+    """Default discretisation of path 2: a shorter domain (W(L) = 45: f(L) ~ 3e-20) than path 1's,
+    which also carries the tail fit; d = 3: 56 nodes (a_2 moves by 4e-10 from 56 to 72 at eps = 0.1)."""
+    return Resolution(nodes=56 if check_dim(dim) == 3 else 84, radial=14, angular=12, weight_cut=45.0)
+
+
 def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = None,
                    start: HCSSolution | None = None, maxiter: int = 40) -> dict:
     r"""Path 2: the weak-form Petrov-Galerkin solution at one eps (see :class:`_WeakGalerkin`).
@@ -753,7 +773,7 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
     exact), and converged.  A cross-check of :func:`solve_hcs`, not a replacement (slower).
     """
     d = check_dim(dim)
-    res = Resolution.default(d, eps) if resolution is None else resolution
+    res = weak_resolution(d) if resolution is None else resolution
     gal = _WeakGalerkin(eps, d, res)
     c = gal.basis.c
     if start is None:
@@ -767,22 +787,24 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
         h = h * np.exp(_w(c, gal.b) - _w(c, start.weight_b))
         lam = start.lam
     cons = np.array([gal.moment_vector(lambda x: np.ones_like(x)), gal.moment_vector(lambda x: x * x)])
-    C = np.hstack([cons, np.zeros((2, 1))])
+    # Newton steps in the nodal values of f = exp(-W) h, not of h: the equations weigh the tail
+    # by exp(-(1 - theta) W), so in h-space its directions are near-null and least squares would
+    # amplify round-off there into a_p; in f-space they are O(1) (D: h = D f_nodes)
+    D = np.concatenate([np.exp(-_w(c, gal.b)), [1.0]])
+    C = np.hstack([cons, np.zeros((2, 1))]) * D
     target = np.array([1.0, d / 2])
     q, _r = np.linalg.qr(C.T, mode="complete")
     null, pinv = q[:, 2:], np.linalg.pinv(C)
-    # the tail of h is weakly determined by these equations (weights exp(-W/2)); steps are
-    # truncated-SVD least squares and convergence is judged on the equations and on a_2, a_3
     a_rows = np.array([gal.moment_vector(lambda x, p=p: sonine_polynomial(p, x * x, d)) for p in range(2, 4)])
     prev = a_rows @ h
     moved = math.inf
     for _ in range(maxiter):
         r = gal.residual(h, lam)
-        jac = gal.jacobian(h, lam)
-        z = np.concatenate([h, [lam]])
+        jac = gal.jacobian(h, lam) * D
+        z = np.concatenate([h, [lam]]) / D
         dp = pinv @ (target - C @ z)
-        y, *_ = np.linalg.lstsq(jac @ null, -(r + jac @ dp), rcond=1e-13)
-        step = dp + null @ y
+        y, *_ = np.linalg.lstsq(jac @ null, -(r + jac @ dp), rcond=None)
+        step = D * (dp + null @ y)
         h, lam = h + step[:-1], lam + step[-1]
         if not np.all(np.isfinite(h)):
             break
@@ -798,4 +820,4 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
         norm = math.exp(gammaln(p + 1) + gammaln(d / 2) - gammaln(p + d / 2))
         coeffs[p] = float(norm * (op_like.moment_vector(lambda x, p=p: sonine_polynomial(p, x * x, d)) @ h))
     return {"eps": float(eps), "dim": d, "coefficients": coeffs, "lam": float(lam),
-            "residual": final, "converged": ok}
+            "residual": final, "converged": ok, "last_change": moved, "resolution": res}
