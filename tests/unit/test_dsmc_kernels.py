@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from sonine.dsmc import kernels
+from sonine.dsmc import kernels, kernels_buckets
 from sonine.dsmc.rng import draw_u64, xoshiro_state
 
 M64 = (1 << 64) - 1
@@ -62,7 +62,7 @@ def test_one_word_index_draw_matches_big_integer_arithmetic():
 class Gas:
     """Velocities plus every array the kernels need; ``collide(n)`` runs ``n`` accepted collisions."""
 
-    def __init__(self, v, words, backend="fast", kappa=kernels.KAPPA):
+    def __init__(self, v, words, backend="fast", kappa=kernels.KAPPA, width=None):
         self.v = v
         self.backend = backend
         self.rng = xoshiro_state(words)
@@ -75,9 +75,19 @@ class Gas:
         self.table = np.zeros(kernels.TABLE_SIZE, dtype=np.int32)
         self.istate = np.zeros(kernels.N_ISTATE, dtype=np.int64)
         self.istate[kernels.NF] = kernels.classify(v, self.aux[2], self.flags, self.flist)
+        if backend == "buckets":  # bucket width ``width`` (default BUCKET_WIDTH sqrt(T))
+            k = kernels_buckets.N_BUCKETS
+            self.width = kernels_buckets.BUCKET_WIDTH * np.sqrt(temperature) if width is None else width
+            self.buckets = (np.zeros((n, 1), np.uint8), np.zeros(n, np.int32), np.zeros((k, n), np.int32),
+                            np.zeros(k, np.int64), np.zeros(k, np.int64), np.zeros(k, np.int64), np.zeros(k),
+                            np.zeros(kernels_buckets.GUIDE, np.int64), np.zeros(kernels_buckets.N_BSTATE, np.int64))
+            kernels_buckets.build_buckets(np.sum(v * v, axis=1), self.width, *self.buckets)
 
     def collide(self, n, eps):
-        if self.backend == "fast":
+        if self.backend == "buckets":
+            kernels_buckets.collide_buckets(self.v, n, eps, self.rng, self.aux, self.counts, self.width,
+                                            *self.buckets)
+        elif self.backend == "fast":
             kernels.collide_fast(self.v, n, eps, self.rng, self.aux, self.counts, self.flags, self.flist,
                                  self.table, self.istate)
         else:
@@ -134,7 +144,7 @@ def test_apply_collision_rule(dim):
     np.testing.assert_allclose(loss, 0.25 * (1 - eps**2) * ge**2, rtol=1e-12)
 
 
-@pytest.mark.parametrize("backend", ["fast", "reference"])
+@pytest.mark.parametrize("backend", ["fast", "reference", "buckets"])
 def test_total_momentum_stays_at_round_off_over_many_collisions(backend):
     rng = np.random.default_rng(3)
     v = rng.standard_normal((500, 3))

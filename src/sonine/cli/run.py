@@ -94,8 +94,9 @@ def format_run(result) -> str:
 @click.option("--interval", default="1.0", show_default=True,
               help="Collisions per particle between snapshots, in (0, 1].")
 @click.option("--batches", default=None, type=int, help="Number of batch-means blocks (default: automatic).")
-@click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
-              help="fast: exact |g.e| law; reference: plain random pairs with the 2 max|v| majorant.")
+@click.option("--backend", type=click.Choice(["fast", "reference", "buckets"]), default="fast", show_default=True,
+              help="fast: exact |g.e| law; reference: plain random pairs with the 2 max|v| majorant; "
+                   "buckets: the fast law with the |v_i| + |v_j| majorant over speed buckets.")
 @state_options
 @json_option
 @quiet_option

@@ -61,11 +61,13 @@ NUMBER = _Number()
               help="Adaptive: add replicas until sigma(a_k)/sigma_paper <= P for k = 2..6 (P = 1: the paper's power).")
 @click.option("--max-replicas", "max_replicas", type=NUMBER, default=None, metavar="R",
               help="Adaptive: at most R replicas per eps [default: 64]; --replicas is the first round's count.")
+@click.option("--backend", type=click.Choice(["fast", "reference", "buckets"]), default="fast", show_default=True,
+              help="Collision backend of every task (recorded in the store; a resume must name the same).")
 @state_options
 @quiet_option
 @json_option
 def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, target_error,
-          target_power, max_replicas, state, friction, quiet, as_json):
+          target_power, max_replicas, backend, state, friction, quiet, as_json):
     """Run, or resume, a sweep: one DSMC run per (eps, replica), each committed to STORE as it ends.
 
     Rerunning the same command runs only the missing tasks; adding eps values
@@ -93,7 +95,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     summary = run_sweep(
         eps, dim, particles, collisions, replicas, seed, store,
         workers=workers, scheduler=scheduler, warmup_cpp=warmup, quiet=quiet or as_json,
-        state=st.name, friction=st.friction,
+        state=st.name, friction=st.friction, backend=backend,
         target_error=target_error, target_power=target_power, max_replicas=max_replicas,
     )
     if as_json:

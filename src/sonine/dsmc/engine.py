@@ -48,7 +48,7 @@ from sonine._validate import (
     check_restitution,
 )
 from sonine._version import __version__
-from sonine.dsmc import kernels, kernels_noise
+from sonine.dsmc import kernels, kernels_buckets, kernels_noise
 from sonine.dsmc.estimators import (
     batch_layout,
     batch_means,
@@ -68,10 +68,10 @@ KMAX = 10
 #: Default warm-up in collisions per particle (safe for every eps in (0, 1]; see the module notes).
 DEFAULT_WARMUP_CPP = 100.0
 
-#: Names of the collision backends.
-BACKENDS = ("fast", "reference")
+#: Names of the collision backends (``buckets``: :mod:`sonine.dsmc.kernels_buckets`, opt-in).
+BACKENDS = ("fast", "reference", "buckets")
 
-_BACKEND_CODE = {"fast": 0, "reference": 1}
+_BACKEND_CODE = {"fast": 0, "reference": 1, "buckets": 2}
 
 #: Target number of accepted collisions per compiled chunk (between progress calls).
 _CHUNK_COLLISIONS = 2_000_000
@@ -99,6 +99,22 @@ class _State:
         self.scratch = np.zeros(n)
         v2_slow = kernels.KAPPA * kernels.KAPPA * _TEMPERATURE
         self.istate[kernels.NF] = kernels.classify(v, v2_slow, self.flags, self.flist)
+        self.buckets = None
+
+    def _bucket_arrays(self) -> tuple:
+        """The buckets backend's arrays, built from the current speeds on first use."""
+        if self.buckets is None:
+            n = self.v.shape[0]
+            k = kernels_buckets.N_BUCKETS
+            hvec = np.array([kernels_buckets.BUCKET_WIDTH * math.sqrt(_TEMPERATURE)])
+            arrays = (np.zeros((n, 1), dtype=np.uint8), np.zeros(n, dtype=np.int32),
+                      np.empty((k, n), dtype=np.int32),  # pages are touched only as the lists fill
+                      np.zeros(k, dtype=np.int64), np.zeros(k, dtype=np.int64), np.zeros(k, dtype=np.int64),
+                      np.zeros(k), np.zeros(kernels_buckets.GUIDE, dtype=np.int64),
+                      np.zeros(kernels_buckets.N_BSTATE, dtype=np.int64))
+            kernels_buckets.build_buckets(np.einsum("ij,ij->i", self.v, self.v), hvec[0], *arrays)
+            self.buckets = (hvec, *arrays)
+        return self.buckets
 
     def advance(self, backend: int, steps, eps, moments=None, hist=None, rows=None):
         sample = moments is not None
@@ -106,6 +122,11 @@ class _State:
             moments = np.zeros((1, 11))
             hist = np.zeros((1, 0), dtype=np.int64)
             rows = np.zeros(1, dtype=np.int64)
+        if backend == _BACKEND_CODE["buckets"]:
+            kernels_buckets.run_intervals_buckets(self.v, steps, eps, _TEMPERATURE, self.rng_state, self.aux,
+                                                  self.counts, *self._bucket_arrays(), self.scratch, moments,
+                                                  hist, rows, sample)
+            return
         kernels.run_intervals(backend, self.v, steps, eps, _TEMPERATURE, self.rng_state, self.aux, self.counts,
                               self.flags, self.flist, self.table, self.istate, self.scratch, moments, hist,
                               rows, sample)
@@ -164,7 +185,7 @@ def _ensure_compiled() -> float:
         state = _State(v, rng_state, aux)
         mom = np.zeros((1, KMAX + 1))
         hist = np.zeros((1, 601), dtype=np.int64)
-        for b in (0, 1):
+        for b in (0, 1, 2):
             state.advance(b, np.array([4], dtype=np.int64), 0.5, mom, hist, np.zeros(1, dtype=np.int64))
         clock = np.array([0.0, 0.5, 1.0, 2.0])
         w = _rows(state.v)
@@ -449,8 +470,10 @@ def simulate(
     sample_interval_cpp : cpp between snapshots, in (0, 1]; rounded to a whole number of
         collisions, 2 m / N with m = round(interval N / 2) >= 1.
     batches : number of batch-means blocks (default: 20 for >= 400 snapshots, fewer for short runs).
-    backend : "fast" (exact |g.e| law, one word per proposal) or "reference"
-        (plain random pairs, e uniform, acceptance |g.e| / 2 max|v|).
+    backend : "fast" (exact |g.e| law, one word per proposal), "reference"
+        (plain random pairs, e uniform, acceptance |g.e| / 2 max|v|) or "buckets" (the same
+        law with the majorant |v_i| + |v_j| over speed buckets, :mod:`sonine.dsmc.kernels_buckets`;
+        about twice the acceptance of "fast", but slower per collision on the machines measured).
     histogram : record the speed histogram (edges :func:`~sonine.dsmc.estimators.speed_edges`).
     progress : optional callable(done_cpp, total_cpp, accepted_collisions), called between chunks.
     keep_series : also return the per-snapshot moments, shape (samples, 11), as

@@ -166,8 +166,10 @@ class SweepParams:
         if interval > 1.0:
             raise ParameterError(f"sample_interval_cpp must lie in (0, 1], got {self.sample_interval_cpp!r}")
         object.__setattr__(self, "sample_interval_cpp", interval)
-        if self.backend not in ("fast", "reference"):
-            raise ParameterError(f"backend must be 'fast' or 'reference', got {self.backend!r}")
+        from sonine.dsmc.engine import BACKENDS
+
+        if self.backend not in BACKENDS:
+            raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
 
     def check_engine_limits(self) -> None:
         """The engine's limits on this machine (memory, one sampling interval), checked
