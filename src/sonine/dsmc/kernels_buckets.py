@@ -42,7 +42,7 @@ At eps = 0.5, d = 3 the acceptance is 0.60-0.63 against 0.30 for ``fast``, but e
 and each collision costs more (the bucket search, two random words, the list updates of
 about 1.6 bucket changes per collision, and a data-dependent branch per proposal where the
 fast backend screens in branch-free batches): on the shared 2-core test machine it ran at
-0.55, 0.52 and 0.30 times the fast backend's rate at N = 1e4, 1e5, 1e6
+0.55-0.66, 0.46-0.52 and 0.30 times the fast backend's rate at N = 1e4, 1e5, 1e6
 (``benchmarks/bench_dsmc.py --engine``, docs/reference/speed.md).  It is kept as an exact,
 tested alternative, not as the default.
 """
