@@ -3,6 +3,7 @@
 import os
 
 import matplotlib
+import pytest
 from hypothesis import settings
 
 matplotlib.use("Agg")
@@ -12,3 +13,18 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # no example database, so a run in CI tries exactly the examples a run here tried.
 settings.register_profile("sonine", derandomize=True, database=None)
 settings.load_profile("sonine")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _exact_hcs_for_reports(tmp_path_factory):
+    """Reports solve the exact HCS (issue 8): in tests on a coarse grid at low resolution, cached in
+    one directory per session (subprocesses inherit both), never in the user's cache."""
+    saved = {k: os.environ.get(k) for k in ("SONINE_EXACT", "SONINE_CACHE_DIR")}
+    os.environ.setdefault("SONINE_EXACT", "step=0.25,nodes=16,radial=6,angular=6,tolerance=0.1")
+    os.environ.setdefault("SONINE_CACHE_DIR", str(tmp_path_factory.mktemp("hcs-cache")))
+    yield
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value

@@ -176,7 +176,10 @@ def run_paper(scale: str, out_dir, workers=None, scheduler=None, quiet=False) ->
         workers=workers, scheduler=scheduler, quiet=quiet,
         **({"target_power": cfg.target_power, "max_replicas": cfg.replicas} if adaptive else {}),
     )
-    report = write_report(store, out)
+    from sonine.report.compute import EXACT_STEP, ExactSettings
+
+    # the exact HCS (issue 8): every 0.05 at quick scale, the paper's grid at full scale (cached on disk)
+    report = write_report(store, out, exact=ExactSettings.from_environment(EXACT_STEP[cfg.name]))
     power = _write_power(store, out)
     return {
         "scale": cfg.name,

@@ -14,6 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from sonine._validate import ParameterError, SonineError
 
 __all__ = ["ReportResult", "build_report", "write_report", "make_report", "key_numbers"]
@@ -50,18 +52,31 @@ def _check_out_dir(out_dir) -> Path:
 
 
 def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, params: dict | None = None,
-                 hierarchy: bool = True, notes: list[str] | None = None) -> ReportResult:
-    """Draw the seven figures, write results.csv, tail.csv and summary.md into ``out_dir``; plain data in.
+                 hierarchy: bool = True, notes: list[str] | None = None, exact=None) -> ReportResult:
+    """Draw the figures, write results.csv, tail.csv and summary.md into ``out_dir``; plain data in.
 
-    ``hierarchy=False`` skips the order-k0 solver (Fig. 7 and its summary section).
+    ``hierarchy=False`` skips the order-k0 solver (Fig. 7 and its summary section).  ``exact``: the
+    exact HCS (issue 8) as {eps: HCSSolution}, or :class:`sonine.report.compute.ExactSettings` to
+    solve it (through the disk cache) on :func:`sonine.report.compute.exact_grid`; None: no exact
+    solution (no Fig. 8, Figs. 1-3, 5, 7 and the summary as without it).
     """
     from sonine.report import compute, figures
-    from sonine.report.summary import render_summary, summary_numbers
+    from sonine.report.summary import exact_numbers, render_summary, summary_numbers
 
     out = _check_out_dir(out_dir)
     result = ReportResult(notes=list(notes or []))
     rows = sorted(rows, key=lambda r: float(r["eps"]))
+    settings_text = "given"
+    if isinstance(exact, compute.ExactSettings):
+        settings_text = exact.describe()
+        exact, exact_notes = compute.exact_solutions(compute.exact_grid(rows, exact.step), dim, exact)
+        result.notes.extend(exact_notes)
+    elif exact:
+        exact = {float(e): s for e, s in exact.items()}
+    curves = compute.exact_curves(exact) if exact else None
     grid = compute.theory_grid(rows)
+    if curves is not None:
+        grid = np.unique(np.round(np.concatenate([grid, curves["eps"]]), 12))
     theory = compute.theory_curves(grid, dim)
     sols = compute.hierarchy_solutions(grid, dim, max(compute.HIERARCHY_ORDERS)) if hierarchy else None
     if not hierarchy:
@@ -78,24 +93,27 @@ def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, p
         result.paths[name] = figures.save(make(), out, name)
 
     has = lambda key: bool(rows) and any(r.get(key) is not None for r in rows)
-    draw("fig1_a2", lambda: figures.plot_a2(rows, theory), None if has("a2") else "no a2 in the table")
-    draw("fig2_a3", lambda: figures.plot_a3(rows, theory), None if has("a3") else "no a3 in the table")
-    draw("fig3_a456", lambda: figures.plot_a456(rows),
+    draw("fig1_a2", lambda: figures.plot_a2(rows, theory, exact=curves), None if has("a2") else "no a2 in the table")
+    draw("fig2_a3", lambda: figures.plot_a3(rows, theory, exact=curves), None if has("a3") else "no a3 in the table")
+    draw("fig3_a456", lambda: figures.plot_a456(rows, exact=curves),
          None if any(has(f"a{p}") for p in (4, 5, 6)) else "no a4..a6 in the table")
     draw("fig4_breakdown", lambda: figures.plot_breakdown(rows),
          None if found else "none of eps = 0.9, 0.7, 0.5, 0.3, 0.1 is in the table")
     if found and missing:
         result.notes.append(f"fig4_breakdown: eps = {missing_text} not in the table, left out")
     present5 = [e for e in compute.HIGHLIGHT_EPS if figures._lookup(analyses, e) is not None]
-    draw("fig5_distribution", lambda: figures.plot_distribution(analyses),
+    draw("fig5_distribution", lambda: figures.plot_distribution(analyses, exact=exact),
          None if present5 else "no velocity histogram at eps = 0.9, 0.7, 0.5, 0.3, 0.1")
     absent5 = [e for e in compute.HIGHLIGHT_EPS if e not in present5]
     if present5 and absent5:
         result.notes.append("fig5_distribution: no histogram at eps = " + ", ".join(f"{e:.1f}" for e in absent5)
                             + ", left out")
     draw("fig6_tail", lambda: figures.plot_tail(tails, theory), None if tails else "no velocity histograms")
-    draw("fig7_hierarchy", lambda: figures.plot_hierarchy(rows, sols),
+    draw("fig7_hierarchy", lambda: figures.plot_hierarchy(rows, sols, exact=curves),
          None if (sols and rows) else ("no table rows" if not rows else "hierarchy not evaluated"))
+    draw("fig8_offset", lambda: figures.plot_offset(rows, curves),
+         None if (curves is not None and has("a2")) else
+         ("no exact solution" if curves is None else "no a2 in the table"))
 
     from sonine.sweep.export import write_csv  # the column names of `sonine export --csv`
 
@@ -110,20 +128,27 @@ def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, p
     result.paths["tail_csv"] = [tail_path]
 
     numbers = summary_numbers(rows, theory, sols, tails)
+    if curves is not None:
+        numbers["exact"] = exact_numbers(rows, theory, sols, curves, exact, dim, settings_text)
     text = render_summary(rows, numbers, tails, result.notes, params)
     md = out / "summary.md"
     md.write_text(text, encoding="utf-8")
     result.paths["summary_md"] = [md]
     numbers.pop("_hierarchy_detail", None)
+    if "exact" in numbers:
+        numbers["exact"].pop("_hierarchy_detail", None)
     result.numbers = numbers
     return result
 
 
-def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None) -> ReportResult:
+def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None, exact="auto") -> ReportResult:
     """Open the store read-only, read its table and histograms, and :func:`build_report`.
 
     ``cooling_store``: an hcs store of the same d whose DSMC a2, a3 a driven store's summary
     compares with at the same eps (driven stores only).
+    ``exact``: "auto" solves the exact HCS every 0.05 in eps at the solver's default resolution
+    (:meth:`sonine.report.compute.ExactSettings.from_environment`: ``$SONINE_EXACT`` may change
+    that, or turn it "off"); otherwise as :func:`build_report`'s ``exact`` (hcs stores only).
     """
     from sonine.sweep import StoreError, open_store
 
@@ -154,7 +179,12 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
         result.notes[:0] = notes
         return result
     dim = int(params.get("dim", 3))
-    return build_report(rows, histograms, dim, out_dir, params=params, hierarchy=hierarchy, notes=notes)
+    if isinstance(exact, str) and exact == "auto":
+        from sonine.report.compute import ExactSettings
+
+        exact = ExactSettings.from_environment()
+    return build_report(rows, histograms, dim, out_dir, params=params, hierarchy=hierarchy, notes=notes,
+                        exact=exact)
 
 
 def _cooling_rows(path, dim: int) -> list[dict]:
@@ -204,5 +234,15 @@ def key_numbers(result: ReportResult) -> dict:
         out["state"], out["friction"] = n["state"], n["friction"]
         out["driven"] = n["table"]
         out["tail_fits"] = n["tails"]
+    x = n.get("exact")
+    if x:  # against the exact solution (issue 8)
+        out["exact"] = {
+            "n_eps": x["n"], "settings": x["settings"], "max_refinement_change": x["max_refinement_change"],
+            "within_1pct_for_eps_ge": {f"{t['coefficient']}:{t['key']}": t["rel_from"] for t in x["theories"]},
+            "within_1e-3_for_eps_ge": {f"{t['coefficient']}:{t['key']}": t["abs_from"] for t in x["theories"]},
+            "hierarchy_agrees_for_eps_ge": (x.get("hierarchy") or {}).get("agree_from"),
+            "dsmc_offset": {f"a{o['p']}": [o.get("mean"), o.get("mean_err")] for o in x["offsets"]},
+            "delta_supported": (x.get("delta_verdict") or {}).get("supports"),
+        }
     out["notes"] = list(result.notes)
     return out

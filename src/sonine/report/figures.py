@@ -9,7 +9,12 @@ fig3_a456          DSMC a4, a5, a6 +- sigma versus eps (lines guide the eye)
 fig4_breakdown     |a_p| versus p for eps = 0.9, 0.7, 0.5, 0.3, 0.1 (log scale)
 fig5_distribution  f~/phi on a log scale with Sonine forms and the fitted tails
 fig6_tail          measured tail exponent b(eps) against (eq:tail), and c*(eps)
-fig7_hierarchy     a2..a6 of the order-k0 hierarchy, k0 = 3..10, against DSMC
+fig7_hierarchy     a2..a6 of the order-k0 hierarchy, k0 = 3..10, against the exact a_k (DSMC without it)
+fig8_offset        DSMC - exact for a2 and a3 versus eps with +-sigma bands (the finite-N offset)
+
+Figs. 1-3, 5 and 7 draw the exact solution of the HCS Boltzmann equation (issue 8) where it is
+given (``exact``: the curves of :func:`sonine.report.compute.exact_curves`; for Fig. 5 the
+{eps: HCSSolution} themselves).
 
 Inputs are plain data: the aggregated rows, theory curves (dicts of arrays
 from :mod:`sonine.report.compute`; ``None`` computes them for the data's eps
@@ -35,6 +40,7 @@ __all__ = [
     "plot_distribution",
     "plot_tail",
     "plot_hierarchy",
+    "plot_offset",
     "FIGURES",
 ]
 
@@ -90,6 +96,15 @@ def _theory_line(ax, theory, key, name, **kw):
     return ax.plot(theory["eps"], y, color=s["color"], ls=s["ls"], label=s["label"], **kw)[0]
 
 
+def _exact_line(ax, exact, key, label=st.EXACT_LABEL, **kw):
+    """The exact a_k(eps) (issue 8) through its solved points (None: nothing drawn)."""
+    if not exact or key not in exact or len(exact["eps"]) == 0:
+        return None
+    order = np.argsort(exact["eps"])
+    style = {**st.EXACT_STYLE, **kw}
+    return ax.plot(np.asarray(exact["eps"])[order], np.asarray(exact[key])[order], label=label, **style)[0]
+
+
 def _frame(ax, ylabel, xlim=(0.08, 1.02)):
     ax.set_xlabel(EPS_LABEL)
     ax.set_ylabel(ylabel)
@@ -97,11 +112,13 @@ def _frame(ax, ylabel, xlim=(0.08, 1.02)):
     ax.axhline(0.0, color=st.COLORS["grey"], lw=0.6, zorder=0)
 
 
-def plot_a2(rows: list[dict], theory: dict | None = None, ax=None):
-    """Fig. 1: a2(eps) from DSMC with the vNE, non-linear and a2-a3 (linear and non-linear) theories."""
+def plot_a2(rows: list[dict], theory: dict | None = None, ax=None, exact: dict | None = None):
+    """Fig. 1: a2(eps) from DSMC with the vNE, non-linear and a2-a3 (linear and non-linear) theories,
+    and the exact a2 where ``exact`` is given."""
     rows = _records(rows)
     theory = _theory(rows, theory)
     ax = st.new_axes(ax)
+    _exact_line(ax, exact, "a2")
     _theory_line(ax, theory, "a2_vne", "a2_vne")
     _theory_line(ax, theory, "a2_nonlinear", "a2_nonlinear")
     _theory_line(ax, theory, "a2a3_linear_a2", "a2a3_linear")
@@ -112,11 +129,13 @@ def plot_a2(rows: list[dict], theory: dict | None = None, ax=None):
     return ax.figure
 
 
-def plot_a3(rows: list[dict], theory: dict | None = None, ax=None):
-    """Fig. 2: a3(eps) from DSMC with the a2-a3 theory, linear (eq:a3lin) and non-linear."""
+def plot_a3(rows: list[dict], theory: dict | None = None, ax=None, exact: dict | None = None):
+    """Fig. 2: a3(eps) from DSMC with the a2-a3 theory, linear (eq:a3lin) and non-linear, and the
+    exact a3 where ``exact`` is given."""
     rows = _records(rows)
     theory = _theory(rows, theory)
     ax = st.new_axes(ax)
+    _exact_line(ax, exact, "a3")
     _theory_line(ax, theory, "a2a3_linear_a3", "a2a3_linear")
     _theory_line(ax, theory, "a2a3_nonlinear_a3", "a2a3_nonlinear")
     _dsmc(ax, rows, "a3")
@@ -134,12 +153,14 @@ _P_STYLE = {
 }
 
 
-def plot_a456(rows: list[dict], ax=None):
-    """Fig. 3: the high-order coefficients a4, a5, a6 (eps) from DSMC (lines guide the eye)."""
+def plot_a456(rows: list[dict], ax=None, exact: dict | None = None):
+    """Fig. 3: the high-order coefficients a4, a5, a6 (eps) from DSMC (lines guide the eye); with
+    ``exact`` the exact a4, a5, a6 as thick pale lines in the coefficient's colour."""
     rows = _records(rows)
     ax = st.new_axes(ax)
     eps = column(rows, "eps")
     for p in (4, 5, 6):
+        _exact_line(ax, exact, f"a{p}", label=f"exact $a_{p}$", color=_P_STYLE[p]["color"], lw=2.6, alpha=0.35)
         y, err = column(rows, f"a{p}"), column(rows, f"a{p}_err")
         good = reliable(rows, f"a{p}")
         ok = np.isfinite(y) & good
@@ -209,7 +230,8 @@ def _get(row, key) -> float:
         return math.nan
 
 
-def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonine_orders=(2, 3, 6)):
+def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonine_orders=(2, 3, 6),
+                      exact: dict | None = None):
     r"""Fig. 5: f~(c)/phi(c) on a log scale with the Sonine forms and the fitted exponential tails.
 
     ``analyses``: {eps: (TailAnalysis, {p: a_p}, {p: sigma_p})} from
@@ -217,7 +239,8 @@ def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonin
     present (up to 5, the 6th holds the legend).  Data: bins with >= 1 count up
     to the end of the data c_hi; Sonine forms 1 + sum_{p<=K} a_p S_p(c^2) (not
     drawn where <= 0); the tail B exp(-b c)/phi(c) solid over the fit window and
-    dashed beyond; a dotted line at c*.  Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
+    dashed beyond; a dotted line at c*; with ``exact`` ({eps: HCSSolution}) the exact f~/phi of the
+    Boltzmann solver.  Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
     """
     grid = st.new_grid(2, 3, axes=axes, figsize=st.WIDE)
     flat = grid.ravel()
@@ -242,6 +265,10 @@ def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonin
             line = ax.plot(c, np.where(r > 0, r, np.nan), ls=ls, color=color, lw=1.1)[0]
             name = {2: r"$a_2$", 3: r"$a_2, a_3$"}.get(K, rf"$a_2, \ldots, a_{K}$")
             handles.setdefault(f"K{K}", (line, f"Sonine form, {name}"))
+        sol = _lookup(exact or {}, eps)
+        if sol is not None:
+            line = ax.plot(c, sol(c) / maxwellian(c, dist.dim), **st.EXACT_STYLE)[0]
+            handles.setdefault("exact", (line, st.EXACT_LABEL + r", $\tilde f/\phi$"))
         fit = result.fit
         if fit is not None:
             inside = np.linspace(fit.c_lo, fit.c_hi, 100)
@@ -369,7 +396,7 @@ def plot_tail(tails: list[dict], theory: dict | None = None, axes=None):
 
 
 def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERARCHY_ORDERS, axes=None,
-                   eps_values=HIGHLIGHT_EPS):
+                   eps_values=HIGHLIGHT_EPS, exact: dict | None = None):
     r"""Fig. 7: a2..a6 of the non-linear order-k0 hierarchy (k0 = 3..10) against DSMC versus eps.
 
     ``hierarchy``: {k0: HierarchySolution} (:func:`sonine.report.compute.hierarchy_solutions`;
@@ -377,12 +404,15 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
     no solution).  Panel 6: the
     convergence test of the summary, dev(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^DSMC| / sigma_p,
     versus k0 at the highlighted eps (missing points: no solution), with the 3 sigma line.
+    With ``exact`` (:func:`sonine.report.compute.exact_curves`) the hierarchy is measured against
+    the exact solution instead: panels 1-5 draw the exact a_p, panel 6 the distance
+    dist(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^exact| (:func:`sonine.report.summary.hierarchy_versus_exact`).
     Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
     """
     import matplotlib as mpl
 
     from sonine.report.compute import hierarchy_solutions, theory_grid
-    from sonine.report.summary import hierarchy_convergence
+    from sonine.report.summary import hierarchy_convergence, hierarchy_versus_exact
 
     rows = _records(rows)
     if hierarchy is None:
@@ -399,6 +429,7 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
         good = reliable(rows, f"a{p}")
         _mark_unreliable(ax, eps, y, good)
         ok = np.isfinite(y) & good
+        _exact_line(ax, exact, f"a{p}", lw=2.6, alpha=0.5, zorder=2)
         for k in orders:
             if k < p:
                 continue
@@ -407,38 +438,95 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
             a = np.concatenate([[0.0], np.where(sol.valid, sol.coefficient(p), np.nan)])
             order = np.argsort(e)
             ax.plot(e[order], a[order], color=colour[k], lw=1.0, label=rf"$k_0 = {k}$")
+        span = 0.0
         if ok.any():
             ax.errorbar(eps[ok], y[ok], yerr=np.where(np.isfinite(err[ok]), err[ok], 0.0), label="DSMC",
                         **{**st.DSMC_STYLE, "ms": 2.6})
             span = np.nanmax(np.abs(y[ok]) + np.nan_to_num(err[ok]))
+        if exact and len(exact["eps"]):
+            span = max(span, float(np.nanmax(np.abs(exact[f"a{p}"]))))
+        if span > 0:
             ax.set_ylim(-1.5 * span - 1e-4, 1.5 * span + 1e-4)
         ax.axhline(0.0, color=st.COLORS["grey"], lw=0.6, zorder=0)
         ax.set_ylabel(rf"$a_{p}$")
         ax.set_xlabel(EPS_LABEL)
         ax.set_xlim(0.08, 1.02)
     ax = flat[5]
-    if rows and orders:
+    if exact and orders:
+        dist = hierarchy_versus_exact(exact, hierarchy, orders)
+        _per_order(ax, dist["orders"], dist["eps"], dist["distance"], eps_values)
+        _hierarchy_panel(ax, orders, r"$\max_p\,|a_p^{(k_0)} - a_p^{\rm exact}|$")
+    elif rows and orders:
         conv = hierarchy_convergence(rows, hierarchy, orders)
-        for e in eps_values:
-            i = np.flatnonzero(np.abs(conv["eps"] - e) <= 5e-4)
-            if i.size:
-                ax.plot(conv["orders"], conv["dev"][i[0]], "-o", ms=3.5, lw=1.0, color=st.eps_color(e),
-                        label=rf"$\varepsilon = {e:.1f}$")
-    ax.axhline(3.0, color=st.COLORS["grey"], ls="--", lw=0.9, label=r"$3\sigma$")
-    ax.set_yscale("log")
-    low, high = ax.get_ylim()
-    ax.set_ylim(low, high * 30)  # room for the legend above the curves
-    _log_ticks(ax.yaxis)
-    ax.set_xlabel(r"truncation order $k_0$")
-    ax.set_ylabel(r"$\max_p\,|a_p^{(k_0)} - a_p^{\rm DSMC}|\,/\,\sigma_p$")
-    ax.set_xticks(orders)
-    ax.xaxis.set_minor_locator(_null_locator())
-    ax.legend(loc="upper center", ncol=3, fontsize=7)
+        _per_order(ax, conv["orders"], conv["eps"], conv["dev"], eps_values)
+        ax.axhline(3.0, color=st.COLORS["grey"], ls="--", lw=0.9, label=r"$3\sigma$")
+        _hierarchy_panel(ax, orders, r"$\max_p\,|a_p^{(k_0)} - a_p^{\rm DSMC}|\,/\,\sigma_p$")
     handles, labels = flat[0].get_legend_handles_labels()
     if handles:
         flat[0].figure.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8)
     return flat[0].figure
 
+
+
+def _per_order(ax, orders, eps, values, eps_values):
+    """One line per highlighted eps: values[i, :] against the order k0."""
+    for e in eps_values:
+        i = np.flatnonzero(np.abs(eps - e) <= 5e-4)
+        if i.size:
+            ax.plot(orders, values[i[0]], "-o", ms=3.5, lw=1.0, color=st.eps_color(e),
+                    label=rf"$\varepsilon = {e:.1f}$")
+
+
+def _hierarchy_panel(ax, orders, ylabel):
+    ax.set_yscale("log")
+    low, high = ax.get_ylim()
+    ax.set_ylim(low, high * 30)  # room for the legend above the curves
+    _log_ticks(ax.yaxis)
+    ax.set_xlabel(r"truncation order $k_0$")
+    ax.set_ylabel(ylabel)
+    ax.set_xticks(orders)
+    ax.xaxis.set_minor_locator(_null_locator())
+    ax.legend(loc="upper center", ncol=3, fontsize=7)
+
+
+def plot_offset(rows: list[dict], exact: dict, axes=None):
+    r"""Fig. 8: DSMC - exact for a2 and a3 versus eps (issue 8), the finite-N offset made visible.
+
+    Points: Delta_p = a_p^DSMC - a_p^exact (the exact value at a table eps off the exact grid is
+    the spline of :func:`sonine.report.compute.exact_at`); bands: +-sigma_p (dark) and
+    +-3 sigma_p (pale) of the DSMC value about zero; a dashed line at the sigma-weighted mean
+    offset.  Values whose sigma is not reliable (``a{p}_reliable``) are crosses without band.
+    Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
+    """
+    from sonine.report.compute import exact_at
+    from sonine.report.summary import dsmc_offset
+
+    rows = _records(rows)
+    grid = st.new_grid(1, 2, axes=axes, figsize=(10.0, 3.8))
+    eps = column(rows, "eps")
+    order = np.argsort(eps)
+    for ax, p in zip(grid[0], (2, 3)):
+        key = f"a{p}"
+        delta = column(rows, key) - exact_at(exact, eps, key)
+        err = column(rows, f"{key}_err")
+        good = reliable(rows, key)
+        ok = np.isfinite(delta) & np.isfinite(err) & good
+        o = order[ok[order]]
+        if o.size:
+            ax.fill_between(eps[o], -3 * err[o], 3 * err[o], color=st.COLORS["sky"], alpha=0.18, lw=0,
+                            label=r"$\pm 3\sigma$ (DSMC)")
+            ax.fill_between(eps[o], -err[o], err[o], color=st.COLORS["sky"], alpha=0.45, lw=0,
+                            label=r"$\pm\sigma$ (DSMC)")
+            ax.plot(eps[o], delta[o], "o", color=st.COLORS["black"], mfc="white", ms=3.2, mew=0.9, zorder=5,
+                    label=rf"$a_{p}^{{\rm DSMC}} - a_{p}^{{\rm exact}}$")
+            off = dsmc_offset(rows, exact, p)
+            if off.get("mean") is not None:
+                ax.axhline(off["mean"], color=st.COLORS["vermillion"], ls="--", lw=1.0,
+                           label=rf"weighted mean ${off['mean']:.2e}$")
+        _mark_unreliable(ax, eps, delta, good)
+        _frame(ax, rf"$a_{p}^{{\rm DSMC}} - a_{p}^{{\rm exact}}$")
+        ax.legend(loc="best", fontsize=7)
+    return grid[0][0].figure
 
 
 #: name -> short description (the order of the report).
@@ -449,7 +537,8 @@ FIGURES = {
     "fig4_breakdown": "|a_p| versus p at eps = 0.9, 0.7, 0.5, 0.3, 0.1",
     "fig5_distribution": "f~/phi with Sonine forms and fitted tails",
     "fig6_tail": "tail exponent b(eps) against (eq:tail), and c*(eps)",
-    "fig7_hierarchy": "a2..a6 of the order-k0 hierarchy against DSMC",
+    "fig7_hierarchy": "a2..a6 of the order-k0 hierarchy against the exact a_k (DSMC without it)",
+    "fig8_offset": "DSMC - exact for a2 and a3 with +-sigma bands (the finite-N offset)",
 }
 
 

@@ -19,6 +19,8 @@ __all__ = [
     "COLORS",
     "THEORY_STYLE",
     "DSMC_STYLE",
+    "EXACT_STYLE",
+    "EXACT_LABEL",
     "EPS_COLORS",
     "ORDER_CMAP",
     "SINGLE",
@@ -86,7 +88,12 @@ THEORY_STYLE = {
     "a2a3_nonlinear": {"label": "$a_2$–$a_3$ theory (non-linear)", "color": COLORS["blue"], "ls": ":"},
     "b_maxwell": {"label": r"(eq:tail), Maxwellian $\mu_2$", "color": COLORS["sky"], "ls": "--"},
     "b_a2a3": {"label": r"(eq:tail), $\mu_2$ of the $a_2$–$a_3$ theory", "color": COLORS["vermillion"], "ls": "-"},
+    "b_exact": {"label": r"(eq:tail), exact $\mu_2$", "color": COLORS["purple"], "ls": "-"},
 }
+
+#: The exact solution of the HCS Boltzmann equation (issue 8): one look in every figure.
+EXACT_STYLE = {"color": COLORS["purple"], "ls": "-", "lw": 2.0, "alpha": 0.85, "zorder": 3}
+EXACT_LABEL = "exact (Boltzmann solver)"
 
 #: The highlighted restitution values of Figs. 4-5 and their colours.
 EPS_COLORS = {

@@ -24,6 +24,16 @@ __all__ = [
     "tail_comparison",
     "summary_numbers",
     "render_summary",
+    "EXACT_REL",
+    "EXACT_ABS",
+    "HIERARCHY_AGREE",
+    "theory_versus_exact",
+    "hierarchy_versus_exact",
+    "dsmc_offset",
+    "finite_n_scaling",
+    "tail_delta",
+    "exact_tail",
+    "exact_numbers",
 ]
 
 K_SIGMA = 3.0
@@ -279,6 +289,264 @@ def tail_comparison(tails: list[dict]) -> dict:
     return out
 
 
+# --- against the exact solution (issue 8) -----------------------------------------------------
+
+#: Thresholds of "within" against the exact a2, a3: 1 % relative and 1e-3 absolute (issue 8).
+EXACT_REL = 0.01
+EXACT_ABS = 1e-3
+#: The hierarchy "agrees with" the exact a_2..a_6 where its largest distance is at most this.
+HIERARCHY_AGREE = 1e-6
+
+#: (theory key, coefficient, description) of the theories measured against the exact a2, a3.
+EXACT_THEORIES = (
+    ("a2_vne", 2, "linear a2 (van Noije & Ernst)"),
+    ("a2_nonlinear", 2, "non-linear a2"),
+    ("a2a3_linear_a2", 2, "a2–a3 theory, linear (eq:a3lin)"),
+    ("a2a3_nonlinear_a2", 2, "a2–a3 theory, non-linear"),
+    ("a2a3_linear_a3", 3, "a2–a3 theory, linear (eq:a3lin)"),
+    ("a2a3_nonlinear_a3", 3, "a2–a3 theory, non-linear"),
+)
+
+
+def _from_top(eps: np.ndarray, mask: np.ndarray):
+    """The smallest eps of the run of ``mask`` that starts at the largest eps (None if it fails there)."""
+    low = None
+    for i in np.argsort(eps)[::-1]:
+        if not mask[i]:
+            break
+        low = float(eps[i])
+    return low
+
+
+def _within(eps, model, exact) -> dict:
+    d = np.abs(np.asarray(model, float) - np.asarray(exact, float))
+    have = np.isfinite(d)
+    rel = have & (d <= EXACT_REL * np.abs(exact))
+    ab = have & (d <= EXACT_ABS)
+    e = eps[have]
+    return {"rel_from": _from_top(e, rel[have]), "rel_runs": _runs(e, rel[have]),
+            "abs_from": _from_top(e, ab[have]), "abs_runs": _runs(e, ab[have]), "n": int(have.sum()),
+            "max_abs": float(np.max(d[have])) if have.any() else None,
+            "eps_max_abs": float(e[np.argmax(d[have])]) if have.any() else None}
+
+
+def _hierarchy_at(sol, eps: np.ndarray, p: int) -> np.ndarray:
+    """a_p of one order-k0 hierarchy at ``eps`` (0 at eps = 1, NaN where the branch does not exist)."""
+    out = np.full(eps.shape, np.nan)
+    values = np.where(sol.valid, sol.coefficient(p), np.nan)
+    for i, e in enumerate(eps):
+        if abs(e - 1.0) <= 1e-12:
+            out[i] = 0.0
+            continue
+        m = np.flatnonzero(np.abs(sol.eps - e) <= 5e-4)
+        if m.size:
+            out[i] = values[m[0]]
+    return out
+
+
+def theory_versus_exact(theory: dict, hierarchy: dict | None, exact: dict) -> list[dict]:
+    """Where each theory is within 1 % (EXACT_REL) and within 1e-3 (EXACT_ABS) of the exact a2 and a3.
+
+    On the exact grid (the solved eps only; no interpolation).  For each theory and coefficient:
+    rel_from / abs_from (the smallest eps of the run that starts at the largest eps; None if the
+    largest already fails), rel_runs / abs_runs (every run), max_abs and where.  The hierarchy
+    enters at each order k0 (a3 from k0 = 3).
+    """
+    eps = np.asarray(exact["eps"], dtype=float)
+    out = []
+    for key, p, text in EXACT_THEORIES:
+        if theory is not None and key in theory:
+            out.append({"theory": text, "key": key, "coefficient": f"a{p}",
+                        **_within(eps, _at(theory, eps, key), exact[f"a{p}"])})
+    for k in sorted(hierarchy or {}):
+        for p in (2, 3):
+            if p <= k:
+                out.append({"theory": f"hierarchy k0 = {k}", "key": f"hierarchy_{k}", "coefficient": f"a{p}",
+                            **_within(eps, _hierarchy_at(hierarchy[k], eps, p), exact[f"a{p}"])})
+    return out
+
+
+def hierarchy_versus_exact(exact: dict, hierarchy: dict, orders=HIERARCHY_ORDERS) -> dict:
+    r"""Does the order-k0 hierarchy converge to the exact a_k as k0 grows?  Per exact eps.
+
+    distance[i, j] = max_{p = 2..min(k0_j, 6)} |a_p^(k0_j) - a_p^exact| (NaN: no branch).  The verdict
+    uses k0 >= 6 (all five a_2..a_6 compared): "agrees" where the highest order is within
+    HIERARCHY_AGREE (1e-6); "approaching" where the distance shrinks at every step of
+    k0 = 6, 8, 10 (the highest order and the even ones below it) but is larger; "not converging" where
+    it does not shrink; "no solution" where the branch of the highest order has ended.
+    """
+    orders = [k for k in orders if k in hierarchy]
+    eps = np.asarray(exact["eps"], dtype=float)
+    dist = np.full((eps.size, len(orders)), np.nan)
+    for j, k in enumerate(orders):
+        parts = [np.abs(_hierarchy_at(hierarchy[k], eps, p) - np.asarray(exact[f"a{p}"]))
+                 for p in range(2, min(k, 6) + 1)]
+        dist[:, j] = np.max(parts, axis=0)
+    top = orders[-1] if orders else None
+    steps = [k for k in (top - 4, top - 2, top) if k in orders and k >= 6] if top else []
+    verdict = []
+    for i in range(eps.size):
+        d = [dist[i, orders.index(k)] for k in steps]
+        if not steps or not np.isfinite(d[-1]):
+            verdict.append("no solution")
+        elif d[-1] <= HIERARCHY_AGREE:
+            verdict.append("agrees")
+        elif all(np.isfinite(d)) and all(b < a for a, b in zip(d, d[1:])):
+            verdict.append("approaching")
+        else:
+            verdict.append("not converging")
+    verdict = np.array(verdict, dtype=object)
+    runs = {v: _runs(eps, verdict == v) for v in ("agrees", "approaching", "not converging", "no solution")}
+    return {"orders": orders, "eps": eps, "distance": dist, "steps": steps, "verdict": verdict, "runs": runs,
+            "agree_from": _from_top(eps, verdict == "agrees")}
+
+
+def dsmc_offset(rows: list[dict], exact: dict, p: int) -> dict:
+    r"""a_p^DSMC - a_p^exact at the table's eps (trusted sigma only; the exact value off its grid is
+    the spline of :func:`sonine.report.compute.exact_at`).
+
+    Returns n, mean (sigma-weighted) +- mean_err, chi2_zero and chi2_mean (of the z about 0 and about
+    the mean, with n and n - 1 degrees of freedom), n_within (|z| <= K_SIGMA about 0), the particle
+    number N and N * mean, and at eps = 0.3 (the issue's reference point) delta +- sigma.
+    """
+    from sonine.report.compute import exact_at
+
+    eps = column(rows, "eps")
+    delta = column(rows, f"a{p}") - exact_at(exact, eps, f"a{p}")
+    err = trusted_error(rows, f"a{p}")
+    ok = np.isfinite(delta) & np.isfinite(err) & (err > 0)
+    n_part = column(rows, "particles")
+    out = {"p": p, "n": int(ok.sum()), "mean": None}
+    if not ok.any():
+        return out
+    w = 1.0 / err[ok] ** 2
+    mean = float(np.sum(w * delta[ok]) / np.sum(w))
+    z = delta[ok] / err[ok]
+    N = np.unique(n_part[ok & np.isfinite(n_part)])
+    out.update(mean=mean, mean_err=float(1.0 / np.sqrt(np.sum(w))), chi2_zero=float(np.sum(z**2)),
+               chi2_mean=float(np.sum(((delta[ok] - mean) / err[ok]) ** 2)),
+               n_within=int(np.sum(np.abs(z) <= K_SIGMA)), max_abs_z=float(np.max(np.abs(z))),
+               eps_max_abs_z=float(eps[ok][np.argmax(np.abs(z))]),
+               particles=[int(x) for x in N])
+    if N.size == 1:
+        out["n_times_mean"] = float(N[0] * mean)
+        out["n_times_mean_err"] = float(N[0] * out["mean_err"])
+    j = np.flatnonzero(ok & (np.abs(eps - 0.3) <= 5e-4))
+    if j.size:
+        out["at_0.3"] = {"delta": float(delta[j[0]]), "sigma": float(err[j[0]])}
+    return out
+
+
+def finite_n_scaling(rows: list[dict]) -> dict:
+    """Whether the table can measure the 1/N scaling of the offset: it needs runs at two N."""
+    n = column(rows, "particles")
+    sizes = sorted({int(x) for x in n[np.isfinite(n)]})
+    return {"particles": sizes, "measured": len(sizes) >= 2}
+
+
+def tail_delta(solution, b: float, window=None) -> dict:
+    r"""SPEC section 7's hypothesis f ~ B c^(-delta) e^(-b c): fit ln f + b c = ln B' - delta ln c
+    on the exact solution's tail window (least squares on 41 points), on the whole window and on
+    its two halves (the halves agreeing is what a pure power looks like).  ``b``: the asymptotic
+    exponent (eq:tail) with the exact mu_2.  Returns delta, delta_low, delta_high (the halves),
+    prefactor (B'), rms (of the fit, in ln f) and the window."""
+    lo, hi = solution.tail_window if window is None else window
+
+    def fit(a, z):
+        c = np.linspace(a, z, 41)
+        f = solution(c)
+        slope, intercept = np.polyfit(np.log(c), np.log(f) + b * c, 1)
+        resid = np.log(f) + b * c - (intercept + slope * np.log(c))
+        return -float(slope), float(math.exp(intercept)), float(np.sqrt(np.mean(resid**2)))
+
+    mid = 0.5 * (lo + hi)
+    delta, pref, rms = fit(lo, hi)
+    return {"delta": delta, "delta_low": fit(lo, mid)[0], "delta_high": fit(mid, hi)[0], "prefactor": pref,
+            "rms": rms, "window": (float(lo), float(hi))}
+
+
+def exact_tail(solutions: dict, dim: int) -> list[dict]:
+    r"""The exact tail at every eps where the solution has one: the fitted b and B (ln f = ln B - b c on
+    the solver's window) against (eq:tail) with the exact mu_2 (b_eq, the asymptotic value), with the
+    Maxwellian mu_2 and with the a2-a3 mu_2; and the sub-leading power (:func:`tail_delta`) against
+    delta_spec = d - 4(d-1)/[(1+eps)(3-eps)] (SPEC section 7).  A pure exponential fitted to
+    B c^(-delta) e^(-b c) has local exponent b + delta/c: ``b_shift`` = b_fit - b_eq is compared with
+    delta / c_mid (``b_shift_power``)."""
+    from sonine.theory import predictions as th
+
+    out = []
+    for e in sorted(solutions):
+        sol = solutions[e]
+        if sol.tail_b is None or sol.tail_window is None or e >= 1.0:
+            continue
+        b_eq = float(th.tail_exponent(e, dim, mu2=sol.mu2))
+        l2, l3 = th.a2_a3_linear(e, dim)
+        b_a2a3 = float(th.tail_exponent(e, dim, mu2=th.cooling_rate(e, dim, a2=l2, a3=l3)))
+        power = tail_delta(sol, b_eq)
+        c_mid = 0.5 * sum(sol.tail_window)
+        spec = dim - 4.0 * (dim - 1) / ((1 + e) * (3 - e))
+        out.append({"eps": float(e), "b": float(sol.tail_b), "B": float(sol.tail_prefactor), "b_eq": b_eq,
+                    "b_maxwell": float(th.tail_exponent(e, dim)), "b_a2a3": b_a2a3, "ratio": sol.tail_b / b_eq,
+                    "mu2": float(sol.mu2), "window": tuple(sol.tail_window), "b_shift": sol.tail_b - b_eq,
+                    "b_shift_power": power["delta"] / c_mid, "delta_spec": spec, **{f"power_{k}": v for k, v in power.items()}})
+    return out
+
+
+def _finite_max(values):
+    """max of the finite values (None if there are none: e.g. solved without refinement)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else None
+
+
+def exact_numbers(rows: list[dict], theory: dict, hierarchy: dict | None, exact: dict, solutions: dict,
+                  dim: int, settings_text: str = "") -> dict:
+    """The numbers of the summary's sections against the exact solution (issue 8)."""
+    from sonine.report.compute import exact_interpolation_error
+
+    grid = np.asarray(exact["eps"], dtype=float)
+    out = {"settings": settings_text, "n": int(grid.size),
+           "eps_min": float(grid.min()) if grid.size else None, "eps_max": float(grid.max()) if grid.size else None,
+           "max_refinement_change": _finite_max(exact["refinement_change"]),
+           "interpolation_error": {f"a{p}": exact_interpolation_error(exact, f"a{p}") for p in range(2, 7)},
+           "theories": theory_versus_exact(theory, hierarchy, exact),
+           "offsets": [dsmc_offset(rows, exact, p) for p in range(2, 7)] if rows else [],
+           "finite_n": finite_n_scaling(rows),
+           "tail": exact_tail(solutions, dim),
+           "highlight": []}
+    for e in HIGHLIGHT_EPS:
+        j = np.flatnonzero(np.abs(grid - e) <= 5e-4)
+        if j.size:
+            s = solutions[float(grid[j[0]])]
+            out["highlight"].append({"eps": e, **{f"a{p}": float(exact[f"a{p}"][j[0]]) for p in range(2, 7)},
+                                     "mu2": float(exact["mu2"][j[0]]), "refinement_change": s.refinement_change})
+    if hierarchy:
+        h = hierarchy_versus_exact(exact, hierarchy)
+        out["hierarchy"] = {"orders": h["orders"], "steps": h["steps"], "runs": h["runs"],
+                            "agree_from": h["agree_from"]}
+        out["_hierarchy_detail"] = h
+    verdict = _delta_verdict(out["tail"])
+    if verdict is not None:
+        out["delta_verdict"] = verdict
+    return out
+
+
+#: The power law "is supported" where delta fitted on the two halves of the window agree with each
+#: other and with delta_spec within this (absolute).
+DELTA_TOL = 0.1
+
+
+def _delta_verdict(tail: list[dict]) -> dict | None:
+    if not tail:
+        return None
+    flat = [abs(t["power_delta_low"] - t["power_delta_high"]) <= DELTA_TOL for t in tail]
+    near = [abs(t["power_delta"] - t["delta_spec"]) <= DELTA_TOL for t in tail]
+    both = [a and b for a, b in zip(flat, near)]
+    return {"n": len(tail), "n_power_law": int(sum(flat)), "n_matches_spec": int(sum(near)), "n_supports": int(sum(both)),
+            "max_abs_diff": float(max(abs(t["power_delta"] - t["delta_spec"]) for t in tail)),
+            "supports": bool(all(both))}
+
+
 def summary_numbers(rows, theory, hierarchy, tails) -> dict:
     """All the numbers of the summary, as plain data (also printed by ``sonine report --json``)."""
     numbers = {
@@ -508,9 +776,119 @@ def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], par
                 f"> {row['c_hi']:.2f}" if np.isfinite(row["c_hi"]) else "–")
             add(f"| {row['eps']:.2f} | {cs} | {window} | {bb} | {_g(row['b_maxwell'], 4)} | {_g(row['b_a2a3'], 4)} | {note} |")
         add("")
+    if numbers.get("exact"):
+        _render_exact(numbers["exact"], add)
     if notes:
         add("## Not drawn or not computed\n")
         for n in notes:
             add(f"- {n}")
         add("")
     return "\n".join(L) + "\n"
+
+
+def _fmt_from(x) -> str:
+    return "none" if x is None else f"ε ≥ {x:.2f}"
+
+
+def _render_exact(x: dict, add) -> None:
+    """The sections of summary.md against the exact solution (issue 8)."""
+    add("## The exact cooling state (issue 8)\n")
+    add(f"The scaled HCS Boltzmann equation solved deterministically (`sonine solve`, sonine.theory.solve_hcs, "
+        f"cached on disk): {x['n']} values of ε from {_g(x['eps_min'], 3)} to {_g(x['eps_max'], 3)} "
+        f"({x['settings']}); largest refinement change of a2..a6 {_g(x['max_refinement_change'], 2)}. "
+        "Exact values at a table ε off this grid are a cubic spline through it; its leave-one-out error "
+        "(an upper estimate) is " + ", ".join(f"{k} {_g(v, 2)}" for k, v in x["interpolation_error"].items()) + ".\n")
+    if x["highlight"]:
+        add("| ε | a2 | a3 | a4 | a5 | a6 | μ2 | refinement change |")
+        add("|---|---|---|---|---|---|---|---|")
+        for h in x["highlight"]:
+            add(f"| {h['eps']:.2f} | " + " | ".join(f"{h[f'a{p}']:.8f}" for p in range(2, 7))
+                + f" | {h['mu2']:.8f} | {_g(h['refinement_change'], 2)} |")
+        add("")
+    add("### Which theory describes the cooling state, and where\n")
+    add(f"Within {100 * EXACT_REL:g} % means |theory − exact| ≤ {EXACT_REL:g} |exact|; within {EXACT_ABS:g} means "
+        f"|theory − exact| ≤ {EXACT_ABS:g}; judged on the exact grid. \"from the top\" is the range that starts at the "
+        "most elastic ε without a gap; all runs follow.\n")
+    add("| theory | coefficient | within 1 %: from the top | within 1 %: all ε | within 1e-3: from the top | "
+        "within 1e-3: all ε | max \\|Δ\\| (at ε) |")
+    add("|---|---|---|---|---|---|---|")
+    for t in x["theories"]:
+        add(f"| {t['theory']} | {t['coefficient']} | {_fmt_from(t['rel_from'])} | {_fmt_runs(t['rel_runs'])} | "
+            f"{_fmt_from(t['abs_from'])} | {_fmt_runs(t['abs_runs'])} | {_g(t['max_abs'], 2)} ({_g(t['eps_max_abs'], 3)}) |")
+    add("")
+    h = x.get("hierarchy")
+    detail = x.get("_hierarchy_detail")
+    add("### Does the truncated hierarchy converge to the exact a_k?\n")
+    if not h:
+        add("The hierarchy was not evaluated.\n")
+    else:
+        steps = ", ".join(str(k) for k in h["steps"])
+        add(f"dist(k0) = max over p = 2..min(k0, 6) of |a_p^(k0) − a_p^exact|. Per ε: \"agrees\" where dist at the "
+            f"highest order is ≤ {HIERARCHY_AGREE:g}; \"approaching\" where dist shrinks at every step of k0 = {steps} "
+            "but is larger; \"not converging\" where it does not shrink; \"no solution\" where the branch of the "
+            "highest order has ended.\n")
+        for v in ("agrees", "approaching", "not converging", "no solution"):
+            add(f"- {v}: ε in {_fmt_runs(h['runs'][v])}")
+        add(f"\nThe hierarchy agrees with the exact a2..a6 from the most elastic ε down to "
+            f"{_g(h['agree_from'], 3)}.\n" if h["agree_from"] is not None else
+            "\nThe hierarchy does not agree with the exact a2..a6 at the most elastic ε of the grid.\n")
+        if detail is not None:
+            add("dist(k0) at the highlighted ε:\n")
+            add("| ε | " + " | ".join(f"k0={k}" for k in detail["orders"]) + " | verdict |")
+            add("|---|" + "---|" * (len(detail["orders"]) + 1))
+            for e in HIGHLIGHT_EPS:
+                i = np.flatnonzero(np.abs(detail["eps"] - e) <= 5e-4)
+                if i.size:
+                    add(f"| {e:.2f} | " + " | ".join(_g(v, 2) for v in detail["distance"][i[0]])
+                        + f" | {detail['verdict'][i[0]]} |")
+            add("")
+    add("### DSMC against the exact solution: the finite-N offset (Fig. 8)\n")
+    offs = [o for o in x["offsets"] if o.get("mean") is not None]
+    if not offs:
+        add("No DSMC value with a trusted σ has an exact value to compare with.\n")
+    else:
+        add("Δ = a_p^DSMC − a_p^exact at every table ε with a trusted σ; mean: σ-weighted over ε (the offset "
+            "depends on ε, so this is its typical size); χ² of z = Δ/σ about 0 (n dof) and about the mean (n − 1).\n")
+        add("| coefficient | n | weighted mean Δ | N × mean | χ² about 0 | χ² about mean | within 3σ of 0 | "
+            "max \\|z\\| (at ε) | Δ at ε = 0.3 |")
+        add("|---|---|---|---|---|---|---|---|---|")
+        for o in offs:
+            at = o.get("at_0.3")
+            nm = (f"{o['n_times_mean']:.3g} ± {o['n_times_mean_err']:.2g}" if "n_times_mean" in o else "–")
+            add(f"| a{o['p']} | {o['n']} | {o['mean']:.3g} ± {o['mean_err']:.2g} | {nm} | {o['chi2_zero']:.1f} | "
+                f"{o['chi2_mean']:.1f} | {o['n_within']}/{o['n']} | {o['max_abs_z']:.2f} ({o['eps_max_abs_z']:.2f}) | "
+                + (f"{at['delta']:.3g} ± {at['sigma']:.2g}" if at else "–") + " |")
+        add("")
+    fn = x["finite_n"]
+    if fn["measured"]:
+        add(f"The table holds runs at N = {', '.join(map(str, fn['particles']))}.\n")
+    else:
+        add(f"The 1/N scaling of the offset is not measured here: the table holds runs at a single N "
+            f"({', '.join(map(str, fn['particles'])) or '?'}). tests/validate/test_exact_dsmc.py measures it "
+            "(`make validate`).\n")
+    add("### The exact tail against (eq:tail), and the sub-leading power\n")
+    tail = x["tail"]
+    if not tail:
+        add("No exact solution of the grid reaches its asymptotic tail inside the domain (the solver reports a tail "
+            "only where its window starts beyond b/2 and c = 3).\n")
+        return
+    add("b, B: the solver's fit ln f̃ = ln B − b c on its window; b_eq = d β1/μ2 with the exact μ2 (eq:tail, the "
+        "c → ∞ exponent); a pure exponential fitted to B c^(−δ) e^(−bc) has local exponent b + δ/c, so b − b_eq "
+        "is compared with δ_fit/c_mid. δ_fit: ln f̃ + b_eq c = ln B′ − δ ln c fitted on the same window, and on its "
+        "two halves (δ_low, δ_high); δ_SPEC = d − 4(d−1)/[(1+ε)(3−ε)] (SPEC §7's hypothesis).\n")
+    add("| ε | window | b | B | b_eq | b/b_eq | b (Maxwell μ2) | b (a2–a3 μ2) | b − b_eq | δ_fit/c_mid | δ_fit | "
+        "δ_low | δ_high | δ_SPEC | B′ |")
+    add("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for t in tail:
+        add(f"| {t['eps']:.2f} | [{t['window'][0]:.1f}, {t['window'][1]:.1f}] | {t['b']:.4f} | {t['B']:.4g} | "
+            f"{t['b_eq']:.4f} | {t['ratio']:.4f} | {t['b_maxwell']:.4f} | {t['b_a2a3']:.4f} | {t['b_shift']:.4f} | "
+            f"{t['b_shift_power']:.4f} | {t['power_delta']:.3f} | {t['power_delta_low']:.3f} | "
+            f"{t['power_delta_high']:.3f} | {t['delta_spec']:.3f} | {t['power_prefactor']:.4g} |")
+    add("")
+    v = x.get("delta_verdict")
+    if v:
+        add(f"Verdict on c^(−δ) (δ_low and δ_high within {DELTA_TOL:g} of each other, and δ_fit within {DELTA_TOL:g} "
+            f"of δ_SPEC): a power law fits at {v['n_power_law']} of {v['n']} ε, δ_fit matches δ_SPEC at "
+            f"{v['n_matches_spec']} of {v['n']} (largest |δ_fit − δ_SPEC| = {v['max_abs_diff']:.3f}); the solution "
+            + ("supports the hypothesis at every ε with a tail." if v["supports"] else
+               f"supports it at {v['n_supports']} of {v['n']} ε, so not as stated.") + "\n")
