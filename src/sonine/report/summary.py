@@ -294,6 +294,9 @@ def tail_comparison(tails: list[dict]) -> dict:
 #: Thresholds of "within" against the exact a2, a3: 1 % relative and 1e-3 absolute (issue 8).
 EXACT_REL = 0.01
 EXACT_ABS = 1e-3
+#: Absolute floor of the relative test: at eps = 1 theory and exact both vanish (0/0), and the exact
+#: a_p there are round-off (~1e-16), so a theory that gives 0 counts as within 1 %.
+REL_FLOOR = 1e-12
 #: The hierarchy "agrees with" the exact a_2..a_6 where its largest distance is at most this.
 HIERARCHY_AGREE = 1e-6
 
@@ -321,7 +324,7 @@ def _from_top(eps: np.ndarray, mask: np.ndarray):
 def _within(eps, model, exact) -> dict:
     d = np.abs(np.asarray(model, float) - np.asarray(exact, float))
     have = np.isfinite(d)
-    rel = have & (d <= EXACT_REL * np.abs(exact))
+    rel = have & (d <= EXACT_REL * np.abs(exact) + REL_FLOOR)
     ab = have & (d <= EXACT_ABS)
     e = eps[have]
     return {"rel_from": _from_top(e, rel[have]), "rel_runs": _runs(e, rel[have]),
@@ -542,7 +545,9 @@ def _delta_verdict(tail: list[dict]) -> dict | None:
     flat = [abs(t["power_delta_low"] - t["power_delta_high"]) <= DELTA_TOL for t in tail]
     near = [abs(t["power_delta"] - t["delta_spec"]) <= DELTA_TOL for t in tail]
     both = [a and b for a, b in zip(flat, near)]
+    eps = np.array([t["eps"] for t in tail])
     return {"n": len(tail), "n_power_law": int(sum(flat)), "n_matches_spec": int(sum(near)), "n_supports": int(sum(both)),
+            "supports_runs": _runs(eps, np.array(both)), "power_law_runs": _runs(eps, np.array(flat)),
             "max_abs_diff": float(max(abs(t["power_delta"] - t["delta_spec"]) for t in tail)),
             "supports": bool(all(both))}
 
@@ -891,4 +896,5 @@ def _render_exact(x: dict, add) -> None:
             f"of δ_SPEC): a power law fits at {v['n_power_law']} of {v['n']} ε, δ_fit matches δ_SPEC at "
             f"{v['n_matches_spec']} of {v['n']} (largest |δ_fit − δ_SPEC| = {v['max_abs_diff']:.3f}); the solution "
             + ("supports the hypothesis at every ε with a tail." if v["supports"] else
-               f"supports it at {v['n_supports']} of {v['n']} ε, so not as stated.") + "\n")
+               f"supports it at {v['n_supports']} of {v['n']} ε (ε in {_fmt_runs(v['supports_runs'])}; a power law "
+               f"fits at ε in {_fmt_runs(v['power_law_runs'])}), so not at every ε.") + "\n")
