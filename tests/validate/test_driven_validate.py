@@ -20,14 +20,17 @@ pytestmark = pytest.mark.validate
 
 CASES = [(0.2, 3, 31), (0.5, 3, 32), (0.8, 3, 33), (0.5, 2, 34)]
 N, CPP, WARMUP = 100_000, 800, 50
+#: d = 2 needs more collisions for sigma(a2) <= 1.5e-4 (800 cpp gave 1.70e-4, 1300 cpp 1.13e-4)
+CPP_BY_DIM = {3: CPP, 2: 1300}
 
 
 def run_case(eps: float, dim: int, seed: int) -> dict:
     """One white-noise run and its comparison with the theories."""
-    res = sonine.simulate(eps, dim, N, CPP, seed=seed, warmup_cpp=WARMUP, state="white-noise")
+    cpp = CPP_BY_DIM[dim]
+    res = sonine.simulate(eps, dim, N, cpp, seed=seed, warmup_cpp=WARMUP, state="white-noise")
     l2, l3 = (float(x) for x in a2_a3_linear(eps, dim, "white-noise"))
     n2, n3 = (float(x) for x in a2_a3_nonlinear(eps, dim, "white-noise"))
-    out = {"eps": eps, "dim": dim, "particles": N, "cpp": CPP, "seed": seed,
+    out = {"eps": eps, "dim": dim, "particles": N, "cpp": cpp, "seed": seed,
            "a2": float(res.coefficients[2]), "a2_err": float(res.coefficient_errors[2]),
            "a3": float(res.coefficients[3]), "a3_err": float(res.coefficient_errors[3]),
            "a2_linear": float(a2_linear(eps, dim, "white-noise")), "a2a3_a2": l2, "a2a3_a3": l3,
