@@ -123,3 +123,50 @@ def test_aggregate_rows_quote_the_pooled_error_and_keep_the_values():
     alone = aggregate_rows([r for r in rows if r["eps_key"] == 500_000], params)[0]
     assert alone["a6_err"] == pytest.approx(alone["a6_err_replicas"]) and alone["err_source"] == "replicas"
     assert [alone[f"a{k}_reliable"] for k in range(2, 7)] == [True, True, False, False, False]
+
+
+def _tasks(rng, m, skewed=False):
+    """m synthetic tasks: a2..a6 Gaussian (or the Gamma replicas above) about 0, unit-ish scale."""
+    coefficients = np.zeros((m, 11))
+    coefficients[:, 2:7] = (rng.gamma(KAPPA, size=(m, 5)) - KAPPA) / math.sqrt(KAPPA) if skewed \
+        else rng.normal(size=(m, 5))
+    return {"coefficients": coefficients, "coefficient_errors": np.ones((m, 11)), "replica": np.arange(m)}
+
+
+def test_coverage_against_a_known_truth_and_the_grand_mean():
+    from scipy.stats import norm, t
+
+    from sonine.sweep.coverage import coverage, rule_spread
+
+    rng = np.random.default_rng(12)
+    data = _tasks(rng, 3200)  # 200 sets of 16 Gaussian replicas
+    exact = {lv: t.cdf(lv, R - 1) - t.cdf(-lv, R - 1) for lv in (1.0, 2.0)}  # spread error: Student t, 15 dof
+    for truth in (None, np.zeros(5)):
+        c = coverage(data, rule_spread, partitions=4, truth=truth)
+        for level in (1.0, 2.0):
+            p, err = c[level]
+            assert np.all(np.abs(p - exact[level]) < 3 * err), (truth, level, p)
+
+    def known_sigma(block):
+        return block["coefficients"][:, 2:7].mean(axis=0), np.full(5, 0.25)  # sigma / sqrt(16) exactly
+
+    # a truth off by one set's sigma is missed at the rate a Gaussian predicts
+    off = coverage(data, known_sigma, partitions=4, truth=np.full(5, 0.25))
+    for level in (1.0, 2.0):
+        p, err = off[level]
+        assert np.all(np.abs(p - (norm.cdf(level - 1) - norm.cdf(-level - 1))) < 3 * err), (level, p)
+
+
+def test_rare_event_shift_predicts_the_missed_coverage():
+    from scipy.stats import norm
+
+    from sonine.sweep.coverage import rare_event
+
+    x = np.random.default_rng(3).normal(size=320)
+    x[17] = x.std() * 47 + x.mean()  # one run 47 sigma out, as a6 at eps = 0.7 (320 quick-size runs)
+    r = rare_event(x, replicas=16)
+    others = np.delete(x, 17)
+    assert r["index"] == 17 and r["z_max"] == pytest.approx((x[17] - others.mean()) / others.std(ddof=1))
+    assert r["shift"] == pytest.approx(r["z_max"] * 4 / 320)  # sqrt(16) / 320 per sigma of one run
+    assert r["expected_cover2"] == pytest.approx(norm.cdf(2 - r["shift"]) - norm.cdf(-2 - r["shift"]))
+    assert r["expected_cover2"] < 0.93  # a shift of ~0.6 set sigma costs ~4 points of 2-sigma coverage

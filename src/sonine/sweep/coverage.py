@@ -33,6 +33,7 @@ __all__ = [
     "coverage",
     "batch_coverage",
     "sampling_shape",
+    "rare_event",
 ]
 
 #: Root seed of the coverage study's tasks (distinct from the paper's 2006).
@@ -117,14 +118,16 @@ def _binomial(hits: np.ndarray, groups: int) -> tuple[float, float]:
 
 
 def coverage(data: dict, rule, replicas: int = 16, levels=(1.0, 2.0), partitions: int = 200,
-             seed: int = 0, kmax: int = 6) -> dict:
+             seed: int = 0, kmax: int = 6, truth=None) -> dict:
     """Coverage of mean +- level * sigma of ``rule`` over disjoint sets of ``replicas`` tasks.
 
     data: per-task arrays as :func:`run_tasks` returns (rows are tasks); ``rule(block)``
     takes the same dict restricted to one set and returns (mean, sigma) over k = 2..kmax;
     a rule with the attribute ``partition_rule`` takes the list of all G sets of a partition
     and returns (G, k) arrays (for rules that pool across sets).
-    The truth is the grand mean of ``data["coefficients"][:, 2:kmax+1]``.  Returns
+    The truth is the grand mean of ``data["coefficients"][:, 2:kmax+1]``, or ``truth`` (k = 2..kmax:
+    an independent value such as the exact a_k(inf) of :func:`sonine.theory.solve_hcs`, then without
+    the sqrt(1 - R/M) factor; it then also tests the finite-N offset).  Returns
     {"groups": G, "tasks": M, level: (p, binomial error of G sets) arrays over k, "z": the
     (G, k) normalised deviations of the first partition (tasks in replica order), "marked":
     the fraction of sets whose sigma is NaN (marked not reliable)}.  Coverage is counted
@@ -135,8 +138,10 @@ def coverage(data: dict, rule, replicas: int = 16, levels=(1.0, 2.0), partitions
     groups = m // replicas
     if groups < 2:
         raise ValueError(f"need at least {2 * replicas} tasks, got {m}")
-    truth = estimates.mean(axis=0)
-    shrink = math.sqrt(1.0 - replicas / m)
+    if truth is None:
+        truth, shrink = estimates.mean(axis=0), math.sqrt(1.0 - replicas / m)
+    else:
+        truth, shrink = np.asarray(truth, dtype=float), 1.0
     rng = np.random.default_rng(seed)
     per_task = {name: np.asarray(v) for name, v in data.items() if np.ndim(v) >= 1 and len(v) == m}
     hits = {lv: [] for lv in levels}
@@ -167,15 +172,19 @@ def coverage(data: dict, rule, replicas: int = 16, levels=(1.0, 2.0), partitions
     return out
 
 
-def batch_coverage(estimates: np.ndarray, errors: np.ndarray, levels=(1.0, 2.0)) -> dict:
-    """Coverage of one run's own interval a_k +- level * s_k (batch means) of the grand mean.
+def batch_coverage(estimates: np.ndarray, errors: np.ndarray, levels=(1.0, 2.0), truth=None) -> dict:
+    """Coverage of one run's own interval a_k +- level * s_k (batch means) of the grand mean
+    (or of ``truth``, (K,), e.g. the exact a_k(inf)).
 
     estimates, errors: (M, K).  The grand mean includes the run, hence the
-    sqrt(1 - 1/M) factor.  Binomial errors over the M runs.
+    sqrt(1 - 1/M) factor (none for ``truth``).  Binomial errors over the M runs.
     """
     m = estimates.shape[0]
-    truth = estimates.mean(axis=0)
-    z = (estimates - truth) / (errors * math.sqrt(1.0 - 1.0 / m))
+    if truth is None:
+        truth, shrink = estimates.mean(axis=0), math.sqrt(1.0 - 1.0 / m)
+    else:
+        truth, shrink = np.asarray(truth, dtype=float), 1.0
+    z = (estimates - truth) / (errors * shrink)
     out = {"tasks": m, "z": z}
     for lv in levels:
         p = np.mean(np.abs(z) <= lv, axis=0)
@@ -281,9 +290,35 @@ RULES = {
 }
 
 
-def analyse_file(path, replicas: int = 16, partitions: int = 200, rules=None) -> dict:
+def rare_event(x: np.ndarray, replicas: int = 16) -> dict:
+    """The run farthest from the others and what it does to the grand mean of M runs.
+
+    x: (M,) one coefficient of M runs.  Returns its index, its distance from the mean of the
+    other M - 1 in their standard deviations (z_max), and the shift of the grand mean it causes
+    in units of one R-replica set's error, (x_max - mean_others) / M / (std_others / sqrt(R)).
+    A set without that run, centred on the others, misses a grand-mean truth by this shift:
+    for a Gaussian set mean the 1 and 2 sigma coverage becomes Phi(l - s) - Phi(-l - s)
+    (``expected_cover1``, ``expected_cover2``).
+    """
+    from scipy.stats import norm
+
+    x = np.asarray(x, dtype=float)
+    i = int(np.argmax(np.abs(x - np.median(x))))
+    others = np.delete(x, i)
+    z = float((x[i] - others.mean()) / others.std(ddof=1))
+    shift = float((x[i] - others.mean()) / x.size / (others.std(ddof=1) / math.sqrt(replicas)))
+    return {"index": i, "z_max": z, "shift": shift,
+            **{f"expected_cover{lv}": float(norm.cdf(lv - abs(shift)) - norm.cdf(-lv - abs(shift))) for lv in (1, 2)}}
+
+
+def analyse_file(path, replicas: int = 16, partitions: int = 200, rules=None, exact=None) -> dict:
     """Coverage tables of every rule (16-replica sets), of one run's batch-means interval,
-    and the sampling shape of one task's a2..a6, for one file of :func:`run_tasks`."""
+    and the sampling shape of one task's a2..a6, for one file of :func:`run_tasks`.
+
+    ``exact``: a2..a6 at infinite N (:func:`sonine.theory.solve_hcs`); with it the spread and
+    pooled rules and one run's batch means are also scored against it (``rules_exact``,
+    ``single_run_batch_exact``), and ``offset`` gives (grand mean - exact) with its error and in
+    units of one set's error."""
     data = load_tasks(path)
     rules = RULES if rules is None else rules
     out = {"eps": float(data["eps"]), "tasks": int(data["replica"].size),
@@ -297,6 +332,25 @@ def analyse_file(path, replicas: int = 16, partitions: int = 200, rules=None) ->
     out["single_run_batch"] = {**{f"cover{lv:g}": single[lv][0].tolist() for lv in (1.0, 2.0)},
                                **{f"cover{lv:g}_err": single[lv][1].tolist() for lv in (1.0, 2.0)}}
     out["shape"] = {f"a{k}": sampling_shape(data["coefficients"][:, k]) for k in range(2, 7)}
+    out["rare_event"] = {f"a{k}": rare_event(data["coefficients"][:, k], replicas) for k in range(2, 7)}
+    if exact is not None:
+        exact = np.asarray(exact, dtype=float)
+        out["rules_exact"] = {}
+        for name in ("spread", "pooled"):
+            c = coverage(data, rules[name], replicas=replicas, partitions=partitions, truth=exact)
+            z = np.where(np.isfinite(c["z"]), c["z"], np.nan)
+            out["rules_exact"][name] = {"groups": c["groups"], "marked": c["marked"].tolist(),
+                                        "chi2_per_set": np.nanmean(z**2, axis=0).tolist(),
+                                        **{f"cover{lv:g}": c[lv][0].tolist() for lv in (1.0, 2.0)},
+                                        **{f"cover{lv:g}_err": c[lv][1].tolist() for lv in (1.0, 2.0)}}
+        single = batch_coverage(data["coefficients"][:, 2:7], data["coefficient_errors"][:, 2:7], truth=exact)
+        out["single_run_batch_exact"] = {**{f"cover{lv:g}": single[lv][0].tolist() for lv in (1.0, 2.0)},
+                                         **{f"cover{lv:g}_err": single[lv][1].tolist() for lv in (1.0, 2.0)}}
+        a = data["coefficients"][:, 2:7]
+        diff = a.mean(axis=0) - exact
+        out["offset"] = {"exact": exact.tolist(), "mean_minus_exact": diff.tolist(),
+                         "err": (a.std(axis=0, ddof=1) / math.sqrt(a.shape[0])).tolist(),
+                         "in_set_sigma": (diff / (a.std(axis=0, ddof=1) / math.sqrt(replicas))).tolist()}
     # how well one run's batch error predicts the true spread of single runs
     out["batch_over_true"] = (np.sqrt(np.mean(data["coefficient_errors"][:, 2:7] ** 2, axis=0))
                               / data["coefficients"][:, 2:7].std(axis=0, ddof=1)).tolist()
