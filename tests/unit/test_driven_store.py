@@ -144,3 +144,30 @@ def test_bad_sweep_state_writes_nothing(tmp_path, capsys, extra, fragment):
     _, err = capsys.readouterr()
     assert code == 2 and fragment in err and len(err.strip().splitlines()) == 1
     assert not store.exists() and not list(tmp_path.iterdir())
+
+
+def test_a_driven_store_of_the_earlier_noise_stream_is_refused_on_resume(tmp_path, capsys):
+    """A driven store written before its noise stream was recorded (no ``noise_stream`` key) could
+    only be continued with numbers drawn in another order: resuming it is one line, exit 2, no change."""
+    import sqlite3
+
+    args = ["sweep", "--eps", "0.8", "--particles", "200", "--collisions", "10", "--warmup", "2",
+            "--state", "white-noise", "--seed", "5", "--workers", "1", "--quiet"]
+    store = tmp_path / "wn.sqlite"
+    assert main([*args, "--store", str(store)]) == 0
+    capsys.readouterr()
+    with open_store(store) as db:
+        assert db.params["noise_stream"] == 2 and db.sweep_params.noise_stream == 2
+    conn = sqlite3.connect(store)  # make it look like a store of the earlier kernel
+    params = json.loads(conn.execute("SELECT value FROM meta WHERE key = 'params'").fetchone()[0])
+    del params["noise_stream"]
+    conn.execute("UPDATE meta SET value = ? WHERE key = 'params'", (json.dumps(params),))
+    conn.commit()
+    conn.close()
+    before = store.read_bytes()
+    code = main([*args, "--store", str(store), "--replicas", "2"])
+    _, err = capsys.readouterr()
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "earlier noise kernel" in err
+    assert store.read_bytes() == before
+    with open_store(store) as db:  # it still reads (and reports) as what it is
+        assert db.sweep_params.noise_stream == 1

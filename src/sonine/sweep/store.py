@@ -588,6 +588,11 @@ def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
         if key in stored and key not in want:
             want[key] = default
     diffs = [f"{key}: store {stored.get(key)!r}, asked {want[key]!r}" for key in want if stored.get(key) != want[key]]
+    if "noise_stream" in want and "noise_stream" not in stored:
+        raise StoreMismatchError(
+            f"store {path} holds a driven sweep made by an earlier noise kernel, whose random stream this "
+            "version cannot continue; export it (sonine export) and start a new store"
+        )
     if diffs:
         raise StoreMismatchError(
             f"store {path} holds a sweep with other parameters ({'; '.join(diffs)}); "

@@ -54,6 +54,12 @@ EPS_SCALE = 1_000_000
 #: The seed code of each driven state (hcs adds nothing to the seed).
 STATE_CODES = {"white-noise": 1, "fokker-planck": 2}
 
+#: The random stream of the driven-state noise kernel (dsmc.kernels_noise).  It is part of a
+#: driven store's parameters, so a driven store written by an earlier kernel (stream 1, which
+#: drew its numbers in another order; such stores have no ``noise_stream`` key) is refused on
+#: resume instead of mixing rows of two streams.  hcs stores never carry it.
+NOISE_STREAM = 2
+
 
 def eps_key(eps) -> int:
     """The integer identity of a restitution value: round(eps * 10**6).
@@ -136,7 +142,8 @@ class SweepParams:
     in collisions per particle (> 0); warmup_cpp: warm-up length in cpp, or
     None for the engine's default; sample_interval_cpp: cpp between samples;
     backend: the engine backend; seed: the root seed (int >= 0); state: "hcs"
-    (default), "white-noise" or "fokker-planck"; friction: gamma* of the bath.
+    (default), "white-noise" or "fokker-planck"; friction: gamma* of the bath;
+    noise_stream: the driven noise kernel's random stream (:data:`NOISE_STREAM`; None for hcs).
     An hcs sweep's :meth:`to_dict` has no state keys, exactly as before.
     """
 
@@ -149,11 +156,16 @@ class SweepParams:
     backend: str = "fast"
     state: str = "hcs"
     friction: float | None = None
+    noise_stream: int | None = None
 
     def __post_init__(self):
         st = as_state(self.state, self.friction)
         object.__setattr__(self, "state", st.name)
         object.__setattr__(self, "friction", st.friction)
+        if st.name == "hcs":
+            object.__setattr__(self, "noise_stream", None)
+        elif self.noise_stream is None:
+            object.__setattr__(self, "noise_stream", NOISE_STREAM)
         object.__setattr__(self, "dim", check_dim(self.dim))
         object.__setattr__(self, "particles", check_particles(self.particles))
         object.__setattr__(
@@ -193,7 +205,7 @@ class SweepParams:
         """JSON-able dict (the store's ``params`` metadata); hcs: without state and friction."""
         out = asdict(self)
         if self.state == "hcs":
-            del out["state"], out["friction"]
+            del out["state"], out["friction"], out["noise_stream"]
         return out
 
     @property
@@ -205,6 +217,9 @@ class SweepParams:
 
     @classmethod
     def from_dict(cls, data: dict) -> SweepParams:
+        data = dict(data)
+        if data.get("state", "hcs") != "hcs":
+            data.setdefault("noise_stream", 1)  # written before the stream was recorded
         return cls(**data)
 
 
