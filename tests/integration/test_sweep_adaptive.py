@@ -1,10 +1,7 @@
 """Adaptive sweeps (--target-error / --target-power): where they stop, the replica cap, resuming after kill -9."""
 
 import os
-import signal
-import subprocess
 import sys
-import time
 
 import pytest
 
@@ -13,7 +10,7 @@ from sonine.sweep import open_store, run_sweep
 from sonine.sweep.runner import evaluate_targets, next_replicas, plan_adaptive
 
 sys.path.insert(0, os.path.dirname(__file__))
-from test_sweep_kill import SONINE, _alive, _pool_workers, _rows  # noqa: E402
+from test_sweep_kill import kill_9_once_stored  # noqa: E402
 
 EPS, N, CPP, WARMUP, SEED = "0.3,0.6,0.9", 500, 40, 5, 11
 TINY = dict(warmup_cpp=WARMUP, workers=1, quiet=True)
@@ -126,28 +123,7 @@ def test_kill_9_in_a_later_round_then_resume_equals_uninterrupted(tmp_path):
             "--replicas", str(first), "--seed", str(SEED), "--warmup", str(WARMUP), "--quiet",
             "--target-error", "1e-9", "--max-replicas", str(cap)]
     store = tmp_path / "killed.sqlite"
-    log = open(tmp_path / "sweep.log", "w+")
-    proc = subprocess.Popen([SONINE, *args, "--store", str(store), "--workers", "2"], stdout=log,
-                            stderr=subprocess.STDOUT)
-    workers: list[int] = []
-    try:
-        deadline = time.monotonic() + 120
-        while _rows(store) < 3 * first + 1:  # inside round 2
-            assert proc.poll() is None, (tmp_path / "sweep.log").read_text()
-            assert time.monotonic() < deadline, "the sweep did not reach its second round in 120 s"
-            time.sleep(0.005)
-        workers = _pool_workers(proc.pid)
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        log.close()
-    assert proc.returncode == -signal.SIGKILL
-    deadline = time.monotonic() + 5
-    while any(_alive(p) for p in workers) and time.monotonic() < deadline:
-        time.sleep(0.05)
+    kill_9_once_stored(args, store, tmp_path / "sweep.log", rows=3 * first + 1, poll=0.005)  # inside round 2
     with open_store(store) as db:
         done = len(db)
     assert 3 * first < done < 3 * cap, "the kill did not land inside round 2"

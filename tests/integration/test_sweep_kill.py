@@ -73,20 +73,20 @@ def _alive(pid: int) -> bool:
         return False
 
 
-def test_kill_9_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
-    store = tmp_path / "killed.sqlite"
-    log = open(tmp_path / "sweep.log", "w+")
-    proc = subprocess.Popen([SONINE, "sweep", *ARGS, "--store", str(store), "--workers", "2"],
+def kill_9_once_stored(argv, store, log_path, rows: int, poll: float = 0.02) -> list[int]:
+    """Run ``sonine ARGV --store STORE --workers 2``, kill -9 it once ``store`` holds ``rows`` tasks,
+    and return its pool workers' pids (already dead: they die with their parent)."""
+    log = open(log_path, "w+")
+    proc = subprocess.Popen([SONINE, *argv, "--store", str(store), "--workers", "2"],
                             stdout=log, stderr=subprocess.STDOUT)
     workers: list[int] = []
     try:
         deadline = time.monotonic() + 120
-        while _rows(store) < 2:
-            assert proc.poll() is None, (tmp_path / "sweep.log").read_text()
-            assert time.monotonic() < deadline, "the sweep stored nothing in 120 s"
-            time.sleep(0.02)
+        while _rows(store) < rows:
+            assert proc.poll() is None, Path(log_path).read_text()
+            assert time.monotonic() < deadline, f"the sweep stored fewer than {rows} tasks in 120 s"
+            time.sleep(poll)
         workers = _pool_workers(proc.pid)
-        assert len(workers) == 2 or not os.path.isdir("/proc")
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
@@ -98,8 +98,15 @@ def test_kill_9_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
     # the workers die with their parent (PR_SET_PDEATHSIG) instead of running on as orphans
     deadline = time.monotonic() + 5
     while any(_alive(p) for p in workers) and time.monotonic() < deadline:
-        time.sleep(0.1)
+        time.sleep(0.05)
     assert not any(_alive(p) for p in workers)
+    return workers
+
+
+def test_kill_9_mid_sweep_then_resume_equals_uninterrupted(tmp_path):
+    store = tmp_path / "killed.sqlite"
+    workers = kill_9_once_stored(["sweep", *ARGS], store, tmp_path / "sweep.log", rows=2)
+    assert len(workers) == 2 or not os.path.isdir("/proc")
 
     with open_store(store) as db:  # consistent: passes quick_check, rows decode
         done = len(db)

@@ -397,6 +397,14 @@ def _intervals(total: int, step: int) -> np.ndarray:
     return out
 
 
+def _sampling_start(ss, n: int, d: int, histogram: bool):
+    """The initial state and the speed histogram's bins: (v, rng_state, aux, edges, nbins); aux[1] = 1/dc."""
+    v, rng_state, aux = _initial_state(ss, n, d)
+    edges = speed_edges() if histogram else np.zeros(0)
+    aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
+    return v, rng_state, aux, edges, max(edges.size - 1, 0)
+
+
 def _initial_state(ss: np.random.SeedSequence, n: int, d: int):
     """Maxwellian velocities (momentum removed, T = 1), the xoshiro state and aux = [max|v|^2, 1/dc].
 
@@ -515,10 +523,7 @@ def simulate(
 
     compile_seconds = _ensure_compiled()
 
-    v, rng_state, aux = _initial_state(ss, n, d)
-    edges = speed_edges() if histogram else np.zeros(0)
-    nbins = max(edges.size - 1, 0)
-    aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
+    v, rng_state, aux, edges, nbins = _sampling_start(ss, n, d, histogram)
     state = _State(v, rng_state, aux)
     counts = state.counts
     code = _BACKEND_CODE[backend]
@@ -684,10 +689,7 @@ def _simulate_driven(eps, d, n, cpp, warm, interval, batches, histogram, progres
     n_samples, n_batches, batch_index = _sampling_layout(cpp, interval, batches)
     compile_seconds = _ensure_compiled()
 
-    v, rng_state, aux = _initial_state(ss, n, d)
-    edges = speed_edges() if histogram else np.zeros(0)
-    nbins = max(edges.size - 1, 0)
-    aux[1] = (1.0 / (edges[1] - edges[0])) if histogram else 0.0
+    v, rng_state, aux, edges, nbins = _sampling_start(ss, n, d, histogram)
     w = _rows(v)
     clock = np.zeros(kernels_noise.N_CLOCK)
     clock[kernels_noise.CLOCK_GAMMA] = noise["gamma"]

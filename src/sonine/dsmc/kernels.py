@@ -98,7 +98,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from sonine._jit import njit
-from sonine.dsmc.rng import mul_index, next_u64, to_unit
+from sonine.dsmc.rng import mul_index, next_u64, save_state, to_unit
 
 __all__ = [
     "run_intervals",
@@ -457,6 +457,14 @@ def classify(v, v2_threshold, flags, flist):
 
 
 @njit(inline="always")
+def tally(counts, accepted, rejected, exceeded):
+    """Add one kernel call's accepted and rejected proposals and majorant exceedances to ``counts``."""
+    counts[ACCEPTED] += accepted
+    counts[REJECTED] += rejected
+    counts[EXCEEDED] += exceeded
+
+
+@njit(inline="always")
 def _geometric(w, log_q):
     """Number of failures before the first success, success probability 1 - exp(log_q)."""
     if log_q == 0.0:
@@ -722,18 +730,13 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
             log_q = _stream2_log_q(g1, gx_cap, fcap, n)
             w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
             countdown = _geometric(w, log_q)
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
+    save_state(rng_state, s0, s1, s2, s3)
     aux[0] = vmax2
     istate[NF] = nf
     istate[STREAM2] += n2
     istate[APPENDS] += nf - nf_start  # the fast list only grows within a call
     istate[REDRAWS] += redraws
-    counts[ACCEPTED] += acc
-    counts[REJECTED] += proposed - acc
-    counts[EXCEEDED] += exc
+    tally(counts, acc, proposed - acc, exc)
 
 
 # --------------------------------------------------------------------------------------
@@ -810,14 +813,9 @@ def collide_reference(v, n_target, eps, rng_state, aux, counts):
             vmax2 = max(a2, b2)
             gmax = 2.0 * math.sqrt(vmax2) * SAFETY
         acc += 1
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
+    save_state(rng_state, s0, s1, s2, s3)
     aux[0] = vmax2
-    counts[ACCEPTED] += acc
-    counts[REJECTED] += rej
-    counts[EXCEEDED] += exc
+    tally(counts, acc, rej, exc)
 
 
 # --------------------------------------------------------------------------------------
@@ -932,8 +930,5 @@ def mean_relative_speed(v, d, pairs, rng_state):
         for a in range(d):
             g2 += (v[i, a] - v[j, a]) ** 2
         total += math.sqrt(g2)
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
+    save_state(rng_state, s0, s1, s2, s3)
     return total / max(pairs, 1)

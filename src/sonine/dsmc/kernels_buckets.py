@@ -55,11 +55,8 @@ import numpy as np
 
 from sonine._jit import njit
 from sonine.dsmc.kernels import (
-    ACCEPTED,
-    EXCEEDED,
     LOOKAHEAD,
     PREFETCH_MIN,
-    REJECTED,
     SAFETY,
     _LMASK,
     _mul_index,
@@ -67,8 +64,9 @@ from sonine.dsmc.kernels import (
     _prefetch_row,
     _scatter,
     renormalise_classify,
+    tally,
 )
-from sonine.dsmc.rng import next_u64, to_unit
+from sonine.dsmc.rng import next_u64, save_state, to_unit
 
 __all__ = ["BUCKET_WIDTH", "GUIDE", "N_BSTATE", "N_BUCKETS", "build_buckets", "collide_buckets",
            "run_intervals_buckets"]
@@ -260,16 +258,11 @@ def collide_buckets(v, n_target, eps, rng_state, aux, counts, h, bkt, pos, lists
                 moves += 1
         if rebuild:
             _tables(h, cnt, cap, cum, bound, guide, bstate)
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
+    save_state(rng_state, s0, s1, s2, s3)
     aux[0] = vmax2
     bstate[EMPTY] += empty
     bstate[MOVES] += moves
-    counts[ACCEPTED] += acc
-    counts[REJECTED] += proposed - acc
-    counts[EXCEEDED] += exc
+    tally(counts, acc, proposed - acc, exc)
 
 
 

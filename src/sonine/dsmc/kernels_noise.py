@@ -48,19 +48,17 @@ import numpy as np
 
 from sonine._jit import njit
 from sonine.dsmc.kernels import (
-    ACCEPTED,
-    EXCEEDED,
     LOOKAHEAD,
     PREFETCH_MIN,
-    REJECTED,
     SAFETY,
     _histogram,
     _pair_word,
     _power_sums,
     _prefetch_row,
     _scatter,
+    tally,
 )
-from sonine.dsmc.rng import next_u64, to_unit
+from sonine.dsmc.rng import next_u64, save_state, to_unit
 
 __all__ = [
     "CLOCK_BETA",
@@ -294,14 +292,9 @@ def collide_noise(w, d, t_end, eps, clock, rng_state, aux, counts, zig):
             gmax = 2.0 * math.sqrt(vmax2) * SAFETY
             inv_lam = 1.0 / (rate * gmax)
     clock[CLOCK_T] = t
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
+    save_state(rng_state, s0, s1, s2, s3)
     aux[0] = vmax2
-    counts[ACCEPTED] += acc
-    counts[REJECTED] += rej
-    counts[EXCEEDED] += exc
+    tally(counts, acc, rej, exc)
 
 
 @njit
@@ -324,10 +317,7 @@ def sync_noise(w, d, t, clock, rng_state, zig):
         _advance_particle(w, k, t, gamma, xi2, three, zbuf, pos)
         pos += d
     clock[CLOCK_T] = t
-    rng_state[0] = s0
-    rng_state[1] = s1
-    rng_state[2] = s2
-    rng_state[3] = s3
+    save_state(rng_state, s0, s1, s2, s3)
 
 
 @njit

@@ -88,6 +88,15 @@ def to_unit(w):
     return np.float64(w >> _S11) * _INV53
 
 
+@njit(inline="always")
+def save_state(state, s0, s1, s2, s3):
+    """Write the four xoshiro256** words a kernel advanced in registers back into ``state``."""
+    state[0] = s0
+    state[1] = s1
+    state[2] = s2
+    state[3] = s3
+
+
 @njit
 def draw_u64(state, out):
     """Fill ``out`` (uint64) with successive words of the stream ``state`` (advanced in place)."""
@@ -95,7 +104,4 @@ def draw_u64(state, out):
     for k in range(out.shape[0]):
         w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
         out[k] = w
-    state[0] = s0
-    state[1] = s1
-    state[2] = s2
-    state[3] = s3
+    save_state(state, s0, s1, s2, s3)
