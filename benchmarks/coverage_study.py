@@ -76,6 +76,7 @@ def markdown(report: dict) -> str:
                 lines.append(f"| {d['eps']:.1f} | {d['tasks']} ({groups}) | {label} | {lv}σ | {cells} |")
         exact_rows = [("replica spread vs exact a_k(∞)", d["rules_exact"]["spread"]),
                       ("pooled vs exact a_k(∞)", d["rules_exact"]["pooled"]),
+                      ("pooled, a_k(∞) = a_k − B_k/N (a{k}_inf), vs exact", d["rules_exact"]["pooled_inf"]),
                       ("one run vs exact a_k(∞)", d["single_run_batch_exact"])] if "rules_exact" in d else []
         for label, c in exact_rows:
             for lv in ("1", "2"):

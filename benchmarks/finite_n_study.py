@@ -134,6 +134,93 @@ def cmd_fit(args) -> None:
     print()
 
 
+def _grid_path(data: Path, dim: int, particles: int) -> Path:
+    return data / f"grid-d{dim}-n{particles}.npz"
+
+
+def cmd_grid(args) -> None:
+    """Runs at one small N over an eps grid, for B_k(eps) = N (a_k(N) - a_k(inf)) against the exact a_k(inf)."""
+    from sonine.dsmc import simulate
+    from sonine._validate import parse_eps
+    from sonine.sweep.tasks import eps_key
+
+    eps_grid = [float(e) for e in parse_eps(args.eps)]
+    path = _grid_path(args.data, args.dim, args.particles)
+    empty = {"eps": np.zeros(0), "replica": np.zeros(0, int), "cpp": np.zeros(0),
+             "coefficients": np.zeros((0, 11)), "cpu_seconds": np.zeros(0)}
+    rows = dict(np.load(path)) if path.exists() else empty
+    rows = {k: rows[k] for k in empty}
+    done = {(eps_key(e), int(r)) for e, r in zip(rows["eps"], rows["replica"])}
+    cpp = args.cost / (args.replicas * args.particles)
+    t0 = time.process_time()
+    for r in range(args.replicas):  # replica-major: an interrupted run has every eps
+        for e in eps_grid:
+            if (eps_key(e), r) in done:
+                continue
+            seed = np.random.SeedSequence([SEED, args.dim, args.particles, eps_key(e), r])
+            res = simulate(e, args.dim, args.particles, cpp, seed=seed, histogram=False)
+            for name, value in (("eps", e), ("replica", r), ("cpp", cpp), ("coefficients", res.coefficients),
+                                ("cpu_seconds", res.cpu_seconds)):
+                rows[name] = np.concatenate([rows[name], np.asarray(value)[None]])
+            tmp = Path(str(path) + ".tmp.npz")
+            np.savez(tmp, dim=args.dim, particles=args.particles, **rows)
+            tmp.replace(path)
+        print(f"d={args.dim} N={args.particles} replica {r}: {time.process_time() - t0:.0f} CPU s", flush=True)
+
+
+def grid_offsets(path: Path, kmax: int = 6) -> dict:
+    """Per eps of a grid file: B_k = N (mean a_k(N) - a_k^exact) and its error (N x the replica-spread
+    error of the mean), k = 2..kmax, with the exact a_k of sonine.sweep.hcs_cache.solve_cached."""
+    from sonine.sweep.hcs_cache import solve_cached
+
+    with np.load(path) as z:
+        rows = {k: z[k] for k in z.files}
+    dim, n = int(rows["dim"]), int(rows["particles"])
+    eps = np.unique(rows["eps"])
+    sols = solve_cached(list(eps), dim)
+    out = {"dim": dim, "particles": n, "eps": eps.tolist(), "replicas": [], "cpu_seconds": float(rows["cpu_seconds"].sum()),
+           "converged": [bool(s.converged) for s in sols], "B": [], "B_err": []}
+    for e, sol in zip(eps, sols):
+        a = rows["coefficients"][rows["eps"] == e, 2:kmax + 1]
+        exact = np.array([sol.a(k) for k in range(2, kmax + 1)])
+        out["replicas"].append(int(a.shape[0]))
+        out["B"].append((n * (a.mean(axis=0) - exact)).tolist())
+        out["B_err"].append((n * a.std(axis=0, ddof=1) / np.sqrt(a.shape[0])).tolist())
+    return out
+
+
+def _module_text(report: dict, command: str) -> str:
+    lines = ['"""B_k(eps, d) of sonine.dsmc.finite_n, measured (generated; do not edit by hand).', "",
+             f"Produced by ``{command}``", "from the grid files:"]
+    for name, t in report.items():
+        lines.append(f"  {name}: d = {t['dim']}, N = {t['particles']}, {min(t['replicas'])}-{max(t['replicas'])} "
+                     f"replicas per eps, {t['cpu_seconds']:.0f} CPU s")
+    lines += ['"""', "", "FINITE_N_OFFSETS = {"]
+    for t in report.values():
+        lines.append(f"    {t['dim']}: {{")
+        lines.append(f"        \"particles\": {t['particles']},")
+        lines.append(f"        \"eps\": {[round(e, 6) for e in t['eps']]},")
+        for key, digits in (("B", 4), ("B_err", 4)):
+            lines.append(f"        \"{key}\": [")
+            lines += [f"            {[round(x, digits) for x in row]}," for row in t[key]]
+            lines.append("        ],")
+        lines.append("    },")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_table(args) -> None:
+    report = {path.name: grid_offsets(path) for path in sorted(args.data.glob("grid-d*-n*.npz"))}
+    json.dump(report, sys.stdout, indent=1)
+    print()
+    if args.write is not None:
+        args.write.write_text(_module_text(report, f"benchmarks/finite_n_study.py table --data DIR --write {args.write}"))
+    for name, t in report.items():
+        print(f"# {name}: d = {t['dim']}, N = {t['particles']}, {t['cpu_seconds']:.0f} CPU s", file=sys.stderr)
+        for e, b, s in zip(t["eps"], t["B"], t["B_err"]):
+            print(f"{e:.2f} " + " ".join(f"{x:+8.3f}({y:.3f})" for x, y in zip(b, s)), file=sys.stderr)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="cmd", required=True)
@@ -148,8 +235,20 @@ def main(argv=None) -> None:
     exact = sub.add_parser("exact")
     exact.add_argument("--data", type=Path, required=True)
     exact.set_defaults(func=cmd_exact)
+    grid = sub.add_parser("grid", help="runs at one small N over an eps grid (B_k(eps) against the exact a_k)")
+    grid.add_argument("--eps", default="0.1:1.0:0.1")
+    grid.add_argument("--dim", type=int, default=3)
+    grid.add_argument("--particles", type=int, default=1000)
+    grid.add_argument("--replicas", type=int, default=32)
+    grid.add_argument("--cost", type=float, default=6e8, help="sampling cost per eps in particle-cpp")
+    grid.add_argument("--data", type=Path, required=True)
+    grid.set_defaults(func=cmd_grid)
+    table = sub.add_parser("table", help="B_k(eps) with errors from the grid files, as JSON")
+    table.add_argument("--data", type=Path, required=True)
+    table.add_argument("--write", type=Path, default=None, help="write the table as a Python module (the package's)")
+    table.set_defaults(func=cmd_table)
     args = parser.parse_args(argv)
-    if args.cmd == "run":
+    if args.cmd in ("run", "grid"):
         args.data.mkdir(parents=True, exist_ok=True)
     args.func(args)
 

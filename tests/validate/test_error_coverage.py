@@ -7,12 +7,18 @@ disjoint 16-replica sets, each combined by the sweep's rule (replica variances p
 averaged over 100 random partitions.  The truth is the grand mean of the 320 tasks.  Coverage of
 mean +- 1 sigma and +- 2 sigma must be nominal (0.683, 0.954) within 3 binomial errors of
 20 sets, for every k = 2..6.  About 350 CPU s (two workers: ~3 min).
+
+The same sets with the finite-N offset removed (the a{k}_inf columns: a_k - B_k/N, sigma_B/N
+carried, :mod:`sonine.dsmc.finite_n`) must cover the exact a_k(inf) of the deterministic solver
+(:func:`sonine.sweep.hcs_cache.solve_cached`) at the nominal rate too: the truth then is not the
+grand mean of the same runs, so this also tests the bias.
 """
 
 import numpy as np
 import pytest
 
-from sonine.sweep.coverage import coverage, rule_pooled, run_tasks
+from sonine.sweep.coverage import coverage, rule_infinite_n, rule_pooled, run_tasks
+from sonine.sweep.hcs_cache import solve_cached
 
 NOMINAL = {1.0: 0.6827, 2.0: 0.9545}
 
@@ -26,3 +32,11 @@ def test_pooled_errors_cover_nominally_at_quick_scale():
         print(f"{level:g} sigma: coverage", np.round(p, 3), "+-", np.round(err, 3), "marked", c["marked"])
         assert np.all(np.abs(p - nominal) < 3 * err), (level, p, err)
     assert np.all(c["marked"] < 0.5)
+    (exact,) = solve_cached([0.5], 3)
+    assert exact.converged
+    truth = [exact.a(k) for k in range(2, 7)]
+    c = coverage(data, rule_infinite_n(rule_pooled, 0.5, 3, 10_000), replicas=16, partitions=100, truth=truth)
+    for level, nominal in NOMINAL.items():
+        p, err = c[level]
+        print(f"{level:g} sigma, a_k(inf) vs exact: coverage", np.round(p, 3), "+-", np.round(err, 3))
+        assert np.all(np.abs(p - nominal) < 3 * err), (level, p, err)

@@ -29,6 +29,21 @@ def reliability(result) -> dict:
                                                   result.batches) for k in range(2, 7)}
 
 
+def infinite_n(result) -> dict:
+    """{"a2_inf": ..., "a2_inf_err": ...} of a cooling-state run: a_k - B_k/N with sigma_B/N carried
+    (:func:`sonine.dsmc.finite_n.infinite_n_estimate`); None where B_k is not measured; {} for a driven run."""
+    if result.state != "hcs":
+        return {}
+    from sonine.dsmc.finite_n import OFFSET_K, infinite_n_estimate
+
+    out = {}
+    for k in OFFSET_K:
+        v, e = infinite_n_estimate(result.coefficients[k], result.coefficient_errors[k], result.restitution,
+                                   result.dim, result.particles, k)
+        out[f"a{k}_inf"], out[f"a{k}_inf_err"] = (v, e) if math.isfinite(v) else (None, None)
+    return out
+
+
 def format_run(result) -> str:
     """The readable table of one :class:`~sonine.dsmc.SimulationResult`."""
     r = result
@@ -49,13 +64,20 @@ def format_run(result) -> str:
     from sonine.dsmc.uncertainty import MIN_BATCHES, RELIABLE_RUN_SIZE
 
     flags = reliability(r)
+    inf = infinite_n(r)
+    if inf.get("a2_inf") is not None:
+        lines[-1] += f"  {'a_k(N=inf)':>12}  {'error':>10}"
     for k in range(2, 7):
         tau = r.tau_int[k]
         lines.append(
             f"{k:>3}  {r.coefficients[k]:>+12.6f}  {r.coefficient_errors[k]:>10.6f}  "
             f"{'-' if not math.isfinite(tau) else format(tau, '.2f'):>8}  {r.moments[k]:>14.6g}"
+            + (f"  {inf[f'a{k}_inf']:>+12.6f}  {inf[f'a{k}_inf_err']:>10.6f}" if inf.get("a2_inf") is not None else "")
             + ("" if flags[f"a{k}_reliable"] else "  (error not reliable*)")
         )
+    if inf.get("a2_inf") is not None:
+        lines.append("a_k(N=inf) = a_k - B_k(eps)/N, the measured finite-N offset removed, its error carried "
+                     "(sonine.dsmc.finite_n)")
     if r.batches < MIN_BATCHES:
         lines.append(f"* {r.batches} batches < {MIN_BATCHES}: too few for a trusted batch-means error (README, errors)")
     elif not all(flags.values()):
@@ -146,7 +168,7 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
         if bar is not None:
             bar.close()
     if as_json:
-        print_json({**result.summary(), **reliability(result)})
+        print_json({**result.summary(), "backend": result.backend, **reliability(result), **infinite_n(result)})
     else:
         click.echo(format_run(result))
 

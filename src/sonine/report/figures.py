@@ -495,7 +495,8 @@ def plot_offset(rows: list[dict], exact: dict, axes=None):
     Points: Delta_p = a_p^DSMC - a_p^exact (the exact value at a table eps off the exact grid is
     the spline of :func:`sonine.report.compute.exact_at`); bands: +-sigma_p (dark) and
     +-3 sigma_p (pale) of the DSMC value about zero; a dashed line at the sigma-weighted mean
-    offset.  Values whose sigma is not reliable (``a{p}_reliable``) are crosses without band.
+    offset; a green line (band +-sigma_B/N) at the measured offset B_p(eps)/N of
+    :mod:`sonine.dsmc.finite_n` for the cooling state.  Values whose sigma is not reliable (``a{p}_reliable``) are crosses without band.
     Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
     """
     from sonine.report.compute import exact_at
@@ -519,6 +520,19 @@ def plot_offset(rows: list[dict], exact: dict, axes=None):
                             label=r"$\pm\sigma$ (DSMC)")
             ax.plot(eps[o], delta[o], "o", color=st.COLORS["black"], mfc="white", ms=3.2, mew=0.9, zorder=5,
                     label=rf"$a_{p}^{{\rm DSMC}} - a_{p}^{{\rm exact}}$")
+            n_part = column(rows, "particles")
+            if rows and rows[0].get("state", "hcs") == "hcs":  # the measured offset B_p(eps)/N of sonine.dsmc.finite_n
+                from sonine.dsmc.finite_n import FINITE_N_OFFSETS, finite_n_offset
+
+                dim = int(rows[0].get("dim", 3))
+                fine = np.linspace(eps[o].min(), eps[o].max(), 200) if o.size > 1 else eps[o]
+                b = np.array([finite_n_offset(e, dim, p) for e in fine])
+                n0 = float(np.nanmedian(n_part))
+                if np.isfinite(b[:, 0]).any():
+                    ax.fill_between(fine, (b[:, 0] - b[:, 1]) / n0, (b[:, 0] + b[:, 1]) / n0,
+                                    color=st.COLORS["green"], alpha=0.3, lw=0)
+                    ax.plot(fine, b[:, 0] / n0, "-", color=st.COLORS["green"], lw=1.2,
+                            label=rf"$B_{p}(\varepsilon)/N$ (measured at N = {FINITE_N_OFFSETS[dim]['particles']})")
             off = dsmc_offset(rows, exact, p)
             if off.get("mean") is not None:
                 ax.axhline(off["mean"], color=st.COLORS["vermillion"], ls="--", lw=1.0,

@@ -437,6 +437,15 @@ def dsmc_offset(rows: list[dict], exact: dict, p: int) -> dict:
     j = np.flatnonzero(ok & (np.abs(eps - 0.3) <= 5e-4))
     if j.size:
         out["at_0.3"] = {"delta": float(delta[j[0]]), "sigma": float(err[j[0]])}
+    # the same with the measured B_p/N removed (the a{p}_inf columns): chi^2 about 0 tests the correction
+    if any(f"a{p}_inf" in r for r in rows):
+        d_inf = column(rows, f"a{p}_inf") - exact_at(exact, eps, f"a{p}")
+        e_inf = column(rows, f"a{p}_inf_err")
+        ok_inf = ok & np.isfinite(d_inf) & np.isfinite(e_inf) & (e_inf > 0)
+        if ok_inf.any():
+            z_inf = d_inf[ok_inf] / e_inf[ok_inf]
+            out.update(n_inf=int(ok_inf.sum()), chi2_zero_inf=float(np.sum(z_inf**2)),
+                       n_within_inf=int(np.sum(np.abs(z_inf) <= K_SIGMA)))
     return out
 
 
@@ -625,7 +634,10 @@ def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], par
             f"σ is statistical only: a DSMC of N particles also carries an O(1/N) offset, "
             f"a2(N) − a2(∞) ≈ {FINITE_N_OFFSET_A2:g}/N at ε = 0.3 (`make validate`, "
             f"tests/validate/test_finite_n_offset.py), here ≈ "
-            f"{_g(FINITE_N_OFFSET_A2 / float(rows[0].get('particles') or np.nan), 2)}.\n")
+            f"{_g(FINITE_N_OFFSET_A2 / float(rows[0].get('particles') or np.nan), 2)}"
+            + ("; results.csv carries a_k(∞) = a_k − B_k(ε)/N beside a_k (columns a{k}_inf, a{k}_inf_err, "
+               "the measured B_k's error carried; `sonine.dsmc.finite_n`). The statements below use the "
+               "measured a_k(N)" if any("a2_inf" in r for r in rows) else "") + ".\n")
         fragile = _unreliable_text(rows)
         if fragile:
             add(f"Errors not reliable at this scale (kept out of every z-based statement below): {fragile}.\n")
@@ -864,6 +876,13 @@ def _render_exact(x: dict, add) -> None:
                 f"{o['chi2_mean']:.1f} | {o['n_within']}/{o['n']} | {o['max_abs_z']:.2f} ({o['eps_max_abs_z']:.2f}) | "
                 + (f"{at['delta']:.3g} ± {at['sigma']:.2g}" if at else "–") + " |")
         add("")
+        inf = [o for o in offs if "n_inf" in o]
+        if inf:
+            add("With the measured offset removed (the a{p}_inf columns of results.csv: a_p − B_p(ε)/N, B_p "
+                "measured against the exact solution at N = 1000 and its error carried, `sonine.dsmc.finite_n`), "
+                "z = (a_p(∞) − a_p^exact)/σ_∞ should be standard normal: "
+                + "; ".join(f"a{o['p']}: χ² = {o['chi2_zero_inf']:.1f} for {o['n_inf']} dof, "
+                            f"{o['n_within_inf']}/{o['n_inf']} within 3σ" for o in inf) + ".\n")
     fn = x["finite_n"]
     if fn["measured"]:
         add(f"The table holds runs at N = {', '.join(map(str, fn['particles']))}.\n")

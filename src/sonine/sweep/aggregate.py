@@ -26,7 +26,9 @@ eps within +-0.05; ``a{k}_err_replicas`` keeps the plain spread of this eps alon
 ``a{k}_err_dof`` the pooled degrees of freedom, and ``a{k}_reliable`` says whether
 the error is trusted (False where one replica carries more than half of the pooled
 variance, ``a{k}_dominance``; for k >= 4 with fewer than 60 pooled degrees of freedom,
-or from one replica shorter than N x cpp = 1.6e8 or with fewer than 20 batches).  ``err_source`` is
+or from one replica shorter than N x cpp = 1.6e8 or with fewer than 20 batches).
+A cooling-state table also carries ``a{k}_inf`` and ``a{k}_inf_err``, k = 2..6, the estimate
+at infinite N (:mod:`sonine.dsmc.finite_n`: a_k - B_k/N, the measured B_k's error carried).  ``err_source`` is
 "pooled" where neighbouring eps entered the pool (an eps alone keeps its own spread and
 "replicas").  The values ``a{k}`` are unchanged.
 
@@ -41,7 +43,7 @@ from collections.abc import Iterable
 import numpy as np
 from scipy.special import chdtrc
 
-__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "pool_errors", "COLUMNS"]
+__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "pool_errors", "add_infinite_n", "COLUMNS"]
 
 #: chi^2 p-value below which an eps is flagged inconsistent.
 P_INCONSISTENT = 1e-3
@@ -149,7 +151,25 @@ def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) 
         entry["_replica_deviations"] = coefficients - coefficients.mean(axis=0) if len(group) >= 2 else None
         table.append(entry)
         top_all = max(top_all, top)
-    return pool_errors(table, top_k=top_all)
+    pool_errors(table, top_k=top_all)
+    if params.get("state", "hcs") == "hcs":
+        add_infinite_n(table)
+    return table
+
+
+def add_infinite_n(table: list[dict]) -> list[dict]:
+    """Add ``a{k}_inf`` and ``a{k}_inf_err`` (k = 2..6) to each row of a cooling-state table (in place):
+    the estimate at infinite N, a_k - B_k(eps)/N with sigma_B/N added in quadrature to the quoted
+    error (:func:`sonine.dsmc.finite_n.infinite_n_estimate`); NaN where B_k is not measured.
+    The measured ``a{k}`` and ``a{k}_err`` are unchanged."""
+    from sonine.dsmc.finite_n import OFFSET_K, infinite_n_estimate
+
+    for row in table:
+        for k in OFFSET_K:
+            if f"a{k}" in row:
+                row[f"a{k}_inf"], row[f"a{k}_inf_err"] = infinite_n_estimate(
+                    row[f"a{k}"], row[f"a{k}_err"], row["eps"], row["dim"], row["particles"], k)
+    return table
 
 
 def pool_errors(table: list[dict], top_k: int = 6) -> list[dict]:
