@@ -94,6 +94,7 @@ def test_each_buckets_collision_obeys_the_collision_rule(dim, eps):
 
 
 def test_a_sweep_records_its_backend_and_resumes_only_with_it(tmp_path):
+    from sonine.cli import main
     from sonine.sweep import StoreMismatchError, open_store, run_sweep
 
     path = tmp_path / "buckets.sqlite"
@@ -105,9 +106,24 @@ def test_a_sweep_records_its_backend_and_resumes_only_with_it(tmp_path):
     again = run_sweep([0.5], 3, 500, 4, 1, 3, path, **kwargs)
     assert again["tasks_run"] == 0
     with pytest.raises(StoreMismatchError, match="backend"):
-        run_sweep([0.5], 3, 500, 4, 1, 3, path, workers=1, warmup_cpp=2.0, quiet=True)  # default: fast
+        run_sweep([0.5], 3, 500, 4, 1, 3, path, workers=1, warmup_cpp=2.0, quiet=True, backend="fast")
+    # no backend named: the resume takes the store's own, and adds replica 1 with it
+    more = run_sweep([0.5], 3, 500, 4, 2, 3, path, workers=1, warmup_cpp=2.0, quiet=True)
+    assert more["tasks_run"] == 1
+    assert main(["sweep", "--eps", "0.5", "--particles", "500", "--collisions", "4", "--warmup", "2",
+                 "--replicas", "3", "--seed", "3", "--store", str(path), "--workers", "1", "--quiet"]) == 0
+    with open_store(path) as store:
+        rows = {r["replica"]: r for r in store.rows()}
+        assert store.params["backend"] == "buckets" and sorted(rows) == [0, 1, 2]
+        third = rows[2]
+    np.testing.assert_array_equal(third["moments"], simulate(
+        0.5, 3, 500, 4, seed=np.random.SeedSequence([3, 500_000, 2]), warmup_cpp=2.0, backend="buckets").moments)
     # the task is the engine's buckets run with the task's seed
     direct = simulate(0.5, 3, 500, 4, seed=np.random.SeedSequence([3, 500_000, 0]), warmup_cpp=2.0,
                       backend="buckets")
     np.testing.assert_array_equal(row["moments"], direct.moments)
     assert row["backend"] == "buckets"
+    # a new store without a backend named is a fast one
+    run_sweep([0.5], 3, 500, 4, 1, 3, tmp_path / "fast.sqlite", workers=1, warmup_cpp=2.0, quiet=True)
+    with open_store(tmp_path / "fast.sqlite") as store:
+        assert store.params["backend"] == "fast"

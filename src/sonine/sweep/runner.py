@@ -32,7 +32,7 @@ import numpy as np
 
 from sonine._validate import ParameterError, SonineError
 from sonine._version import __version__
-from sonine.sweep.store import Store, StoreError, open_store
+from sonine.sweep.store import Store, StoreError, open_store, stored_backend
 from sonine.sweep.tasks import SweepParams, Task, eps_from_key, eps_key, make_round_tasks, make_tasks, normalize_eps
 
 __all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler",
@@ -458,7 +458,7 @@ def run_sweep(
     quiet: bool = False,
     *,
     sample_interval_cpp: float = 1.0,
-    backend: str = "fast",
+    backend: str | None = None,
     state: str | None = None,
     friction: float | None = None,
     target_error: float | None = None,
@@ -475,7 +475,9 @@ def run_sweep(
     store: path of the results store (created if missing); warmup_cpp: warm-up
     per run in cpp (None: the engine's DEFAULT_WARMUP_CPP, stored as a number);
     state, friction: the homogeneous state (hcs, white-noise, fokker-planck with gamma*),
-    part of the store's parameters and of every driven task's seed.
+    part of the store's parameters and of every driven task's seed; backend: the engine's
+    collision backend (None: that of an existing store, so a resume continues bit for bit
+    with it; "fast" for a new store).
 
     Each task's stream is ``SeedSequence([seed, round(eps*1e6), replica])``,
     so results do not depend on the eps list, on the worker count or on
@@ -504,6 +506,8 @@ def run_sweep(
         from sonine.dsmc import DEFAULT_WARMUP_CPP
 
         warmup_cpp = DEFAULT_WARMUP_CPP
+    if backend is None:
+        backend = stored_backend(store) or "fast"
     params = SweepParams(
         dim=dim,
         particles=particles,

@@ -81,6 +81,7 @@ __all__ = [
     "StoreLockedError",
     "StoreMismatchError",
     "open_store",
+    "stored_backend",
     "utc_now",
 ]
 
@@ -598,6 +599,15 @@ def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
             f"store {path} holds a sweep with other parameters ({'; '.join(diffs)}); "
             "use another store or the store's parameters"
         )
+
+
+def stored_backend(path) -> str | None:
+    """The collision backend recorded in the store at ``path``; None if there is no file there
+    (a store that cannot be read raises its :class:`StoreError`, as :func:`open_store` does)."""
+    if not isinstance(path, (str, os.PathLike)) or not Path(path).exists():
+        return None
+    with open_store(path, mode="r") as db:
+        return db.sweep_params.backend
 
 
 def open_store(path, mode: str = "r", params: SweepParams | None = None) -> Store:
