@@ -247,9 +247,14 @@ def renormalise(v, temperature):
     return t_old, best
 
 
-@njit(fastmath={"reassoc", "nsz", "contract", "arcp"})
+@njit
 def _power_sums(q, scale, out):
-    """out[m] = sum_k (scale q_k)^m, m = 1..10 (written for SIMD: reassociated sums)."""
+    """out[m] = sum_k (scale q_k)^m, m = 1..10, summed in index order in IEEE arithmetic.
+
+    Not ``fastmath``: reassociated sums take the order of the CPU's SIMD width (AVX2 and
+    AVX-512 machines gave different last bits of every moment), and a store filled on two
+    machines, or a resume on another one, must be bit-identical.  Ten independent sums per
+    element keep the loop throughput-bound (about 3 ns per particle and snapshot)."""
     p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
     for k in range(q.shape[0]):
         c1 = q[k] * scale
