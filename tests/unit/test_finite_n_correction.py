@@ -54,6 +54,10 @@ def test_infinite_n_estimate_removes_the_offset_and_carries_its_error():
     assert value == pytest.approx(0.01 - b / 10_000, abs=0, rel=1e-15)
     assert error == pytest.approx(math.hypot(2e-4, s / 10_000), rel=1e-15)
     assert error > 2e-4
+    # no extrapolation of the 1/N law below the N of the measurement
+    n0 = FINITE_N_OFFSETS[3]["particles"]
+    assert all(math.isnan(x) for x in infinite_n_estimate(0.01, 2e-4, 0.5, 3, n0 - 1, 2))
+    assert math.isfinite(infinite_n_estimate(0.01, 2e-4, 0.5, 3, n0, 2)[0])
 
 
 def _rows(n_particles):

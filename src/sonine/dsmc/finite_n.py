@@ -18,7 +18,9 @@ The estimate at infinite N and its error, k = 2..6:
 
 It is reported beside the measured a_k(N), never in its place (columns ``a{k}_inf`` and
 ``a{k}_inf_err``).  Valid for the cooling state (``state = "hcs"``), eps on the measured
-grid's range and the dimensions measured; elsewhere NaN.  Dimensionless, like a_k.
+grid's range, the dimensions measured and N at least the N of the measurement (1000: the
+1/N law is not extrapolated to smaller N, where O(1/N^2) grows); elsewhere NaN.
+Dimensionless, like a_k.
 """
 
 from __future__ import annotations
@@ -55,7 +57,11 @@ def finite_n_offset(eps: float, dim: int, k: int) -> tuple[float, float]:
 def infinite_n_estimate(value: float, error: float, eps: float, dim: int, particles: int,
                         k: int) -> tuple[float, float]:
     """(a_k(inf) estimate, its error) from a measured a_k(N) +- error at ``particles`` = N:
-    a_k(N) - B_k / N and sqrt(error^2 + (sigma_B / N)^2).  NaN where B_k is not tabulated."""
+    a_k(N) - B_k / N and sqrt(error^2 + (sigma_B / N)^2).  NaN where B_k is not tabulated or N is
+    below the N it was measured at."""
     b, s = finite_n_offset(eps, dim, k)
+    table = FINITE_N_OFFSETS.get(int(dim))
+    if table is None or particles < table["particles"]:
+        return math.nan, math.nan
     n = float(particles)
     return float(value - b / n), float(math.hypot(error, s / n))
