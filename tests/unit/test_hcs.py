@@ -106,6 +106,16 @@ def test_two_paths_agree_fast_instance():
     assert abs(weak["coefficients"][2] - strong.coefficients[2]) < 1e-7
 
 
+def test_two_paths_agree_fast_instance_d2():
+    """d = 2: path 2 started from the Maxwellian, not from path 1's solution, reaches path 1's a2
+    at eps = 0.5 (path 2 at reduced resolution), with its residual at round-off."""
+    strong = solve_hcs(0.5, 2, resolution=Resolution.default(2), refine=False, max_step=1.0)[0]
+    weak = solve_hcs_weak(0.5, 2, Resolution(nodes=40, radial=10, angular=8, weight_cut=45.0))
+    assert weak["converged"]
+    assert weak["residual"] < 1e-12
+    assert abs(weak["coefficients"][2] - strong.coefficients[2]) < 1e-6
+
+
 def test_refinement_change_is_reported_and_bounds_the_flag():
     sol = solve_hcs(0.8, 3, resolution=Resolution(nodes=40, radial=12, angular=8), tolerance=1e-14)[0]
     assert sol.refinement_change > 0

@@ -244,7 +244,8 @@ def weak_kernel_values(c1, c2, eps, dim, tests, tb, tx, theta, gl_x, gl_w, out):
     analytic except for |g| = sqrt(c1^2 + c2^2 - 2 c1 c2 cos(phi)), whose complex zeros lie at
     distance ~ |c1 - c2| / sqrt(c1 c2) from phi = 0; the phi panels are graded geometrically there.
     Test functions: ``tests`` = 0 gives psi = c^p for p in ``tx``; ``tests`` = 1 gives
-    psi_i(c) = exp(theta W_tb(c)) T_i(2 c^2 / tx[0] - 1), i = 0..out.shape[1]-1.
+    psi_i(c) = exp(theta W_tb(c)) T_i(2 c^2 / tx[0] - 1), i = 0..out.shape[1]-1; ``tests`` = 2
+    the same with the argument of T_i clamped at 1 (T_i(1) = 1 for c^2 > tx[0]).
     ``out`` has shape (len(c1), number of tests).
     """
     k = 0.5 * (1.0 + eps)
@@ -355,6 +356,8 @@ def _psi(c, tests, tb, tx, theta, nt, out):
         _even_powers(c * c, tx, out)
         return
     y = 2.0 * c * c / tx[0] - 1.0
+    if tests == 2 and y > 1.0:  # clamped tests: constant in T beyond c^2 = tx[0]
+        y = 1.0
     scale = math.exp(theta * weight(c, tb))
     t0 = 1.0
     t1 = y

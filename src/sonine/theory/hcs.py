@@ -485,15 +485,27 @@ def _coefficients(op: CollisionOperator, h: np.ndarray) -> tuple[dict, dict]:
     return coeffs, moments
 
 
-def _quadrature_pairs(length: float, b: float, radial: int, panel: float):
-    """Speed pairs (c1, c2, weight) for Int Int dc1 dc2, c2 split at c1 (K is not smooth there)."""
+def _quadrature_pairs(length: float, b: float, radial: int, panel: float, half: bool = False):
+    """Speed pairs (c1, c2, weight) for Int Int dc1 dc2, c2 split at c1 (K is not smooth there).
+
+    ``half``: for an integrand symmetric in (c1, c2), only the pairs with c2 in c1's own panel
+    (split at c1) and, with weight doubled, those with c2 in a later panel.  The pairs left out
+    are exactly the mirror images (c2, c1) of the doubled ones: a panel that does not hold c1 is
+    not split, so its nodes are the outer nodes themselves.
+    """
     n_panels = max(1, int(math.ceil(length / panel)))
     edges = np.linspace(0.0, length, n_panels + 1)
     q1, w1 = _panels(edges, radial)
     c1s, c2s, ws = [], [], []
-    for a, wa in zip(q1, w1):
-        inner = np.unique(np.concatenate([edges, [a]]))
-        q2, w2 = _panels(inner, radial)
+    for idx, (a, wa) in enumerate(zip(q1, w1)):
+        if half:
+            p = idx // radial
+            own, wown = _panels(np.array([edges[p], a, edges[p + 1]]), radial)
+            later, wlater = _panels(edges[p + 1:], radial) if p + 1 < n_panels else (np.empty(0), np.empty(0))
+            q2, w2 = np.concatenate([own, later]), np.concatenate([wown, 2.0 * wlater])
+        else:
+            inner = np.unique(np.concatenate([edges, [a]]))
+            q2, w2 = _panels(inner, radial)
         c1s.append(np.full(q2.size, a))
         c2s.append(q2)
         ws.append(wa * w2)
@@ -691,23 +703,44 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
 class _WeakGalerkin:
     r"""Path 2: -lambda Int F c psi_i' dc = 1/2 Omega Int Int F1 F2 K_{psi_i} (SPEC section 7, weak form).
 
-    Test functions psi_i(c) = exp(theta W(c)) T_i(2 c^2 / X_t - 1), i = 0..N-2, X_t = 2 L^2
-    (every post-collision speed of a pair inside [0, L] lies in [0, sqrt 2 L]).  d = 3:
-    theta = 0, polynomial tests, K_psi exact (:func:`_hcs_kernels.weak_chebyshev_kernel_d3`);
-    d = 2: theta = 1/2 weighs the tail's equations against the core's, K_psi from
-    :func:`_hcs_kernels.weak_kernel_values`.  Trial space as path 1 (h at the Chebyshev nodes
-    in c^2); the (c1, c2) quadrature is split at c1 = c2.  Shares no collision integral with path 1.
+    d = 3: tests psi_i(c) = T_i(2 c^2 / X_t - 1), i = 0..N-2, X_t = 2 L^2 (every post-collision
+    speed of a pair inside [0, L] lies in [0, sqrt 2 L]); K_psi exact
+    (:func:`_hcs_kernels.weak_chebyshev_kernel_d3`).
+    d = 2: tests psi_i(c) = exp(theta W(c)) T_i(min(c^2 / L^2, 1) * 2 - 1), i = 0..N-1, theta = 1/4,
+    K_psi by the 2-D angular rule of :func:`_hcs_kernels.weak_kernel_values`, and Newton steps in
+    h.  Why (measured at eps = 0.5 with 84 nodes unless said; ``residual``: max |equation|):
+
+    - Chebyshev on the trial interval [0, L^2], not on [0, 2 L^2]: on half its interval that basis
+      is conditioned like (1 + sqrt 2)^(2N); the Jacobian had numerical rank 27 of 83, so Newton
+      only refined its start (from the Maxwellian it did not converge; a2 off by 0.27).  Beyond
+      L the tests are held at T_i(1) = 1: only pairs with c1^2 + c2^2 > L^2 see it, and they
+      add < exp(-(1 - theta) W(L)) to an equation.
+    - N tests for the N - 1 unknowns left by mass and <c^2>: for theta > 0 the span nearly holds
+      psi = 1, whose equation is 0 = 0, so N - 1 tests leave one direction undetermined (40 nodes:
+      a2 moved by 1.3e-9 with the start); the N equations are solved as least squares.
+    - theta = 1/4: the least-squares residual is the truncation of f at L seen by the tests,
+      ~ exp(-(1 - theta) W(L)) (40 nodes, theta = 1/2: 6.1e-8, 4.4e-10, 3.1e-12 for W(L) = 35, 45,
+      55, so the flag's 1e-10 could not be met at the default W(L) = 45; theta = 1/4: 5.6e-15,
+      1.7e-14 at eps = 0.1); theta = 0 weighs the tail so weakly that a6 at eps = 0.1 moved by 1.6e-6
+      with the start (path 1's solution or the Maxwellian); theta = 1/4: a2 by 5e-12.
+
+    Trial space as path 1 (h at the Chebyshev nodes in c^2); the (c1, c2) quadrature is split at
+    c1 = c2.  Shares no collision integral with path 1.
     """
+
+    #: theta of the d = 2 tests
+    THETA_D2 = 0.25
 
     def __init__(self, eps: float, dim: int, res: Resolution):
         self.eps, self.dim, self.res = float(eps), int(dim), res
-        self.theta = 0.0 if self.dim == 3 else 0.5
+        self.theta = 0.0 if self.dim == 3 else self.THETA_D2
         self.b = weight_exponent(self.eps, self.dim)
         self.length = _speed_at_weight(res.weight_cut, self.b)
         self.basis = _Basis(res.nodes, self.length)
-        n, nt, d = res.nodes, res.nodes - 1, self.dim
+        n, d = res.nodes, self.dim
+        nt = n - 1 if d == 3 else n  # see the class docstring
         self.n_tests = nt
-        xt = 2.0 * self.length**2
+        xt = 2.0 * self.length**2 if d == 3 else self.length**2
         om = _omega(d)
         # left-hand side: A[i, j] = Int Omega c^d exp(-W) psi_i'(c) P_j(c^2) dc
         n_panels = max(1, int(math.ceil(self.length / res.panel)))
@@ -723,7 +756,10 @@ class _WeakGalerkin:
         dpsi = ew[:, None] * (self.theta * wprime[:, None] * tcheb + dcheb * (4 * qc / xt)[:, None])
         self.lhs = (dpsi * (om * qw * qc**d * np.exp(-_w(qc, self.b)))[:, None]).T @ self.basis.matrix(qc**2)
         # collision tensor T[i, j, k] = 1/2 Omega Sum_pairs w K_i(c1, c2) F_j(c1) F_k(c2)
-        c1, c2, w = _quadrature_pairs(self.length, 0.0, res.radial, res.panel)
+        # K_psi is symmetric in (c1, c2): in d = 2 only half the pairs are evaluated (the angular rule
+        # is symmetric to round-off: max |K(a, b) - K(b, a)| e^-(1-theta)(W_a+W_b) < 2e-16 on 200 random
+        # pairs at eps = 0.1, 0.5, 0.9, where max |K| e^-(1-theta)(W_a+W_b) is 0.3-0.5)
+        c1, c2, w = _quadrature_pairs(self.length, 0.0, res.radial, res.panel, half=d == 2)
         # psi_i(s') <= exp(theta (W1 + W2)) (energy falls, W is subadditive in c^2), so a pair adds
         # at most ~exp(-(1 - theta)(W1 + W2)) to an O(1) equation: drop it below round-off
         keep = (1.0 - self.theta) * (_w(c1, self.b) + _w(c2, self.b)) <= kern._PRUNE
@@ -734,7 +770,7 @@ class _WeakGalerkin:
             kern.weak_chebyshev_kernel_d3(c1, c2, self.eps, xt, gx, gw, kv)
         else:
             gx, gw = _gauss(res.angular)
-            kern.weak_kernel_values(c1, c2, self.eps, d, 1, self.b, np.array([xt]), self.theta, gx, gw, kv)
+            kern.weak_kernel_values(c1, c2, self.eps, d, 2, self.b, np.array([xt]), self.theta, gx, gw, kv)
         tensor = np.zeros((nt, n, n))
         starts = np.flatnonzero(np.r_[True, c1[1:] != c1[:-1]])
         ends = np.r_[starts[1:], c1.size]
@@ -760,8 +796,12 @@ class _WeakGalerkin:
 
 def weak_resolution(dim: int) -> Resolution:
     """Default discretisation of path 2: a shorter domain (W(L) = 45: f(L) ~ 3e-20) than path 1's,
-    which also carries the tail fit; d = 3: 56 nodes (a_2 moves by 4e-10 from 56 to 72 at eps = 0.1)."""
-    return Resolution(nodes=56 if check_dim(dim) == 3 else 84, radial=14, angular=12, weight_cut=45.0)
+    which also carries the tail fit; d = 3: 56 nodes (a_2 moves by 4e-10 from 56 to 72 at eps = 0.1);
+    d = 2: 72 nodes, 12 radial and 10 angular points per panel (against 100 nodes, 16 + 16 points,
+    W(L) = 50, a_2 moves by 1.1e-9 at eps = 0.1 and 1.1e-11 at 0.5, a_2..a_6 by at most 5e-9 and 1e-9)."""
+    if check_dim(dim) == 3:
+        return Resolution(nodes=56, radial=14, angular=12, weight_cut=45.0)
+    return Resolution(nodes=72, radial=12, angular=10, weight_cut=45.0)
 
 
 def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = None,
@@ -787,10 +827,12 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
         h = h * np.exp(_w(c, gal.b) - _w(c, start.weight_b))
         lam = start.lam
     cons = np.array([gal.moment_vector(lambda x: np.ones_like(x)), gal.moment_vector(lambda x: x * x)])
-    # Newton steps in the nodal values of f = exp(-W) h, not of h: the equations weigh the tail
-    # by exp(-(1 - theta) W), so in h-space its directions are near-null and least squares would
-    # amplify round-off there into a_p; in f-space they are O(1) (D: h = D f_nodes)
-    D = np.concatenate([np.exp(-_w(c, gal.b)), [1.0]])
+    # Newton steps in z with h = D z.  d = 3: D = exp(-W), i.e. z = exp(W) h (not f = exp(-W) h, as an
+    # earlier comment said): the tail's directions, weighed by exp(-W) in the equations, are
+    # near-null and the minimum-norm step leaves them at the start.  d = 2: D = 1, steps in h; with
+    # the d = 2 tests (see _WeakGalerkin) the Jacobian has full rank (cond ~1e9 at 40 nodes) and
+    # the solution does not depend on the start.
+    D = np.concatenate([np.exp(-_w(c, gal.b)) if d == 3 else np.ones(c.size), [1.0]])
     C = np.hstack([cons, np.zeros((2, 1))]) * D
     target = np.array([1.0, d / 2])
     q, _r = np.linalg.qr(C.T, mode="complete")
