@@ -37,12 +37,12 @@ in the continuum); Newton's method solves them as least squares with mass and
 <c^2> imposed exactly.  The least-squares residual is the ``residual`` reported.
 
 Path 2 ("weak") is a Petrov-Galerkin form of the same equation (SPEC section 7,
-weak form) with test functions psi_i = exp(theta W) T_i(c^2/L^2 - 1) and the weak
-kernel K_psi(c1, c2): in d = 3 theta = 0 and K_psi exactly by the 1-D u-reduction
+weak form) with Chebyshev test functions in c^2 and the weak kernel K_psi(c1, c2): in
+d = 3 psi_i = T_i(c^2/L^2 - 1) and K_psi exactly by the 1-D u-reduction
 (:func:`sonine.theory._hcs_kernels.weak_chebyshev_kernel_d3`, no angular quadrature
-error at any test degree); in d = 2 theta = 1/2 and the 2-D angular quadrature of
-:func:`sonine.theory._hcs_kernels.weak_kernel_values`.  Newton steps are taken in the
-nodal values of f (not h), where the weakly weighted tail is well conditioned:
+error at any test degree); in d = 2 psi_i = exp(W/4) T_i(2 min(c^2/L^2, 1) - 1) and the
+2-D angular quadrature of :func:`sonine.theory._hcs_kernels.weak_kernel_values`
+(the choices and their measured reasons: :class:`_WeakGalerkin`):
 
     -lambda Int F c psi' dc = 1/2 Omega_d Int Int F(c1) F(c2) K_psi(c1, c2) dc1 dc2,  F = Omega_d c^{d-1} f.
 
@@ -722,7 +722,8 @@ class _WeakGalerkin:
       ~ exp(-(1 - theta) W(L)) (40 nodes, theta = 1/2: 6.1e-8, 4.4e-10, 3.1e-12 for W(L) = 35, 45,
       55, so the flag's 1e-10 could not be met at the default W(L) = 45; theta = 1/4: 5.6e-15,
       1.7e-14 at eps = 0.1); theta = 0 weighs the tail so weakly that a6 at eps = 0.1 moved by 1.6e-6
-      with the start (path 1's solution or the Maxwellian); theta = 1/4: a2 by 5e-12.
+      with the start (path 1's solution or the Maxwellian); theta = 1/4: a2 by 5e-12, and with the
+      default 72 nodes a2..a6 by at most 1.6e-11.
 
     Trial space as path 1 (h at the Chebyshev nodes in c^2); the (c1, c2) quadrature is split at
     c1 = c2.  Shares no collision integral with path 1.
@@ -811,6 +812,11 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
     Started from ``start`` (a path-1 solution or None: Maxwellian).  Returns a dict with
     eps, dim, a2..a10 ("coefficients"), lam, the residual (max |equation|, the constraints
     exact), and converged.  A cross-check of :func:`solve_hcs`, not a replacement (slower).
+    d = 2: the result does not depend on the start (from the Maxwellian and from path 1's
+    solution a2 agrees to 1.4e-12, a2..a6 to 1.6e-11 at eps = 0.1), so the agreement of the paths
+    is not inherited.
+    d = 3: it does: from the Maxwellian at eps = 0.5 Newton stops 2.5e-4 away in a2 (residual
+    1.2e-8, converged False); start it from path 1's solution.
     """
     d = check_dim(dim)
     res = weak_resolution(d) if resolution is None else resolution
