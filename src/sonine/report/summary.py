@@ -861,6 +861,7 @@ def _render_exact(x: dict, add) -> None:
             add("")
     add("### DSMC against the exact solution: the finite-N offset (Fig. 8)\n")
     offs = [o for o in x["offsets"] if o.get("mean") is not None]
+    inf = [o for o in offs if "n_inf" in o]
     if not offs:
         add("No DSMC value with a trusted σ has an exact value to compare with.\n")
     else:
@@ -876,7 +877,6 @@ def _render_exact(x: dict, add) -> None:
                 f"{o['chi2_mean']:.1f} | {o['n_within']}/{o['n']} | {o['max_abs_z']:.2f} ({o['eps_max_abs_z']:.2f}) | "
                 + (f"{at['delta']:.3g} ± {at['sigma']:.2g}" if at else "–") + " |")
         add("")
-        inf = [o for o in offs if "n_inf" in o]
         if inf:
             add("With the measured offset removed (the a{p}_inf columns of results.csv: a_p − B_p(ε)/N, B_p "
                 "measured against the exact solution at N = 1000 and its error carried, `sonine.dsmc.finite_n`), "
@@ -886,6 +886,11 @@ def _render_exact(x: dict, add) -> None:
     fn = x["finite_n"]
     if fn["measured"]:
         add(f"The table holds runs at N = {', '.join(map(str, fn['particles']))}.\n")
+    elif inf:
+        add(f"The table holds runs at a single N ({', '.join(map(str, fn['particles']))}); the 1/N scaling is tested "
+            "against the runs at N = 1000 behind B_p(ε): if the offset falls as 1/N, Δ here equals B_p(ε)/N within "
+            "the combined error, which is the χ² of a_p(∞) − a_p^exact above. tests/validate/test_exact_dsmc.py "
+            "measures it at two N of its own (`make validate`).\n")
     else:
         add(f"The 1/N scaling of the offset is not measured here: the table holds runs at a single N "
             f"({', '.join(map(str, fn['particles'])) or '?'}). tests/validate/test_exact_dsmc.py measures it "
