@@ -69,11 +69,13 @@ def test_a2_offset_against_the_exact_solution_scales_as_one_over_n():
     Both N get the same statistical weight, N x cpp x R = 32 x 2.8e8 particle-cpp (32 replicas,
     cpp = 2.8e8 / N, default warm-up of 100 cpp), sized from a run with 4e8 (per-run sd(a2) x
     sqrt(N cpp) = 1.94 at N = 1e4 and 1.98 at 1e5) for sigma(a2) ~ 2.1e-5 at both N: with
-    B2 ~ -1.44, Delta(1e4) - Delta(1e5) ~ -1.3e-4 is then ~4.4 sigma of the difference.
+    B2 ~ -1.44, Delta(1e4) - Delta(1e5) ~ -1.3e-4 is then ~4.4 sigma of the difference
+    (measured: sigma = 2.5e-5 and 2.2e-5, Delta(1e4) - Delta(1e5) = -1.60e-4, 4.7 sigma).
     sigma is the replica spread of each run set.  Asserts (a) Delta(1e4) resolved and negative,
     (b) N Delta(N) equal at both N within 3 sigma (the 1/N law), (c) Delta(1e4) != Delta(1e5) by
     at least 3 sigma (the test can tell 1/N from a constant offset).
-    About 4.6e9 collisions: ~10 CPU minutes (one process).
+    About 4.6e9 collisions: 10.8 CPU minutes measured (one process; 12 min wall on a shared
+    2-core machine).
     """
     eps, replicas, weight = 0.3, 32, 2.8e8
     (exact,) = solve_cached([eps], 3)
