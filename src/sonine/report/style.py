@@ -92,7 +92,8 @@ THEORY_STYLE = {
 }
 
 #: The exact solution of the HCS Boltzmann equation (issue 8): one look in every figure.
-EXACT_STYLE = {"color": COLORS["purple"], "ls": "-", "lw": 2.0, "alpha": 0.85, "zorder": 3}
+#: Drawn above the DSMC points (zorder 6 > 5), thin, so it stays visible where DSMC agrees with it.
+EXACT_STYLE = {"color": COLORS["purple"], "ls": "-", "lw": 1.2, "alpha": 0.9, "zorder": 6}
 EXACT_LABEL = "exact (Boltzmann solver)"
 
 #: The highlighted restitution values of Figs. 4-5 and their colours.
