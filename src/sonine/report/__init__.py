@@ -108,7 +108,8 @@ def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, p
     if present5 and absent5:
         result.notes.append("fig5_distribution: no histogram at eps = " + ", ".join(f"{e:.1f}" for e in absent5)
                             + ", left out")
-    draw("fig6_tail", lambda: figures.plot_tail(tails, theory), None if tails else "no velocity histograms")
+    draw("fig6_tail", lambda: figures.plot_tail(tails, theory, exact=curves, dim=dim),
+         None if tails else "no velocity histograms")
     draw("fig7_hierarchy", lambda: figures.plot_hierarchy(rows, sols, exact=curves),
          None if (sols and rows) else ("no table rows" if not rows else "hierarchy not evaluated"))
     draw("fig8_offset", lambda: figures.plot_offset(rows, curves),

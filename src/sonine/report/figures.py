@@ -336,9 +336,10 @@ def _log_err(y, err):
     return np.vstack([lower, err])
 
 
-def plot_tail(tails: list[dict], theory: dict | None = None, axes=None):
-    r"""Fig. 6: (left) measured tail exponent b +- sigma against (eq:tail) with the Maxwellian mu_2 and
-    with the mu_2 of the a2-a3 theory; (right) the crossover speed c*(eps), with c* > c_hi
+def plot_tail(tails: list[dict], theory: dict | None = None, axes=None, exact: dict | None = None, dim: int = 3):
+    r"""Fig. 6: (left) measured tail exponent b +- sigma against (eq:tail) with the Maxwellian mu_2,
+    with the mu_2 of the a2-a3 theory and (``exact``: :func:`sonine.report.compute.exact_curves`)
+    with the exact mu_2, d beta_1 / mu_2; (right) the crossover speed c*(eps), with c* > c_hi
     (end of the data) as lower limits where the tail is not resolved, and b/2 (where the
     Maxwellian's slope 2c equals b) as a guide.  ``tails``: the tail table (list of dicts or a
     DataFrame of ``tail.csv``).  Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
@@ -356,6 +357,15 @@ def plot_tail(tails: list[dict], theory: dict | None = None, axes=None):
         for key in ("b_maxwell", "b_a2a3"):
             s = st.THEORY_STYLE[key]
             ax_b.plot(e[keep], np.asarray(theory[key])[keep], color=s["color"], ls=s["ls"], label=s["label"])
+    if exact is not None and len(exact["eps"]):
+        from sonine.theory import tail_exponent
+
+        e = np.asarray(exact["eps"], dtype=float)
+        keep = (e < 0.995) & np.isfinite(exact["mu2"])
+        if keep.any():
+            s = st.THEORY_STYLE["b_exact"]
+            b_eq = [float(tail_exponent(x, dim, mu2=m)) for x, m in zip(e[keep], np.asarray(exact["mu2"])[keep])]
+            ax_b.plot(e[keep], b_eq, color=s["color"], ls=s["ls"], lw=1.2, zorder=6, label=s["label"])
     if ok.any():
         ax_b.errorbar(eps[ok], b[ok], yerr=berr[ok], label="DSMC, fitted $b$", **st.DSMC_STYLE)
     ax_b.set_yscale("log")
