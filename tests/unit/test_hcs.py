@@ -98,11 +98,13 @@ def test_near_elastic_agrees_with_order_10_hierarchy(dim):
 
 
 def test_two_paths_agree_fast_instance():
-    """Path 2 (weak Petrov-Galerkin) against path 1 (strong collocation) at eps = 0.5, d = 3,
-    both at reduced resolution (the full-resolution check at 0.1, 0.5, 0.9 is in tests/validate)."""
+    """Path 2 (weak Petrov-Galerkin) started from the Maxwellian, not from path 1's solution, reaches
+    path 1's a2 at eps = 0.5, d = 3, both at reduced resolution, with its residual at round-off (the
+    full-resolution check at 0.1, 0.5, 0.9 is in tests/validate)."""
     strong = solve_hcs(0.5, 3, resolution=FAST, refine=False, max_step=1.0)[0]
-    weak = solve_hcs_weak(0.5, 3, Resolution(nodes=40, radial=12, angular=12, weight_cut=45.0), start=strong)
+    weak = solve_hcs_weak(0.5, 3, Resolution(nodes=40, radial=12, angular=16, weight_cut=45.0))
     assert weak["converged"]
+    assert weak["residual"] < 1e-12
     assert abs(weak["coefficients"][2] - strong.coefficients[2]) < 1e-7
 
 

@@ -121,43 +121,21 @@ def weak_moment_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out):
     The integrand is a polynomial in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2]: Gauss-Legendre
     with len(gl_x) >= (p+4)/2 points is exact there.  ``out`` has shape (len(c1), len(powers)).
     """
-    _weak_kernel_d3(c1, c2, eps, 0, powers, gl_x, gl_w, out)
+    _weak_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out)
 
 
 @njit
-def _energy_tests(x, mode, tx, psi, big_psi):
-    """psi_j and an antiderivative Psi_j (in energy x = c^2) of the test functions at x.
-
-    mode 0: psi = x^{p/2} for the ascending even p in ``tx``, Psi = x^{p/2+1} / (p/2+1);
-    mode 1: psi_i = T_i(z), z = 2x/tx[0] - 1, Psi_i = (tx[0]/2) int T_i dz (constants dropped:
-    int T_0 = T_1, int T_1 = T_2 / 4, int T_i = T_{i+1} / (2 (i+1)) - T_{i-1} / (2 (i-1))).
-    """
-    nt = psi.size
-    if mode == 0:
-        _even_powers(x, tx, psi)
-        for j in range(nt):
-            big_psi[j] = psi[j] * x / (0.5 * tx[j] + 1.0)
-        return
-    half = 0.5 * tx[0]
-    z = x / half - 1.0
-    t_prev = 1.0
-    t_cur = z
-    psi[0] = 1.0
-    big_psi[0] = half * z
-    for i in range(1, nt):
-        t_next = 2.0 * z * t_cur - t_prev
-        psi[i] = t_cur
-        if i == 1:
-            big_psi[1] = 0.25 * half * t_next
-        else:
-            big_psi[i] = 0.5 * half * (t_next / (i + 1.0) - t_prev / (i - 1.0))
-        t_prev = t_cur
-        t_cur = t_next
+def _energy_tests(x, tx, psi, big_psi):
+    """psi_j = x^{p/2} for the ascending even p in ``tx`` and an antiderivative (in energy x = c^2)
+    Psi_j = x^{p/2+1} / (p/2+1) at x."""
+    _even_powers(x, tx, psi)
+    for j in range(psi.size):
+        big_psi[j] = psi[j] * x / (0.5 * tx[j] + 1.0)
 
 
 @njit
-def _weak_kernel_d3(c1, c2, eps, mode, tx, gl_x, gl_w, out):
-    """The d = 3 u-reduction shared by :func:`weak_moment_kernel_d3` and :func:`weak_chebyshev_kernel_d3`."""
+def _weak_kernel_d3(c1, c2, eps, tx, gl_x, gl_w, out):
+    """The d = 3 u-reduction of :func:`weak_moment_kernel_d3`."""
     k = 0.5 * (1.0 + eps)
     nq = gl_x.size
     nt = out.shape[1]
@@ -172,8 +150,8 @@ def _weak_kernel_d3(c1, c2, eps, mode, tx, gl_x, gl_w, out):
         a = c1[i]
         bb = c2[i]
         split = abs(a - bb)
-        _energy_tests(a * a, mode, tx, ta, scratch)
-        _energy_tests(bb * bb, mode, tx, tb, scratch)
+        _energy_tests(a * a, tx, ta, scratch)
+        _energy_tests(bb * bb, tx, tb, scratch)
         for j in range(nt):
             out[i, j] = 0.0
         for piece in range(2):
@@ -189,10 +167,10 @@ def _weak_kernel_d3(c1, c2, eps, mode, tx, gl_x, gl_w, out):
                 hi = min(a, bb - u)
                 if hi <= lo:
                     continue
-                _energy_tests(a * a + 2 * k * u * hi + k * k * u * u, mode, tx, scratch, p1h)
-                _energy_tests(a * a + 2 * k * u * lo + k * k * u * u, mode, tx, scratch, p1l)
-                _energy_tests(bb * bb - 2 * k * u * (hi + u) + k * k * u * u, mode, tx, scratch, p2h)
-                _energy_tests(bb * bb - 2 * k * u * (lo + u) + k * k * u * u, mode, tx, scratch, p2l)
+                _energy_tests(a * a + 2 * k * u * hi + k * k * u * u, tx, scratch, p1h)
+                _energy_tests(a * a + 2 * k * u * lo + k * k * u * u, tx, scratch, p1l)
+                _energy_tests(bb * bb - 2 * k * u * (hi + u) + k * k * u * u, tx, scratch, p2h)
+                _energy_tests(bb * bb - 2 * k * u * (lo + u) + k * k * u * u, tx, scratch, p2l)
                 wq = half * gl_w[q]
                 span = u * (hi - lo)
                 for j in range(nt):
@@ -407,15 +385,3 @@ def barycentric_values(nodes, bw, values, y, out):
     for i in range(y.size):
         hit = _barycentric_terms(nodes, bw, y[i], terms)
         out[i] = values[hit] if hit >= 0 else np.dot(terms, values) / terms.sum()
-
-
-@njit
-def weak_chebyshev_kernel_d3(c1, c2, eps, xt, gl_x, gl_w, out):
-    r"""K_psi(c1, c2) in d = 3 for psi_i(c) = T_i(2 c^2 / xt - 1), i < out.shape[1], by the exact 1-D reduction.
-
-    As :func:`weak_moment_kernel_d3` with Psi_i(x) = (xt/2) int T_i(2x/xt - 1): the integrand is a
-    polynomial of degree 2 i + 2 in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2], so Gauss-Legendre
-    with len(gl_x) >= out.shape[1] + 1 points is exact (no angular quadrature error however
-    high the degree of the test functions).
-    """
-    _weak_kernel_d3(c1, c2, eps, 1, np.array([xt]), gl_x, gl_w, out)

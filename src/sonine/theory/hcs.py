@@ -37,12 +37,10 @@ in the continuum); Newton's method solves them as least squares with mass and
 <c^2> imposed exactly.  The least-squares residual is the ``residual`` reported.
 
 Path 2 ("weak") is a Petrov-Galerkin form of the same equation (SPEC section 7,
-weak form) with Chebyshev test functions in c^2 and the weak kernel K_psi(c1, c2): in
-d = 3 psi_i = T_i(c^2/L^2 - 1) and K_psi exactly by the 1-D u-reduction
-(:func:`sonine.theory._hcs_kernels.weak_chebyshev_kernel_d3`, no angular quadrature
-error at any test degree); in d = 2 psi_i = exp(W/4) T_i(2 min(c^2/L^2, 1) - 1) and the
-2-D angular quadrature of :func:`sonine.theory._hcs_kernels.weak_kernel_values`
-(the choices and their measured reasons: :class:`_WeakGalerkin`):
+weak form) with the test functions psi_i = exp(W/4) T_i(2 min(c^2/L^2, 1) - 1), i < N,
+and the weak kernel K_psi(c1, c2) by the 2-D angular quadrature of
+:func:`sonine.theory._hcs_kernels.weak_kernel_values` (the same form in d = 2 and 3; the
+choices and their measured reasons: :class:`_WeakGalerkin`):
 
     -lambda Int F c psi' dc = 1/2 Omega_d Int Int F(c1) F(c2) K_psi(c1, c2) dc1 dc2,  F = Omega_d c^{d-1} f.
 
@@ -703,12 +701,10 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
 class _WeakGalerkin:
     r"""Path 2: -lambda Int F c psi_i' dc = 1/2 Omega Int Int F1 F2 K_{psi_i} (SPEC section 7, weak form).
 
-    d = 3: tests psi_i(c) = T_i(2 c^2 / X_t - 1), i = 0..N-2, X_t = 2 L^2 (every post-collision
-    speed of a pair inside [0, L] lies in [0, sqrt 2 L]); K_psi exact
-    (:func:`_hcs_kernels.weak_chebyshev_kernel_d3`).
-    d = 2: tests psi_i(c) = exp(theta W(c)) T_i(min(c^2 / L^2, 1) * 2 - 1), i = 0..N-1, theta = 1/4,
-    K_psi by the 2-D angular rule of :func:`_hcs_kernels.weak_kernel_values`, and Newton steps in
-    h.  Why (measured at eps = 0.5 with 84 nodes unless said; ``residual``: max |equation|):
+    Tests psi_i(c) = exp(theta W(c)) T_i(min(c^2 / L^2, 1) * 2 - 1), i = 0..N-1, theta = 1/4 (d = 2
+    and 3), K_psi by the 2-D angular rule of :func:`_hcs_kernels.weak_kernel_values`, and Newton
+    steps in h.  Why (d = 2 measured at eps = 0.5 with 84 nodes unless said; ``residual``: max
+    |equation|):
 
     - Chebyshev on the trial interval [0, L^2], not on [0, 2 L^2]: on half its interval that basis
       is conditioned like (1 + sqrt 2)^(2N); the Jacobian had numerical rank 27 of 83, so Newton
@@ -717,31 +713,47 @@ class _WeakGalerkin:
       add < exp(-(1 - theta) W(L)) to an equation.
     - N tests for the N - 1 unknowns left by mass and <c^2>: for theta > 0 the span nearly holds
       psi = 1, whose equation is 0 = 0, so N - 1 tests leave one direction undetermined (40 nodes:
-      a2 moved by 1.3e-9 with the start); the N equations are solved as least squares.
+      a2 moved by 1.3e-9 with the start; d = 3, 56 nodes, eps = 0.1: a2..a6 by up to 1.1e-10 with
+      N - 1, 3e-11 with N); the N equations are solved as least squares.
     - theta = 1/4: the least-squares residual is the truncation of f at L seen by the tests,
       ~ exp(-(1 - theta) W(L)) (40 nodes, theta = 1/2: 6.1e-8, 4.4e-10, 3.1e-12 for W(L) = 35, 45,
       55, so the flag's 1e-10 could not be met at the default W(L) = 45; theta = 1/4: 5.6e-15,
-      1.7e-14 at eps = 0.1); theta = 0 weighs the tail so weakly that a6 at eps = 0.1 moved by 1.6e-6
-      with the start (path 1's solution or the Maxwellian); theta = 1/4: a2 by 5e-12, and with the
-      default 72 nodes a2..a6 by at most 1.6e-11.
+      1.7e-14 at eps = 0.1; d = 3 at eps = 0.1, 56 nodes: theta = 1/2 2.9e-8, theta = 1/4 3.8e-13);
+      theta = 0 weighs the tail so weakly that a6 at eps = 0.1 moved by 1.6e-6 with the start
+      (path 1's solution or the Maxwellian; d = 3: 2.2e-7); theta = 1/4: a2 by 5e-12, and with
+      the default 72 nodes a2..a6 by at most 1.6e-11 (d = 3, default 56 nodes: 3e-11).
+    - d = 3 used to take polynomial tests T_i(c^2/L^2 - 1) on [0, 2 L^2], N - 1 of them, with
+      K_psi exact by the 1-D u-reduction, and Newton steps in z = exp(W) h: from the Maxwellian at
+      eps = 0.5 Newton stopped 2.5e-4 away in a2 (residual 1.2e-8, converged False).  The
+      angular rule is not exact for the polynomial part of the tests; its points per panel
+      (``Resolution.angular``) matter: d = 3, eps = 0.5, 56 nodes, path 2 - path 1 in a2 with
+      12, 16, 20, 24, 32 points: -7.9e-7, -1.30e-8, -5.06e-9, -5.02e-9, -5.02e-9 (eps = 0.1:
+      +5.9e-9 with 16, +1.23e-8 with 20, 24 and 32).
+
+    K_psi is symmetric in (c1, c2), so only half the pairs are evaluated.  The angular rule is
+    symmetric to round-off in d = 2 (max |K(a, b) - K(b, a)| e^-(1-theta)(W_a+W_b) < 2e-16 on 200
+    random pairs at eps = 0.1, 0.5, 0.9, where max |K| e^-(1-theta)(W_a+W_b) is 0.3-0.5); in d = 3,
+    with 20 points, only to its quadrature error (1e-9, 5e-8, 6e-6 on ~300 random pairs at eps =
+    0.1, 0.5, 0.9), and half against all pairs moves a2..a6 by at most
+    1.2e-10 (eps = 0.5) and 6e-12 (eps = 0.9).
 
     Trial space as path 1 (h at the Chebyshev nodes in c^2); the (c1, c2) quadrature is split at
     c1 = c2.  Shares no collision integral with path 1.
     """
 
-    #: theta of the d = 2 tests
-    THETA_D2 = 0.25
+    #: theta of the tests (both d)
+    THETA = 0.25
 
     def __init__(self, eps: float, dim: int, res: Resolution):
         self.eps, self.dim, self.res = float(eps), int(dim), res
-        self.theta = 0.0 if self.dim == 3 else self.THETA_D2
+        self.theta = self.THETA
         self.b = weight_exponent(self.eps, self.dim)
         self.length = _speed_at_weight(res.weight_cut, self.b)
         self.basis = _Basis(res.nodes, self.length)
         n, d = res.nodes, self.dim
-        nt = n - 1 if d == 3 else n  # see the class docstring
+        nt = n  # see the class docstring
         self.n_tests = nt
-        xt = 2.0 * self.length**2 if d == 3 else self.length**2
+        xt = self.length**2
         om = _omega(d)
         # left-hand side: A[i, j] = Int Omega c^d exp(-W) psi_i'(c) P_j(c^2) dc
         n_panels = max(1, int(math.ceil(self.length / res.panel)))
@@ -757,21 +769,15 @@ class _WeakGalerkin:
         dpsi = ew[:, None] * (self.theta * wprime[:, None] * tcheb + dcheb * (4 * qc / xt)[:, None])
         self.lhs = (dpsi * (om * qw * qc**d * np.exp(-_w(qc, self.b)))[:, None]).T @ self.basis.matrix(qc**2)
         # collision tensor T[i, j, k] = 1/2 Omega Sum_pairs w K_i(c1, c2) F_j(c1) F_k(c2)
-        # K_psi is symmetric in (c1, c2): in d = 2 only half the pairs are evaluated (the angular rule
-        # is symmetric to round-off: max |K(a, b) - K(b, a)| e^-(1-theta)(W_a+W_b) < 2e-16 on 200 random
-        # pairs at eps = 0.1, 0.5, 0.9, where max |K| e^-(1-theta)(W_a+W_b) is 0.3-0.5)
-        c1, c2, w = _quadrature_pairs(self.length, 0.0, res.radial, res.panel, half=d == 2)
+        # K_psi is symmetric in (c1, c2): only half the pairs are evaluated (see the class docstring)
+        c1, c2, w = _quadrature_pairs(self.length, 0.0, res.radial, res.panel, half=True)
         # psi_i(s') <= exp(theta (W1 + W2)) (energy falls, W is subadditive in c^2), so a pair adds
         # at most ~exp(-(1 - theta)(W1 + W2)) to an O(1) equation: drop it below round-off
         keep = (1.0 - self.theta) * (_w(c1, self.b) + _w(c2, self.b)) <= kern._PRUNE
         c1, c2, w = c1[keep], c2[keep], w[keep]
         kv = np.empty((c1.size, nt))
-        if d == 3:  # polynomial tests: the exact 1-D reduction, no angular quadrature error
-            gx, gw = _gauss(nt + 1)
-            kern.weak_chebyshev_kernel_d3(c1, c2, self.eps, xt, gx, gw, kv)
-        else:
-            gx, gw = _gauss(res.angular)
-            kern.weak_kernel_values(c1, c2, self.eps, d, 2, self.b, np.array([xt]), self.theta, gx, gw, kv)
+        gx, gw = _gauss(res.angular)
+        kern.weak_kernel_values(c1, c2, self.eps, d, 2, self.b, np.array([xt]), self.theta, gx, gw, kv)
         tensor = np.zeros((nt, n, n))
         starts = np.flatnonzero(np.r_[True, c1[1:] != c1[:-1]])
         ends = np.r_[starts[1:], c1.size]
@@ -797,11 +803,13 @@ class _WeakGalerkin:
 
 def weak_resolution(dim: int) -> Resolution:
     """Default discretisation of path 2: a shorter domain (W(L) = 45: f(L) ~ 3e-20) than path 1's,
-    which also carries the tail fit; d = 3: 56 nodes (a_2 moves by 4e-10 from 56 to 72 at eps = 0.1);
-    d = 2: 72 nodes, 12 radial and 10 angular points per panel (against 100 nodes, 16 + 16 points,
-    W(L) = 50, a_2 moves by 1.1e-9 at eps = 0.1 and 1.1e-11 at 0.5, a_2..a_6 by at most 5e-9 and 1e-9)."""
+    which also carries the tail fit; d = 3: 56 nodes, 14 radial and 20 angular points per panel
+    (against 72 nodes, 18 + 24 points, W(L) = 50, a_2 moves by 7.7e-10 at eps = 0.1, a_2..a_6 by at
+    most 7.0e-9); d = 2: 72 nodes, 12 radial and 10 angular points per panel (against 100 nodes,
+    16 + 16 points, W(L) = 50, a_2 moves by 1.1e-9 at eps = 0.1 and 1.1e-11 at 0.5, a_2..a_6 by at
+    most 5e-9 and 1e-9)."""
     if check_dim(dim) == 3:
-        return Resolution(nodes=56, radial=14, angular=12, weight_cut=45.0)
+        return Resolution(nodes=56, radial=14, angular=20, weight_cut=45.0)
     return Resolution(nodes=72, radial=12, angular=10, weight_cut=45.0)
 
 
@@ -812,11 +820,9 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
     Started from ``start`` (a path-1 solution or None: Maxwellian).  Returns a dict with
     eps, dim, a2..a10 ("coefficients"), lam, the residual (max |equation|, the constraints
     exact), and converged.  A cross-check of :func:`solve_hcs`, not a replacement (slower).
-    d = 2: the result does not depend on the start (from the Maxwellian and from path 1's
-    solution a2 agrees to 1.4e-12, a2..a6 to 1.6e-11 at eps = 0.1), so the agreement of the paths
-    is not inherited.
-    d = 3: it does: from the Maxwellian at eps = 0.5 Newton stops 2.5e-4 away in a2 (residual
-    1.2e-8, converged False); start it from path 1's solution.
+    The result does not depend on the start, so the agreement of the paths is not inherited:
+    from the Maxwellian and from path 1's solution a2..a6 agree to 3.0e-11, 3.9e-12, 3.1e-16 in
+    d = 3 and 2.2e-11, 1.7e-12, 2.9e-15 in d = 2 at eps = 0.1, 0.5, 0.9 (default resolution).
     """
     d = check_dim(dim)
     res = weak_resolution(d) if resolution is None else resolution
@@ -833,13 +839,11 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
         h = h * np.exp(_w(c, gal.b) - _w(c, start.weight_b))
         lam = start.lam
     cons = np.array([gal.moment_vector(lambda x: np.ones_like(x)), gal.moment_vector(lambda x: x * x)])
-    # Newton steps in z with h = D z.  d = 3: D = exp(-W), i.e. z = exp(W) h (not f = exp(-W) h, as an
-    # earlier comment said): the tail's directions, weighed by exp(-W) in the equations, are
-    # near-null and the minimum-norm step leaves them at the start.  d = 2: D = 1, steps in h; with
-    # the d = 2 tests (see _WeakGalerkin) the Jacobian has full rank (cond ~1e9 at 40 nodes) and
-    # the solution does not depend on the start.
-    D = np.concatenate([np.exp(-_w(c, gal.b)) if d == 3 else np.ones(c.size), [1.0]])
-    C = np.hstack([cons, np.zeros((2, 1))]) * D
+    # Newton steps in h itself: with the tests of _WeakGalerkin the Jacobian has full rank and the
+    # solution does not depend on the start (an earlier d = 3 form stepped in z = exp(W) h: the
+    # tail's directions, weighed by exp(-W) in its equations, were near-null and the minimum-norm
+    # step left them at the start)
+    C = np.hstack([cons, np.zeros((2, 1))])
     target = np.array([1.0, d / 2])
     q, _r = np.linalg.qr(C.T, mode="complete")
     null, pinv = q[:, 2:], np.linalg.pinv(C)
@@ -848,11 +852,11 @@ def solve_hcs_weak(eps: float, dim: int = 3, resolution: Resolution | None = Non
     moved = math.inf
     for _ in range(maxiter):
         r = gal.residual(h, lam)
-        jac = gal.jacobian(h, lam) * D
-        z = np.concatenate([h, [lam]]) / D
+        jac = gal.jacobian(h, lam)
+        z = np.concatenate([h, [lam]])
         dp = pinv @ (target - C @ z)
         y, *_ = np.linalg.lstsq(jac @ null, -(r + jac @ dp), rcond=None)
-        step = D * (dp + null @ y)
+        step = dp + null @ y
         h, lam = h + step[:-1], lam + step[-1]
         if not np.all(np.isfinite(h)):
             break
