@@ -24,8 +24,8 @@ def test_full_grid_meets_the_refinement_tolerance(dim, tmp_path):
 @pytest.mark.parametrize("eps", [0.1, 0.5, 0.9])
 def test_two_paths_agree(dim, eps, tmp_path):
     strong = solve_cached([eps], dim, directory=tmp_path)[0]
-    # path 2 at its default resolution (weak_resolution); in d = 2 from the Maxwellian, so that the
-    # agreement is not inherited from path 1's solution (d = 3 path 2 needs path 1's as its start)
-    weak = solve_hcs_weak(eps, dim, start=None if dim == 2 else strong)
+    # path 2 at its default resolution (weak_resolution), started from the Maxwellian, so that the
+    # agreement is not inherited from path 1's solution
+    weak = solve_hcs_weak(eps, dim, start=None)
     assert weak["converged"]
     assert abs(weak["coefficients"][2] - strong.coefficients[2]) < DEFAULT_TOLERANCE[dim]
