@@ -18,28 +18,8 @@ from numba import njit
 from sonine.dsmc.kernels import _power_sums
 
 
-@njit(fastmath={"reassoc", "nsz", "contract", "arcp"}, cache=False)
-def power_sums_fastmath(q, scale, out):
-    """The baseline: the same sums, reassociated so that LLVM vectorises them."""
-    p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
-    for k in range(q.shape[0]):
-        c1 = q[k] * scale
-        c2 = c1 * c1
-        c3 = c2 * c1
-        c4 = c2 * c2
-        c5 = c4 * c1
-        p1 += c1
-        p2 += c2
-        p3 += c3
-        p4 += c4
-        p5 += c5
-        p6 += c3 * c3
-        p7 += c4 * c3
-        p8 += c4 * c4
-        p9 += c5 * c4
-        p10 += c5 * c5
-    out[1], out[2], out[3], out[4], out[5] = p1, p2, p3, p4, p5
-    out[6], out[7], out[8], out[9], out[10] = p6, p7, p8, p9, p10
+#: The baseline: sonine's own loop compiled with the fastmath flags it had (reassociated, vectorised).
+power_sums_fastmath = njit(fastmath={"reassoc", "nsz", "contract", "arcp"}, cache=False)(_power_sums.py_func)
 
 
 def _time(f, q, repeats: int) -> float:

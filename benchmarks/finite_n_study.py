@@ -29,6 +29,13 @@ REPLICAS = 16
 SEED = 1213
 
 
+def _save(path: Path, rows: dict, **meta) -> None:
+    """Write the per-run arrays and the file's parameters atomically (a crash keeps the last file)."""
+    tmp = Path(str(path) + ".tmp.npz")
+    np.savez(tmp, **{**{k: v for k, v in rows.items() if k not in meta}, **meta})
+    tmp.replace(path)
+
+
 def _path(data: Path, eps: float) -> Path:
     return data / f"finite-n-eps{eps:.3f}.npz"
 
@@ -54,9 +61,7 @@ def cmd_run(args) -> None:
             for name, value in (("n", n), ("replica", r), ("cpp", cpp), ("coefficients", res.coefficients),
                                 ("coefficient_errors", res.coefficient_errors), ("cpu_seconds", res.cpu_seconds)):
                 rows[name] = np.concatenate([rows[name], np.asarray(value)[None]])
-            tmp = Path(str(path) + ".tmp.npz")
-            np.savez(tmp, eps=args.eps, **{k: v for k, v in rows.items() if k != "eps"})
-            tmp.replace(path)
+            _save(path, rows, eps=args.eps)
             print(f"eps={args.eps} N={n} replica {r}: {time.process_time() - t0:.0f} CPU s", flush=True)
 
 
@@ -162,9 +167,7 @@ def cmd_grid(args) -> None:
             for name, value in (("eps", e), ("replica", r), ("cpp", cpp), ("coefficients", res.coefficients),
                                 ("cpu_seconds", res.cpu_seconds)):
                 rows[name] = np.concatenate([rows[name], np.asarray(value)[None]])
-            tmp = Path(str(path) + ".tmp.npz")
-            np.savez(tmp, dim=args.dim, particles=args.particles, **rows)
-            tmp.replace(path)
+            _save(path, rows, dim=args.dim, particles=args.particles)
         print(f"d={args.dim} N={args.particles} replica {r}: {time.process_time() - t0:.0f} CPU s", flush=True)
 
 
@@ -182,10 +185,10 @@ def grid_offsets(path: Path, kmax: int = 6) -> dict:
            "converged": [bool(s.converged) for s in sols], "B": [], "B_err": []}
     for e, sol in zip(eps, sols):
         a = rows["coefficients"][rows["eps"] == e, 2:kmax + 1]
-        exact = np.array([sol.a(k) for k in range(2, kmax + 1)])
+        one = offsets_from_exact([(n, a)], [sol.a(k) for k in range(2, kmax + 1)], kmax)  # one group: its own B
         out["replicas"].append(int(a.shape[0]))
-        out["B"].append((n * (a.mean(axis=0) - exact)).tolist())
-        out["B_err"].append((n * a.std(axis=0, ddof=1) / np.sqrt(a.shape[0])).tolist())
+        out["B"].append([one[f"a{k}"]["B"] for k in range(2, kmax + 1)])
+        out["B_err"].append([one[f"a{k}"]["B_err"] for k in range(2, kmax + 1)])
     return out
 
 

@@ -65,17 +65,18 @@ def format_run(result) -> str:
 
     flags = reliability(r)
     inf = infinite_n(r)
-    if inf.get("a2_inf") is not None:
+    show_inf = inf.get("a2_inf") is not None
+    if show_inf:
         lines[-1] += f"  {'a_k(N=inf)':>12}  {'error':>10}"
     for k in range(2, 7):
         tau = r.tau_int[k]
         lines.append(
             f"{k:>3}  {r.coefficients[k]:>+12.6f}  {r.coefficient_errors[k]:>10.6f}  "
             f"{'-' if not math.isfinite(tau) else format(tau, '.2f'):>8}  {r.moments[k]:>14.6g}"
-            + (f"  {inf[f'a{k}_inf']:>+12.6f}  {inf[f'a{k}_inf_err']:>10.6f}" if inf.get("a2_inf") is not None else "")
+            + (f"  {inf[f'a{k}_inf']:>+12.6f}  {inf[f'a{k}_inf_err']:>10.6f}" if show_inf else "")
             + ("" if flags[f"a{k}_reliable"] else "  (error not reliable*)")
         )
-    if inf.get("a2_inf") is not None:
+    if show_inf:
         lines.append("a_k(N=inf) = a_k - B_k(eps)/N, the measured finite-N offset removed, its error carried "
                      "(sonine.dsmc.finite_n)")
     if r.batches < MIN_BATCHES:

@@ -37,13 +37,16 @@ __all__ = ["FINITE_N_OFFSETS", "finite_n_offset", "infinite_n_estimate", "OFFSET
 OFFSET_K = range(2, 7)
 
 
-def finite_n_offset(eps: float, dim: int, k: int) -> tuple[float, float]:
+def finite_n_offset(eps: float, dim: int, k: int, particles: int | None = None) -> tuple[float, float]:
     """(B_k, sigma_B) at ``eps`` in ``dim`` dimensions: a_k(N) - a_k(inf) = B_k / N.
 
     Linear interpolation in eps of the measured table; (NaN, NaN) outside its eps range,
-    for a dimension or k it does not hold."""
+    for a dimension or k it does not hold, and for ``particles`` (the N it is to be applied
+    at, if given) below the N it was measured at."""
     table = FINITE_N_OFFSETS.get(int(dim))
     if table is None or k not in OFFSET_K or not math.isfinite(eps):
+        return math.nan, math.nan
+    if particles is not None and particles < table["particles"]:
         return math.nan, math.nan
     grid = np.asarray(table["eps"], dtype=float)
     if not grid[0] - 1e-9 <= eps <= grid[-1] + 1e-9:
@@ -57,11 +60,7 @@ def finite_n_offset(eps: float, dim: int, k: int) -> tuple[float, float]:
 def infinite_n_estimate(value: float, error: float, eps: float, dim: int, particles: int,
                         k: int) -> tuple[float, float]:
     """(a_k(inf) estimate, its error) from a measured a_k(N) +- error at ``particles`` = N:
-    a_k(N) - B_k / N and sqrt(error^2 + (sigma_B / N)^2).  NaN where B_k is not tabulated or N is
-    below the N it was measured at."""
-    b, s = finite_n_offset(eps, dim, k)
-    table = FINITE_N_OFFSETS.get(int(dim))
-    if table is None or particles < table["particles"]:
-        return math.nan, math.nan
+    a_k(N) - B_k / N and sqrt(error^2 + (sigma_B / N)^2).  NaN where :func:`finite_n_offset` is."""
+    b, s = finite_n_offset(eps, dim, k, particles)
     n = float(particles)
     return float(value - b / n), float(math.hypot(error, s / n))

@@ -537,9 +537,9 @@ def plot_offset(rows: list[dict], exact: dict, axes=None):
                 dim = int(rows[0].get("dim", 3))
                 span = eps[np.isfinite(delta)]
                 fine = np.linspace(span.min(), span.max(), 200) if span.size > 1 else span
-                b = np.array([finite_n_offset(e, dim, p) for e in fine])
                 n0 = float(np.nanmedian(n_part))
-                if np.isfinite(b[:, 0]).any() and n0 >= FINITE_N_OFFSETS[dim]["particles"]:
+                b = np.array([finite_n_offset(e, dim, p, n0) for e in fine]).reshape(-1, 2)
+                if np.isfinite(b[:, 0]).any():
                     ax.fill_between(fine, (b[:, 0] - b[:, 1]) / n0, (b[:, 0] + b[:, 1]) / n0,
                                     color=st.COLORS["green"], alpha=0.3, lw=0)
                     ax.plot(fine, b[:, 0] / n0, "-", color=st.COLORS["green"], lw=1.2,

@@ -594,10 +594,6 @@ def _g(x, digits=3) -> str:
     return f"{x:.{digits}g}"
 
 
-#: Finite-N offset of a2 times N at eps = 0.3, d = 3, measured by tests/validate/test_finite_n_offset.py.
-FINITE_N_OFFSET_A2 = -1.44
-
-
 def _unreliable_text(rows) -> str:
     """'a5 at eps 0.10-0.20; a6 at ...' for the coefficients whose ``a{k}_reliable`` is false."""
     from sonine.report.compute import reliable
@@ -619,8 +615,11 @@ def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], par
     if not rows:
         add("The store holds no finished task: nothing to summarise.\n")
     else:
+        from sonine.dsmc.finite_n import finite_n_offset
+
         p = params or {}
         dim = rows[0].get("dim", p.get("dim"))
+        b2_03 = finite_n_offset(0.3, int(dim), 2)[0]
         reps = column(rows, "replicas")
         lo, hi = int(np.nanmin(reps)), int(np.nanmax(reps))
         add(f"DSMC: d = {dim}, {rows[0].get('particles')} particles, "
@@ -632,9 +631,8 @@ def render_summary(rows, numbers: dict, tails: list[dict], notes: list[str], par
             f"median σ(a2) = {_g(float(np.nanmedian(column(rows, 'a2_err'))), 2)}. "
             f"\"Agrees\" means |z| ≤ {K_SIGMA:g} with z = (DSMC − theory)/σ. "
             f"σ is statistical only: a DSMC of N particles also carries an O(1/N) offset, "
-            f"a2(N) − a2(∞) ≈ {FINITE_N_OFFSET_A2:g}/N at ε = 0.3 (`make validate`, "
-            f"tests/validate/test_finite_n_offset.py), here ≈ "
-            f"{_g(FINITE_N_OFFSET_A2 / float(rows[0].get('particles') or np.nan), 2)}"
+            f"a2(N) − a2(∞) = B2/N with B2 = {_g(b2_03, 3)} at ε = 0.3 (measured at N = 1000, "
+            f"`sonine.dsmc.finite_n`), here ≈ {_g(b2_03 / float(rows[0].get('particles') or np.nan), 2)}"
             + ("; results.csv carries a_k(∞) = a_k − B_k(ε)/N beside a_k (columns a{k}_inf, a{k}_inf_err, "
                "the measured B_k's error carried; `sonine.dsmc.finite_n`). The statements below use the "
                "measured a_k(N)" if any("a2_inf" in r for r in rows) else "") + ".\n")

@@ -281,12 +281,12 @@ rule_pooled.partition_rule = True
 
 
 def rule_infinite_n(rule, eps: float, dim: int, particles: int, kmax: int = 6):
-    """``rule`` with the finite-N offset removed: mean - B_k/N and sigma (+) sigma_B/N
-    (:func:`sonine.dsmc.finite_n.infinite_n_estimate`, the columns a{k}_inf of a sweep's table);
+    """``rule`` with the finite-N offset removed: mean - B_k/N and sigma (+) sigma_B/N, as
+    :func:`sonine.dsmc.finite_n.infinite_n_estimate` forms the columns a{k}_inf of a sweep's table;
     to be scored against the exact a_k(inf)."""
     from sonine.dsmc.finite_n import finite_n_offset
 
-    b = np.array([finite_n_offset(eps, dim, k) for k in range(2, kmax + 1)])  # (K, 2)
+    b = np.array([finite_n_offset(eps, dim, k, particles) for k in range(2, kmax + 1)])  # (K, 2)
 
     def corrected(blocks):
         mean, sigma = rule(blocks)
@@ -353,22 +353,15 @@ def analyse_file(path, replicas: int = 16, partitions: int = 200, rules=None, ex
     if exact is not None:
         exact = np.asarray(exact, dtype=float)
         out["rules_exact"] = {}
-        for name in ("spread", "pooled"):
-            c = coverage(data, rules[name], replicas=replicas, partitions=partitions, truth=exact)
-            z = np.where(np.isfinite(c["z"]), c["z"], np.nan)
-            out["rules_exact"][name] = {"groups": c["groups"], "marked": c["marked"].tolist(),
-                                        "chi2_per_set": np.nanmean(z**2, axis=0).tolist(),
-                                        **{f"cover{lv:g}": c[lv][0].tolist() for lv in (1.0, 2.0)},
-                                        **{f"cover{lv:g}_err": c[lv][1].tolist() for lv in (1.0, 2.0)}}
         dim, n = int(data.get("dim", 3)), int(data["particles"])
-        for name in ("spread", "pooled"):  # the a{k}_inf estimate of the sweep's table
-            c = coverage(data, rule_infinite_n(rules[name], out["eps"], dim, n), replicas=replicas,
-                         partitions=partitions, truth=exact)
-            z = np.where(np.isfinite(c["z"]), c["z"], np.nan)
-            out["rules_exact"][f"{name}_inf"] = {"groups": c["groups"], "marked": c["marked"].tolist(),
-                                                 "chi2_per_set": np.nanmean(z**2, axis=0).tolist(),
-                                                 **{f"cover{lv:g}": c[lv][0].tolist() for lv in (1.0, 2.0)},
-                                                 **{f"cover{lv:g}_err": c[lv][1].tolist() for lv in (1.0, 2.0)}}
+        for name in ("spread", "pooled"):  # as quoted, and as the a{k}_inf estimate of the sweep's table
+            for label, rule in ((name, rules[name]), (f"{name}_inf", rule_infinite_n(rules[name], out["eps"], dim, n))):
+                c = coverage(data, rule, replicas=replicas, partitions=partitions, truth=exact)
+                z = np.where(np.isfinite(c["z"]), c["z"], np.nan)
+                out["rules_exact"][label] = {"groups": c["groups"], "marked": c["marked"].tolist(),
+                                             "chi2_per_set": np.nanmean(z**2, axis=0).tolist(),
+                                             **{f"cover{lv:g}": c[lv][0].tolist() for lv in (1.0, 2.0)},
+                                             **{f"cover{lv:g}_err": c[lv][1].tolist() for lv in (1.0, 2.0)}}
         single = batch_coverage(data["coefficients"][:, 2:7], data["coefficient_errors"][:, 2:7], truth=exact)
         out["single_run_batch_exact"] = {**{f"cover{lv:g}": single[lv][0].tolist() for lv in (1.0, 2.0)},
                                          **{f"cover{lv:g}_err": single[lv][1].tolist() for lv in (1.0, 2.0)}}

@@ -121,21 +121,6 @@ def weak_moment_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out):
     The integrand is a polynomial in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2]: Gauss-Legendre
     with len(gl_x) >= (p+4)/2 points is exact there.  ``out`` has shape (len(c1), len(powers)).
     """
-    _weak_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out)
-
-
-@njit
-def _energy_tests(x, tx, psi, big_psi):
-    """psi_j = x^{p/2} for the ascending even p in ``tx`` and an antiderivative (in energy x = c^2)
-    Psi_j = x^{p/2+1} / (p/2+1) at x."""
-    _even_powers(x, tx, psi)
-    for j in range(psi.size):
-        big_psi[j] = psi[j] * x / (0.5 * tx[j] + 1.0)
-
-
-@njit
-def _weak_kernel_d3(c1, c2, eps, tx, gl_x, gl_w, out):
-    """The d = 3 u-reduction of :func:`weak_moment_kernel_d3`."""
     k = 0.5 * (1.0 + eps)
     nq = gl_x.size
     nt = out.shape[1]
@@ -150,8 +135,8 @@ def _weak_kernel_d3(c1, c2, eps, tx, gl_x, gl_w, out):
         a = c1[i]
         bb = c2[i]
         split = abs(a - bb)
-        _energy_tests(a * a, tx, ta, scratch)
-        _energy_tests(bb * bb, tx, tb, scratch)
+        _energy_tests(a * a, powers, ta, scratch)
+        _energy_tests(bb * bb, powers, tb, scratch)
         for j in range(nt):
             out[i, j] = 0.0
         for piece in range(2):
@@ -167,10 +152,10 @@ def _weak_kernel_d3(c1, c2, eps, tx, gl_x, gl_w, out):
                 hi = min(a, bb - u)
                 if hi <= lo:
                     continue
-                _energy_tests(a * a + 2 * k * u * hi + k * k * u * u, tx, scratch, p1h)
-                _energy_tests(a * a + 2 * k * u * lo + k * k * u * u, tx, scratch, p1l)
-                _energy_tests(bb * bb - 2 * k * u * (hi + u) + k * k * u * u, tx, scratch, p2h)
-                _energy_tests(bb * bb - 2 * k * u * (lo + u) + k * k * u * u, tx, scratch, p2l)
+                _energy_tests(a * a + 2 * k * u * hi + k * k * u * u, powers, scratch, p1h)
+                _energy_tests(a * a + 2 * k * u * lo + k * k * u * u, powers, scratch, p1l)
+                _energy_tests(bb * bb - 2 * k * u * (hi + u) + k * k * u * u, powers, scratch, p2h)
+                _energy_tests(bb * bb - 2 * k * u * (lo + u) + k * k * u * u, powers, scratch, p2l)
                 wq = half * gl_w[q]
                 span = u * (hi - lo)
                 for j in range(nt):
@@ -178,6 +163,15 @@ def _weak_kernel_d3(c1, c2, eps, tx, gl_x, gl_w, out):
                     out[i, j] += wq * (gain - span * (ta[j] + tb[j]))
         for j in range(nt):
             out[i, j] /= 4.0 * a * bb
+
+
+@njit
+def _energy_tests(x, tx, psi, big_psi):
+    """psi_j = x^{p/2} for the ascending even p in ``tx`` and an antiderivative (in energy x = c^2)
+    Psi_j = x^{p/2+1} / (p/2+1) at x."""
+    _even_powers(x, tx, psi)
+    for j in range(psi.size):
+        big_psi[j] = psi[j] * x / (0.5 * tx[j] + 1.0)
 
 
 @njit
@@ -222,8 +216,8 @@ def weak_kernel_values(c1, c2, eps, dim, tests, tb, tx, theta, gl_x, gl_w, out):
     analytic except for |g| = sqrt(c1^2 + c2^2 - 2 c1 c2 cos(phi)), whose complex zeros lie at
     distance ~ |c1 - c2| / sqrt(c1 c2) from phi = 0; the phi panels are graded geometrically there.
     Test functions: ``tests`` = 0 gives psi = c^p for p in ``tx``; ``tests`` = 1 gives
-    psi_i(c) = exp(theta W_tb(c)) T_i(2 c^2 / tx[0] - 1), i = 0..out.shape[1]-1; ``tests`` = 2
-    the same with the argument of T_i clamped at 1 (T_i(1) = 1 for c^2 > tx[0]).
+    psi_i(c) = exp(theta W_tb(c)) T_i(min(2 c^2 / tx[0] - 1, 1)), i = 0..out.shape[1]-1
+    (held at T_i(1) = 1 beyond c^2 = tx[0]).
     ``out`` has shape (len(c1), number of tests).
     """
     k = 0.5 * (1.0 + eps)
@@ -333,9 +327,7 @@ def _psi(c, tests, tb, tx, theta, nt, out):
     if tests == 0:
         _even_powers(c * c, tx, out)
         return
-    y = 2.0 * c * c / tx[0] - 1.0
-    if tests == 2 and y > 1.0:  # clamped tests: constant in T beyond c^2 = tx[0]
-        y = 1.0
+    y = min(2.0 * c * c / tx[0] - 1.0, 1.0)  # held constant beyond c^2 = tx[0]
     scale = math.exp(theta * weight(c, tb))
     t0 = 1.0
     t1 = y

@@ -777,7 +777,7 @@ class _WeakGalerkin:
         c1, c2, w = c1[keep], c2[keep], w[keep]
         kv = np.empty((c1.size, nt))
         gx, gw = _gauss(res.angular)
-        kern.weak_kernel_values(c1, c2, self.eps, d, 2, self.b, np.array([xt]), self.theta, gx, gw, kv)
+        kern.weak_kernel_values(c1, c2, self.eps, d, 1, self.b, np.array([xt]), self.theta, gx, gw, kv)
         tensor = np.zeros((nt, n, n))
         starts = np.flatnonzero(np.r_[True, c1[1:] != c1[:-1]])
         ends = np.r_[starts[1:], c1.size]
