@@ -106,7 +106,7 @@ def ziggurat_tables() -> np.ndarray:
     return np.stack([x, ratio])
 
 
-@njit(inline="always")
+@njit
 def _ziggurat(w, zig, s0, s1, s2, s3):
     """One standard normal by the ziggurat, starting from the word ``w``; returns it and the rng.
 
@@ -181,7 +181,7 @@ def fill_normals(zbuf, zig, slow_k, slow_w, s0, s1, s2, s3):
     return s0, s1, s2, s3
 
 
-@njit(inline="always")
+@njit
 def _advance_particle(w, k, t, gamma, xi2, three, zbuf, pos):
     """Advance particle k (row k of ``w``: v, last time) to t >= w[k, 3] by the exact noise law,
     with the normals zbuf[pos:pos + d].  Returns |v_k|^2."""
