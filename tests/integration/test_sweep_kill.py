@@ -52,16 +52,23 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _cmdline(pid: int) -> bytes:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as fh:
+            return fh.read()
+    except OSError:
+        return b""
+
+
 def _pool_workers(pid: int) -> list[int]:
-    """The multiprocessing pool workers among the children of ``pid``."""
+    """The multiprocessing pool workers of ``pid``: spawned children, or the children of its forkserver."""
     out = []
     for child in _children(pid):
-        try:
-            with open(f"/proc/{child}/cmdline", "rb") as fh:
-                if b"spawn_main" in fh.read():
-                    out.append(child)
-        except OSError:
-            pass
+        cmdline = _cmdline(child)
+        if b"spawn_main" in cmdline:
+            out.append(child)
+        elif b"multiprocessing.forkserver" in cmdline:
+            out += _children(child)
     return out
 
 

@@ -149,8 +149,19 @@ def run_task(task: Task, simulate=None) -> dict:
 
 
 def _worker_init() -> None:
-    """Local worker set-up: die with the parent (Linux), leave Ctrl-C to the parent."""
+    """Local worker set-up: die with the parent (Linux), leave Ctrl-C to the parent.
+
+    The parent of a worker is the forkserver (:func:`_pool_context`).  It ends when the
+    write ends of its "alive" pipe are all closed; multiprocessing gives one to every
+    process it forks, so a worker closes its own here: then the forkserver ends with the
+    sweep's process (a kill -9 included), and its workers with it.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    server = getattr(sys.modules.get("multiprocessing.forkserver"), "_forkserver", None)
+    alive = getattr(server, "_forkserver_alive_fd", None)
+    if isinstance(alive, int) and multiprocessing.parent_process() is not None:  # in a forked worker
+        os.close(alive)
+        server._forkserver_alive_fd = None  # a process this worker starts would use a forkserver of its own
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -163,11 +174,46 @@ def _worker_init() -> None:
             pass
 
 
+#: What the forkserver imports once, so that each worker forked from it starts with them loaded:
+#: the engine, and the Numba modules its first compile (a cache load too) would import in every
+#: worker (those of ``numba.core.cpu.CPUContext.load_additional_registries``; the forkserver
+#: skips a name that this Numba lacks).
+_PRELOAD = (
+    "sonine.sweep.runner", "sonine.dsmc",
+    "numba.cpython.builtins", "numba.cpython.charseq", "numba.cpython.enumimpl", "numba.cpython.hashing",
+    "numba.cpython.heapq", "numba.cpython.iterators", "numba.cpython.listobj", "numba.cpython.numbers",
+    "numba.cpython.rangeobj", "numba.cpython.setobj", "numba.cpython.slicing", "numba.cpython.tupleobj",
+    "numba.cpython.unicode", "numba.core.optional", "numba.core.inline_closurecall", "numba.misc.gdb_hook",
+    "numba.misc.literal", "numba.np.linalg", "numba.np.arraymath", "numba.np.arrayobj",
+    "numba.np.random.generator_core", "numba.np.random.generator_methods", "numba.np.random.legacy",
+    "numba.np.polynomial.polynomial_core", "numba.np.polynomial.polynomial_functions",
+    "numba.typed.typeddict", "numba.typed.dictimpl", "numba.typed.typedlist", "numba.typed.listobject",
+    "numba.typed.typedset", "numba.typed.setobject", "numba.experimental.jitclass",
+    "numba.experimental.function_type", "numba.np.types.datetime_registry", "numba.np.npdatetime",
+    "numba.np.npyimpl", "numba.cpython.cmathimpl", "numba.cpython.mathimpl", "numba.cpython.printimpl",
+    "numba.cpython.randomimpl", "numba.misc.cffiimpl",
+)
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """The start method of local workers: a forkserver that has imported :data:`_PRELOAD`, else spawn.
+
+    Both start each worker from a clean single-threaded process, never by forking this
+    (possibly threaded) one.  The forkserver is a fresh interpreter that imports the engine
+    once and forks every worker from itself, so a worker no longer pays the imports (about
+    1 CPU s); it starts with this process's first local pool and serves later ones (its
+    preload list is set only if it is not running yet).  Spawn, where there is no forkserver
+    (Windows), starts an interpreter per worker.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(_PRELOAD))
+    return context
+
+
 def _local_pool(workers: int) -> ProcessPoolExecutor:
-    # spawn: a clean interpreter per worker (no fork of a threaded parent)
-    return ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init
-    )
+    return ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_worker_init)
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:

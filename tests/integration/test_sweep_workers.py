@@ -1,0 +1,59 @@
+"""The local pool of a sweep: workers forked from a forkserver that has the engine imported (issue 10 goal 2)."""
+
+import multiprocessing
+import os
+import sys
+
+import pytest
+
+from sonine.sweep import open_store, run_sweep
+from sonine.sweep.runner import _PRELOAD, _local_pool, _stop_pool
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver")]
+
+
+def _worker_state() -> dict:
+    """In a worker, before it ran any task: where it came from and what it has imported."""
+    return {"pid": os.getpid(), "ppid": os.getppid(), "engine": "sonine.dsmc.engine" in sys.modules,
+            "numba_registries": "numba.np.arraymath" in sys.modules}
+
+
+def test_workers_are_forked_from_a_preloaded_forkserver():
+    import sonine.sweep.runner as runner
+
+    assert "sonine.dsmc" in _PRELOAD and "sonine.sweep.runner" in _PRELOAD
+    pool = _local_pool(2)
+    try:
+        state = pool.submit(_worker_state).result(timeout=120)
+        from multiprocessing import forkserver
+
+        server = forkserver._forkserver._forkserver_pid
+    finally:
+        _stop_pool(pool)
+    assert state["pid"] != os.getpid() and state["ppid"] == server != os.getpid()
+    # neither this test module nor sonine.sweep imports the engine: the forkserver did
+    assert state["engine"] and state["numba_registries"]
+    assert runner._pool_context().get_start_method() == "forkserver"
+
+
+def test_stop_pool_ends_forked_workers_at_once():
+    pool = _local_pool(2)
+    futures = [pool.submit(_worker_state) for _ in range(4)]
+    pids = {f.result(timeout=120)["pid"] for f in futures}
+    processes = list(pool._processes.values())
+    _stop_pool(pool)
+    assert pids and all(not p.is_alive() for p in processes)
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def test_two_forked_workers_store_what_one_in_process_worker_stores(tmp_path):
+    args = ("0.3,0.7", 3, 400, 30, 3, 17)
+    one, two = tmp_path / "one.sqlite", tmp_path / "two.sqlite"
+    run_sweep(*args, one, workers=1, warmup_cpp=5, quiet=True)
+    summary = run_sweep(*args, two, workers=2, warmup_cpp=5, quiet=True)
+    assert summary["workers"] == 2 and summary["tasks_run"] == 6
+    with open_store(one) as a, open_store(two) as b:
+        assert a.result_texts() == b.result_texts()
