@@ -57,3 +57,24 @@ def test_two_forked_workers_store_what_one_in_process_worker_stores(tmp_path):
     assert summary["workers"] == 2 and summary["tasks_run"] == 6
     with open_store(one) as a, open_store(two) as b:
         assert a.result_texts() == b.result_texts()
+
+
+def test_forkserver_starts_early_only_for_several_local_workers(tmp_path):
+    import subprocess
+
+    code = (
+        "import sys\n"
+        "from multiprocessing import forkserver\n"
+        "from sonine.sweep import run_sweep\n"
+        "if __name__ == '__main__':\n"
+        "    workers = int(sys.argv[1])\n"
+        "    run_sweep('0.5', 3, 200, 5, 2, 3, sys.argv[2], workers=workers, warmup_cpp=1, quiet=True)\n"
+        "    print(forkserver._forkserver._forkserver_pid is not None)\n"
+    )
+    script = tmp_path / "sweep_once.py"
+    script.write_text(code)
+    for workers, started in ((1, "False"), (2, "True")):
+        proc = subprocess.run([sys.executable, str(script), str(workers), str(tmp_path / f"w{workers}.sqlite")],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.strip() == started

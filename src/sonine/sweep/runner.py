@@ -212,6 +212,28 @@ def _pool_context() -> multiprocessing.context.BaseContext:
     return context
 
 
+def _start_pool_early(workers, executor, scheduler) -> None:
+    """Start the forkserver now if the sweep will likely run a local pool of several workers.
+
+    It then imports the engine in the background while this process imports it too (for
+    the default warm-up) and reads the store, instead of after that.  A sweep that turns
+    out to have at most one task to run leaves it unused (it ends with this process).
+    """
+    if executor is not None or scheduler is not None or isinstance(workers, bool):
+        return
+    if workers is None:
+        several = default_workers() > 1
+    else:
+        several = isinstance(workers, (int, np.integer)) and workers > 1
+    if several and _pool_context().get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        try:
+            forkserver.ensure_running()
+        except OSError:  # pragma: no cover - the pool will say what is wrong
+            pass
+
+
 def _local_pool(workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_worker_init)
 
@@ -548,6 +570,7 @@ def run_sweep(
     Raises :class:`sonine.SonineError` subclasses (one-line messages) for bad
     input, an unusable or busy store, or a failed task.
     """
+    _start_pool_early(workers, executor, scheduler)
     if warmup_cpp is None:  # store the value, so that a later change of the default is caught
         from sonine.dsmc import DEFAULT_WARMUP_CPP
 
