@@ -5,7 +5,8 @@ per missing (eps, replica) to a :class:`concurrent.futures.Executor` and
 commits each result the moment it arrives.  The executor is
 
 * a local :class:`~concurrent.futures.ProcessPoolExecutor` (``workers``
-  processes, default all cores; ``workers=1`` runs in-process),
+  processes forked from a forkserver that has imported the engine, default
+  all cores; ``workers=1`` runs in-process),
 * ``distributed.Client(scheduler).get_executor()`` for ``scheduler=
   "tcp://HOST:PORT"`` (a Dask cluster), or
 * any Executor the caller injects (``executor=``).
@@ -202,8 +203,10 @@ def _pool_context() -> multiprocessing.context.BaseContext:
     (possibly threaded) one.  The forkserver is a fresh interpreter that imports the engine
     once and forks every worker from itself, so a worker no longer pays the imports (about
     1 CPU s); it starts with this process's first local pool and serves later ones (its
-    preload list is set only if it is not running yet).  Spawn, where there is no forkserver
-    (Windows), starts an interpreter per worker.
+    preload list is set only if it is not running yet), so the workers of a later pool get
+    the environment variables of that start (sys.path and the working directory are sent
+    with each worker, as for spawn).  Spawn, where there is no forkserver (Windows), starts
+    an interpreter per worker.
     """
     if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
         return multiprocessing.get_context("spawn")
