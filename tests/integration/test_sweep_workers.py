@@ -65,16 +65,23 @@ def test_forkserver_starts_early_only_for_several_local_workers(tmp_path):
     code = (
         "import sys\n"
         "from multiprocessing import forkserver\n"
-        "from sonine.sweep import run_sweep\n"
+        "from sonine.sweep import run_sweep, runner\n"
+        "pool = runner._local_pool\n"
+        "def spy(workers):\n"
+        "    print('running before the pool:', forkserver._forkserver._forkserver_pid is not None)\n"
+        "    return pool(workers)\n"
+        "runner._local_pool = spy\n"
         "if __name__ == '__main__':\n"
         "    workers = int(sys.argv[1])\n"
         "    run_sweep('0.5', 3, 200, 5, 2, 3, sys.argv[2], workers=workers, warmup_cpp=1, quiet=True)\n"
-        "    print(forkserver._forkserver._forkserver_pid is not None)\n"
+        "    print('running at the end:', forkserver._forkserver._forkserver_pid is not None)\n"
     )
     script = tmp_path / "sweep_once.py"
     script.write_text(code)
-    for workers, started in ((1, "False"), (2, "True")):
+    expected = {1: ["running at the end: False"],
+                2: ["running before the pool: True", "running at the end: True"]}
+    for workers, lines in expected.items():
         proc = subprocess.run([sys.executable, str(script), str(workers), str(tmp_path / f"w{workers}.sqlite")],
                               capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr
-        assert proc.stdout.strip() == started
+        assert proc.stdout.split("\n")[:-1] == lines
