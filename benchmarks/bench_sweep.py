@@ -32,7 +32,9 @@ with 1 worker (in-process), with 2 workers of the sweep's pool (``forkserver``),
 collisions/s is its accepted collisions over the wall time from the call of
 ``run_sweep`` (the spawn pool: its creation) to the pool's shutdown, worker start and
 Numba cache load included (the parent's imports are not: they come before).  Printed:
-each run, the 2/1 ratio of each repeat and their median.
+each run (with the times after the call at which its first two results were stored,
+one per worker: the wait for the workers plus one task), the 2/1 ratio of each repeat
+and their median.
 
 Hardware ceiling, in the same repeats: the same 40 tasks (``run_task``, no pool, no
 store) run by 1 process alone, and split even/odd between 2 processes started together;
@@ -199,7 +201,7 @@ def child_sweep(mode: str, cpp: float) -> dict:
         store = Path(tmp) / "scaling.sqlite"
         args = (SCALING_EPS, SCALING["dim"], SCALING["particles"], cpp, SCALING["replicas"], SCALING["seed"], store)
         c0, k0 = _cpu_self(), _cpu_children()
-        w0 = time.perf_counter()
+        t0, w0 = time.time(), time.perf_counter()
         if mode == "1":
             summary = run_sweep(*args, workers=1, quiet=True)
         elif mode == "forkserver":
@@ -217,12 +219,18 @@ def child_sweep(mode: str, cpp: float) -> dict:
 
         with open_store(store) as db:
             texts = db.result_texts()
+            finished = sorted(row["finished_utc"] for row in db.rows())
+    import datetime
+
+    # the store's commit times: when the first two results (one per worker) arrived
+    first = [datetime.datetime.strptime(f, "%Y-%m-%dT%H:%M:%S.%fZ").replace(tzinfo=datetime.timezone.utc).timestamp()
+             - t0 for f in finished[:2]]
     import hashlib
 
     digest = hashlib.sha256(json.dumps(sorted((list(k), t) for k, t in texts.items())).encode()).hexdigest()[:16]
     return {"mode": mode, "wall_seconds": wall, "collisions": summary["accepted_collisions"],
             "collisions_per_second": summary["accepted_collisions"] / wall, "cpu_seconds": cpu,
-            "tasks": summary["tasks_run"], "results_digest": digest}
+            "tasks": summary["tasks_run"], "results_digest": digest, "first_results_seconds": first}
 
 
 def _ceiling_worker(tasks, ready, go, out) -> None:
@@ -431,7 +439,8 @@ def _format(result: dict) -> str:
             for r in (r for r in s["runs"] if r["repeat"] == rep):
                 what = "1 worker" if r["mode"] == "1" else f"2 workers ({r['mode']})"
                 lines.append(f"    sweep, {what}: {r['collisions_per_second']:.3e} collisions/s, "
-                             f"wall {r['wall_seconds']:.2f} s, CPU {r['cpu_seconds']:.2f} s")
+                             f"wall {r['wall_seconds']:.2f} s, CPU {r['cpu_seconds']:.2f} s, first results after "
+                             + " and ".join(f"{x:.2f}" for x in r["first_results_seconds"]) + " s")
         lines.append("  ceiling 2/1: " + ", ".join(f"{x:.3f}" for x in s["ceiling_ratio_2_over_1"])
                      + f"  (median {s['ceiling_ratio_median']:.3f})")
         for m, ratios in s["ratio_2_over_1"].items():
