@@ -5,7 +5,8 @@ per missing (eps, replica) to a :class:`concurrent.futures.Executor` and
 commits each result the moment it arrives.  The executor is
 
 * a local :class:`~concurrent.futures.ProcessPoolExecutor` (``workers``
-  processes, default all cores; ``workers=1`` runs in-process),
+  processes forked from a forkserver that has imported the engine, default
+  all cores; ``workers=1`` runs in-process),
 * ``distributed.Client(scheduler).get_executor()`` for ``scheduler=
   "tcp://HOST:PORT"`` (a Dask cluster), or
 * any Executor the caller injects (``executor=``).
@@ -149,8 +150,19 @@ def run_task(task: Task, simulate=None) -> dict:
 
 
 def _worker_init() -> None:
-    """Local worker set-up: die with the parent (Linux), leave Ctrl-C to the parent."""
+    """Local worker set-up: die with the parent (Linux), leave Ctrl-C to the parent.
+
+    The parent of a worker is the forkserver (:func:`_pool_context`).  It ends when the
+    write ends of its "alive" pipe are all closed; multiprocessing gives one to every
+    process it forks, so a worker closes its own here: then the forkserver ends with the
+    sweep's process (a kill -9 included), and its workers with it.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    server = getattr(sys.modules.get("multiprocessing.forkserver"), "_forkserver", None)
+    alive = getattr(server, "_forkserver_alive_fd", None)
+    if isinstance(alive, int) and multiprocessing.parent_process() is not None:  # in a forked worker
+        os.close(alive)
+        server._forkserver_alive_fd = None  # a process this worker starts would use a forkserver of its own
     if sys.platform.startswith("linux"):
         try:
             import ctypes
@@ -163,11 +175,70 @@ def _worker_init() -> None:
             pass
 
 
+#: What the forkserver imports once, so that each worker forked from it starts with them loaded:
+#: the engine, and the Numba modules its first compile (a cache load too) would import in every
+#: worker (those of ``numba.core.cpu.CPUContext.load_additional_registries``; the forkserver
+#: skips a name that this Numba lacks).
+_PRELOAD = (
+    "sonine.sweep.runner", "sonine.dsmc",
+    "numba.cpython.builtins", "numba.cpython.charseq", "numba.cpython.enumimpl", "numba.cpython.hashing",
+    "numba.cpython.heapq", "numba.cpython.iterators", "numba.cpython.listobj", "numba.cpython.numbers",
+    "numba.cpython.rangeobj", "numba.cpython.setobj", "numba.cpython.slicing", "numba.cpython.tupleobj",
+    "numba.cpython.unicode", "numba.core.optional", "numba.core.inline_closurecall", "numba.misc.gdb_hook",
+    "numba.misc.literal", "numba.np.linalg", "numba.np.arraymath", "numba.np.arrayobj",
+    "numba.np.random.generator_core", "numba.np.random.generator_methods", "numba.np.random.legacy",
+    "numba.np.polynomial.polynomial_core", "numba.np.polynomial.polynomial_functions",
+    "numba.typed.typeddict", "numba.typed.dictimpl", "numba.typed.typedlist", "numba.typed.listobject",
+    "numba.typed.typedset", "numba.typed.setobject", "numba.experimental.jitclass",
+    "numba.experimental.function_type", "numba.np.types.datetime_registry", "numba.np.npdatetime",
+    "numba.np.npyimpl", "numba.cpython.cmathimpl", "numba.cpython.mathimpl", "numba.cpython.printimpl",
+    "numba.cpython.randomimpl", "numba.misc.cffiimpl",
+)
+
+
+def _pool_context() -> multiprocessing.context.BaseContext:
+    """The start method of local workers: a forkserver that has imported :data:`_PRELOAD`, else spawn.
+
+    Both start each worker from a clean single-threaded process, never by forking this
+    (possibly threaded) one.  The forkserver is a fresh interpreter that imports the engine
+    once and forks every worker from itself, so a worker no longer pays the imports (about
+    1 CPU s); it starts with this process's first local pool and serves later ones (its
+    preload list is set only if it is not running yet), so the workers of a later pool get
+    the environment variables of that start (sys.path and the working directory are sent
+    with each worker, as for spawn).  Spawn, where there is no forkserver (Windows), starts
+    an interpreter per worker.
+    """
+    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
+        return multiprocessing.get_context("spawn")
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(_PRELOAD))
+    return context
+
+
+def _start_pool_early(workers, executor, scheduler) -> None:
+    """Start the forkserver now if the sweep will likely run a local pool of several workers.
+
+    It then imports the engine in the background while this process imports it too (for
+    the default warm-up) and reads the store, instead of after that.  A sweep that turns
+    out to have at most one task to run leaves it unused (it ends with this process).
+    """
+    if executor is not None or scheduler is not None or isinstance(workers, bool):
+        return
+    if workers is None:
+        several = default_workers() > 1
+    else:
+        several = isinstance(workers, (int, np.integer)) and workers > 1
+    if several and _pool_context().get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        try:
+            forkserver.ensure_running()
+        except OSError:  # pragma: no cover - the pool will say what is wrong
+            pass
+
+
 def _local_pool(workers: int) -> ProcessPoolExecutor:
-    # spawn: a clean interpreter per worker (no fork of a threaded parent)
-    return ProcessPoolExecutor(
-        max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init
-    )
+    return ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_worker_init)
 
 
 def _stop_pool(pool: ProcessPoolExecutor) -> None:
@@ -502,6 +573,7 @@ def run_sweep(
     Raises :class:`sonine.SonineError` subclasses (one-line messages) for bad
     input, an unusable or busy store, or a failed task.
     """
+    _start_pool_early(workers, executor, scheduler)
     if warmup_cpp is None:  # store the value, so that a later change of the default is caught
         from sonine.dsmc import DEFAULT_WARMUP_CPP
 
