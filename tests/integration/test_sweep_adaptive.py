@@ -83,6 +83,21 @@ def test_target_power_and_max_replicas_cap(tmp_path):
     rounds, last = _check_rounds(store, summary, target_power=1.0)
     assert all(entry["replicas"] == 5 and entry["ratio"] > 1 and entry["limiting_k"] in range(2, 7)
                for entry in ad["eps"])
+    # the decision takes the larger of the quoted and the batch-means ratio of paper_power, for every k
+    from sonine.paper import paper_power
+    from sonine.sweep.runner import _histograms
+
+    with open_store(store) as db:
+        rows = list(db.rows())
+        power = {p["eps"]: p for p in paper_power(db.aggregate(), _histograms(rows), 3)}
+    for entry in ad["eps"]:
+        p = power[entry["eps"]]
+        for k in range(2, 7):
+            assert entry["power_quoted"][f"a{k}"] == p[f"ratio_a{k}"]
+            assert entry["power_batch"][f"a{k}"] == p[f"ratio_batch_a{k}"]
+            assert entry["power"][f"a{k}"] == max(p[f"ratio_a{k}"], p[f"ratio_batch_a{k}"])
+        assert entry["ratio"] == max(entry["power"].values())
+        assert entry["power"][f"a{entry['limiting_k']}"] == entry["ratio"]
     with open_store(store) as db:
         assert len(db) == 15
     # a reachable power: P at 0.7 of the first round's worst ratio
@@ -94,6 +109,10 @@ def test_target_power_and_max_replicas_cap(tmp_path):
     summary = run_sweep(EPS, 3, N, CPP, 2, SEED, reach, target_power=0.7 * worst, max_replicas=30, **TINY)
     assert summary["adaptive"]["all_met"]
     _check_rounds(reach, summary, target_power=0.7 * worst)
+    with open_store(reach) as db:  # met by both errors, so also by the batch error of at_least_paper
+        rows = list(db.rows())
+        for p in paper_power(db.aggregate(), _histograms(rows), 3):
+            assert all(max(p[f"ratio_a{k}"], p[f"ratio_batch_a{k}"]) <= 0.7 * worst for k in range(2, 7))
 
 
 def test_bad_targets_exit_2_one_line_and_write_nothing(tmp_path, capsys):

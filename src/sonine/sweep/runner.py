@@ -380,9 +380,13 @@ def evaluate_targets(rows, params: dict, target_error=None, target_power=None) -
     The errors are the sweep's quoted ones, :func:`sonine.sweep.aggregate.aggregate_rows`
     (``a{k}_err``, pooled over neighbouring eps).  target_error: ratio = a2_err / E.
     target_power: ratio = max over k = 2..6 of sigma(a_k)/sigma_paper / P, with sigma_paper
-    from :func:`sonine.paper.paper_power` (``ratio_a{k}``, the quoted error).  Each entry:
-    {"eps", "replicas", "ratio", "met" (ratio <= 1), "sigma" {a2..a6}, and for power
-    "power" {a2..a6} and "limiting_k"}.
+    from :func:`sonine.paper.paper_power` and sigma(a_k) the larger of the two errors there:
+    the quoted one (``ratio_a{k}``) and the batch-means one (``ratio_batch_a{k}``, which
+    decides ``at_least_paper``).  Stopping on one noisy estimate stops where it happens to
+    fall low: on 6 lone eps at full scale the quoted ratio alone stopped 4 of them with
+    the batch ratio at 1.00-1.13.  Each entry: {"eps", "replicas", "ratio", "met" (ratio
+    <= 1), "sigma" {a2..a6}, and for power "power" {a2..a6} (the larger ratio),
+    "power_quoted", "power_batch" and "limiting_k"}.
     """
     from sonine.sweep.aggregate import aggregate_rows
 
@@ -402,10 +406,15 @@ def evaluate_targets(rows, params: dict, target_error=None, target_power=None) -
             ratio = sigma["a2"] / target_error
         else:
             p = power[float(row["eps"])]
-            entry["power"] = {f"a{k}": p[f"ratio_a{k}"] for k in range(2, 7)}
-            limiting = max(range(2, 7), key=lambda k: -math.inf if math.isnan(p[f"ratio_a{k}"]) else p[f"ratio_a{k}"])
-            entry["limiting_k"] = limiting
-            ratios = [p[f"ratio_a{k}"] for k in range(2, 7)]
+            quoted = {k: p[f"ratio_a{k}"] for k in range(2, 7)}
+            batch = {k: p[f"ratio_batch_a{k}"] for k in range(2, 7)}
+            larger = {k: math.nan if math.isnan(quoted[k]) or math.isnan(batch[k]) else max(quoted[k], batch[k])
+                      for k in range(2, 7)}
+            entry["power"] = {f"a{k}": larger[k] for k in range(2, 7)}
+            entry["power_quoted"] = {f"a{k}": quoted[k] for k in range(2, 7)}
+            entry["power_batch"] = {f"a{k}": batch[k] for k in range(2, 7)}
+            entry["limiting_k"] = max(range(2, 7), key=lambda k: -math.inf if math.isnan(larger[k]) else larger[k])
+            ratios = list(larger.values())
             ratio = math.nan if any(math.isnan(r) for r in ratios) else max(ratios) / target_power
         entry["ratio"] = float(ratio)
         entry["met"] = bool(ratio <= 1.0)  # NaN (no error yet) is not met
