@@ -64,6 +64,13 @@ def test_white_noise_at_08_agrees_with_the_a2_a3_theory():
     assert res.majorant_exceedances == 0
     # the noise strength was set for T = 1 from the theory's mu2: the measured T is 1
     assert abs(res.drive["temperature_mean"] - 1.0) <= 4 * res.drive["temperature_err"] + 1e-3
+    # and against the exact steady state (sonine solve --state white-noise: -0.0094655, -0.0034586);
+    # 1e-4 allows for the O(1/N) offset at N = 2e4 (|B| <= 2, as in the cooling state)
+    from sonine.theory.hcs import solve_hcs
+
+    exact = solve_hcs(0.8, 3, state="white-noise", refine=False, max_step=1.0)[0]
+    assert abs(res.coefficients[2] - exact.a(2)) <= 4 * s2 + 1e-4
+    assert abs(res.coefficients[3] - exact.a(3)) <= 4 * s3 + 1e-4
 
 
 def test_noise_has_no_time_step_error(wn05, wn05_half):

@@ -1,7 +1,7 @@
 """Validation tier of the driven states (opt-in: ``pytest -m validate``; minutes per case on one core).
 
 White noise at eps = 0.2, 0.5, 0.8 (d = 3) and 0.5 (d = 2), each with sigma(a2) <= 1.5e-4,
-against the white-noise a2-a3 theory (SPEC section 8), and the slope of the c^(3/2) tail at
+against the white-noise a2-a3 theory (SPEC section 8) and the exact steady state, and the slope of the c^(3/2) tail at
 eps = 0.5 against A.  ``python tests/validate/test_driven_validate.py`` runs the same cases
 and prints their numbers as JSON.
 """
@@ -15,6 +15,7 @@ import sonine
 from sonine.report.compute import TAIL_BIN_WIDTH, _merge_bins
 from sonine.report.driven import _maxwell_local_slope, tail_slope
 from sonine.theory import a2_a3_linear, a2_a3_nonlinear, a2_linear, cooling_rate, tail_constant
+from sonine.theory.hcs import solve_hcs
 
 pytestmark = pytest.mark.validate
 
@@ -37,6 +38,8 @@ def run_case(eps: float, dim: int, seed: int) -> dict:
            "a2a3_nonlinear_a2": n2, "a2a3_nonlinear_a3": n3,
            "exceedances": res.majorant_exceedances, "temperature": res.drive["temperature_mean"],
            "collision_frequency": res.collision_frequency, "cpu_seconds": res.cpu_seconds}
+    exact = solve_hcs(eps, dim, state="white-noise")[0]  # the exact steady state (sonine solve)
+    out.update(exact_a2=exact.a(2), exact_a3=exact.a(3), exact_converged=exact.converged, exact_tail_A=exact.tail_A)
     edges, counts = _merge_bins(res.histogram_edges, res.histogram_counts[None, :], TAIL_BIN_WIDTH)
     fit = tail_slope(edges, counts, dim, 1.5)
     a_pred = float(tail_constant(eps, dim, mu2=cooling_rate(eps, dim, l2, l3)))
@@ -55,6 +58,10 @@ def test_white_noise_a2_a3_against_the_theory(case):
     assert case["a2_err"] <= 1.5e-4
     assert case["exceedances"] == 0
     assert abs(case["temperature"] - 1.0) < 2e-3  # the noise was set for T = 1 from the theory's mu2
+    # the exact steady state at every eps; 2e-5 allows for the O(1/N) offset at N = 1e5 (|B| <= 2)
+    assert case["exact_converged"]
+    assert abs(case["a2"] - case["exact_a2"]) <= 4 * case["a2_err"] + 2e-5
+    assert abs(case["a3"] - case["exact_a3"]) <= 4 * case["a3_err"] + 2e-5
     if case["eps"] >= 0.5:  # where the Sonine theories are expected to hold (at 0.2 the numbers are reported)
         assert abs(case["a2"] - case["a2a3_a2"]) <= 4 * case["a2_err"] + 5e-4
         assert abs(case["a3"] - case["a2a3_a3"]) <= 4 * case["a3_err"] + 5e-4

@@ -7,7 +7,7 @@ import sys
 import click
 
 from sonine._validate import check_positive
-from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option
+from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option, state_options
 
 __all__ = ["solve", "format_table"]
 
@@ -17,18 +17,35 @@ _COLUMNS = [("eps", "{:.4g}")] + [(f"a{p}", "{:+.9f}") for p in range(2, 7)] + [
 ]
 
 
+_DRIVEN_COLUMNS = [c for c in _COLUMNS if c[0] not in ("tail_b", "tail_prefactor")]
+_DRIVEN_COLUMNS.insert(7, ("tail_A", "{:.4f}"))
+
+
 def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
     """Aligned table of ``sonine solve`` rows; a row that is not converged is marked ``NO``."""
-    lines = [
-        f"# sonine solve, d = {dim}: exact scaled HCS (deterministic Boltzmann solver, sonine.theory.hcs)",
-        "# a_p = moments of f (not fitted); mu2: cooling rate; tail_b, tail_prefactor: fit of f ~ B exp(-b c)",
+    driven = bool(rows) and "state" in rows[0]
+    if driven:
+        label = rows[0]["state"] + (f" (friction {rows[0]['friction']:g})" if rows[0]["friction"] is not None else "")
+        head = [
+            f"# sonine solve, d = {dim}, state {label}: exact steady scaled state (deterministic Boltzmann solver,"
+            " sonine.theory.hcs)",
+            "# a_p = moments of f (not fitted); mu2: collisional moment of c^2 (= d xi*^2 - d gamma*, SPEC section 8);"
+            " tail_A: fit of f ~ B exp(-A c^(3/2)) (white noise)",
+        ]
+    else:
+        head = [
+            f"# sonine solve, d = {dim}: exact scaled HCS (deterministic Boltzmann solver, sonine.theory.hcs)",
+            "# a_p = moments of f (not fitted); mu2: cooling rate; tail_b, tail_prefactor: fit of f ~ B exp(-b c)",
+        ]
+    columns = _DRIVEN_COLUMNS if driven else _COLUMNS
+    lines = head + [
         f"# refinement_change: largest change of a2..a6 under one refinement (tolerance {tolerance:g});"
         " converged NO: do not use the numbers",
     ]
-    cells = [[name for name, _ in _COLUMNS]]
+    cells = [[name for name, _ in columns]]
     for row in rows:
         line = []
-        for name, fmt in _COLUMNS:
+        for name, fmt in columns:
             v = row[name]
             if name == "converged":
                 line.append("yes" if v else "NO")
@@ -37,7 +54,7 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
             else:
                 line.append(fmt.format(v))
         cells.append(line)
-    widths = [max(len(c[i]) for c in cells) for i in range(len(_COLUMNS))]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(columns))]
     for c in cells:
         lines.append("  ".join(t.rjust(w) for t, w in zip(c, widths)))
     bad = [r["eps"] for r in rows if not r["converged"]]
@@ -54,18 +71,23 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
               help="Largest accepted refinement change of a2..a6 (default 1e-7 in d = 3, 1e-6 in d = 2).")
 @click.option("--nodes", type=click.IntRange(16, 400), default=None,
               help="Chebyshev nodes in c^2 (default: 60 in d = 3 for eps >= 0.5, 90 below; 84 / 112 / 140 in d = 2, below 0.3).")
+@state_options
 @json_option
 @quiet_option
-def solve(eps, dim, tolerance, nodes, as_json, quiet):
+def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
     """Solve the scaled stationary Boltzmann equation of the HCS exactly for each eps.
 
     Reduced speed c = v/sqrt(2T/m).  Results are cached on disk by (eps, d, resolution)
     in $SONINE_CACHE_DIR (default ~/.cache/sonine/hcs).  A point whose refinement change
     exceeds the tolerance, or whose Newton iteration failed, is printed with converged
-    false (exit status 0).
+    false (exit status 0).  --state white-noise or fokker-planck --friction G: the
+    steady state of that drive instead (SPEC section 8; same collision operator).
     """
     from sonine.theory.hcs import DEFAULT_TOLERANCE, Resolution
+    from sonine.theory.states import as_state
     from sonine.sweep.hcs_cache import solve_cached
+
+    st = as_state(state, friction)  # bad input: one line, before any work
 
     tol = DEFAULT_TOLERANCE[dim] if tolerance is None else check_positive(tolerance, "tolerance")
     res = None if nodes is None else Resolution(nodes=nodes)
@@ -75,7 +97,7 @@ def solve(eps, dim, tolerance, nodes, as_json, quiet):
 
         bar = tqdm(total=len(set(map(float, eps))), unit="eps", file=sys.stderr, delay=2.0, leave=False,
                    desc="sonine solve")
-    sols = solve_cached(eps, dim, resolution=res, tolerance=tol,
+    sols = solve_cached(eps, dim, resolution=res, tolerance=tol, state=st,
                         progress=(lambda s: bar.update(1)) if bar is not None else None)
     if bar is not None:
         bar.close()

@@ -1,5 +1,8 @@
 """Disk cache of exact HCS solutions, keyed by (eps, d, resolution), so a point is never solved twice.
 
+A driven state's solutions (``state``, ``friction``; SPEC section 8) have their own files: the
+state (and the friction of the bath) lead the name; the cooling state's names are unchanged.
+
 The cache directory is ``$SONINE_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/sonine/hcs``, else
 ``~/.cache/sonine/hcs`` (never inside the source tree).  One ``.npz`` file per solution holds f's
 nodal values, its coefficients and diagnostics, the resolution and the package version; a file
@@ -35,13 +38,19 @@ def cache_dir() -> Path:
     return Path(base) / "sonine" / "hcs"
 
 
-def cache_path(eps: float, dim: int, resolution: Resolution, directory: Path | None = None) -> Path:
+def cache_path(eps: float, dim: int, resolution: Resolution, directory: Path | None = None, state=None) -> Path:
+    from sonine.theory.states import as_state
+
     d = cache_dir() if directory is None else Path(directory)
-    return d / f"hcs-d{int(dim)}-eps{float(eps)!r}-{resolution.key()}.npz"
+    st = as_state(state)
+    lead = st.name + (f"-g{st.friction!r}" if st.friction is not None else "")
+    return d / f"{lead}-d{int(dim)}-eps{float(eps)!r}-{resolution.key()}.npz"
 
 
 def _save(sol: HCSSolution, path: Path) -> None:
     meta = {k: getattr(sol, k) for k in _SCALARS}
+    if sol.state != "hcs":
+        meta.update(state=sol.state, friction=sol.friction, tail_A=sol.tail_A)
     meta.update(coefficients={str(k): v for k, v in sol.coefficients.items()},
                 moments={str(k): v for k, v in sol.moments.items()},
                 tail_window=sol.tail_window, resolution=sol.resolution.__dict__, version=__version__,
@@ -63,6 +72,8 @@ def _load(path: Path) -> HCSSolution | None:
             return None
         kw = {k: meta[k] for k in _SCALARS}
         kw["eps"], kw["dim"] = float(kw["eps"]), int(kw["dim"])
+        if "state" in meta:
+            kw.update(state=meta["state"], friction=meta["friction"], tail_A=meta["tail_A"])
         return HCSSolution(
             c=c, f=f, h=h, coefficients={int(k): v for k, v in meta["coefficients"].items()},
             moments={int(k): v for k, v in meta["moments"].items()},
@@ -74,14 +85,18 @@ def _load(path: Path) -> HCSSolution | None:
 
 
 def solve_cached(eps, dim: int, *, resolution: Resolution | None = None, tolerance: float | None = None,
-                 directory: Path | None = None, progress=None) -> list[HCSSolution]:
+                 directory: Path | None = None, progress=None, state=None, friction=None) -> list[HCSSolution]:
     """:func:`sonine.theory.hcs.solve_hcs` through the disk cache; results in the order of ``eps``.
+
+    ``state``, ``friction``: a driven state's solutions (:func:`sonine.theory.states.as_state`).
 
     Only the values missing from the cache are solved (in one continuation from eps = 1);
     each new solution is written as soon as it is finished, so an interrupted grid resumes.
     """
     from sonine.theory.hcs import DEFAULT_TOLERANCE
+    from sonine.theory.states import as_state
 
+    st = as_state(state, friction)
     values = [float(e) for e in np.atleast_1d(np.asarray(eps, dtype=float))]
 
     def res_for(e: float) -> Resolution:
@@ -90,16 +105,16 @@ def solve_cached(eps, dim: int, *, resolution: Resolution | None = None, toleran
     tol = DEFAULT_TOLERANCE[int(dim)] if tolerance is None else float(tolerance)
     found: dict[float, HCSSolution] = {}
     for e in set(values):
-        sol = _load(cache_path(e, dim, res_for(e), directory))
+        sol = _load(cache_path(e, dim, res_for(e), directory, st))
         if sol is not None:
             found[e] = sol
     missing = sorted({e for e in values if e not in found}, reverse=True)
     if missing:
         def done(sol):
-            _save(sol, cache_path(sol.eps, dim, res_for(sol.eps), directory))
+            _save(sol, cache_path(sol.eps, dim, res_for(sol.eps), directory, st))
             if progress is not None:
                 progress(sol)
 
-        for sol in solve_hcs(missing, dim, resolution=resolution, tolerance=tol, progress=done):
+        for sol in solve_hcs(missing, dim, resolution=resolution, tolerance=tol, progress=done, state=st):
             found[sol.eps] = sol
     return [found[e].with_tolerance(tol) for e in values]

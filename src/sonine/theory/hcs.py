@@ -78,6 +78,8 @@ __all__ = [
     "CollisionOperator",
     "solve_hcs",
     "hcs_scaling_term",
+    "laplacian_term",
+    "scaling_terms",
     "weak_collisional_moments",
     "cooling_rate_of",
     "weight_exponent",
@@ -338,6 +340,47 @@ def hcs_scaling_term(op: CollisionOperator) -> np.ndarray:
     return np.diag(op.dim - _cw_prime(c, op.b)) + (2 * c * c)[:, None] * op.basis.derivative()
 
 
+def laplacian_term(op: CollisionOperator) -> np.ndarray:
+    r"""The diffusion term as a matrix L: exp(W) nabla_c^2 f (c_n) = (L h)_n, f = exp(-W) h(c^2).
+
+    For an isotropic f(c) = g(x), x = c^2: nabla^2 f = 4 x g'' + 2 d g'.  With g = exp(-w) h,
+    w(x) = W(sqrt x):  exp(W) nabla^2 f = 4 x (h'' - 2 w' h' + (w'^2 - w'') h) + 2 d (h' - w' h),
+    w' = b / (2 sqrt(x + b^2/4)), w'' = -b / (4 (x + b^2/4)^(3/2)) (w = x where b is infinite, eps = 1).
+    h' and h'' are the exact derivatives of the interpolating polynomial (D and D @ D).
+    """
+    x, b, d = op.basis.x, op.b, op.dim
+    if math.isfinite(b):
+        shifted = x + 0.25 * b * b
+        wp = b / (2.0 * np.sqrt(shifted))
+        wpp = -b / (4.0 * shifted**1.5)
+    else:
+        wp, wpp = np.ones_like(x), np.zeros_like(x)
+    dx = op.basis.derivative()
+    return (4.0 * x[:, None] * (dx @ dx - 2.0 * wp[:, None] * dx) + np.diag(4.0 * x * (wp * wp - wpp))
+            + 2.0 * d * (dx - np.diag(wp)))
+
+
+def scaling_terms(op: CollisionOperator, state) -> tuple[np.ndarray, np.ndarray]:
+    r"""(A, B) of a state's scaled equation (lambda A + B) h = exp(W) I[f, f], lambda = mu_2/d (SPEC section 8).
+
+    The steady scaled equation of the thermostat family is
+    I[f, f] = -gamma* nabla.(c f) - (xi*^2/2) nabla^2 f with xi*^2 = gamma* + lambda
+    (its moments are (S8), :func:`sonine.theory.states.moment_closure`).  With S of
+    :func:`hcs_scaling_term` (exp(W) nabla.(c f)) and L of :func:`laplacian_term`:
+    hcs (the Gaussian thermostat: gamma* = -lambda, xi = 0) A = S, B = 0; white noise
+    (gamma* = 0) A = -L/2, B = 0; fokker-planck (gamma* = G) A = -L/2, B = -G (S + L/2).
+    The collision operator is the same for every state.
+    """
+    from sonine.theory.states import as_state
+
+    st = as_state(state)
+    S = hcs_scaling_term(op)
+    if st.is_hcs:
+        return S, np.zeros_like(S)
+    half_lap = 0.5 * laplacian_term(op)
+    return -half_lap, -st.gamma * (S + half_lap)
+
+
 @dataclass(frozen=True)
 class HCSSolution:
     """The exact scaled HCS at one (eps, d).
@@ -372,6 +415,11 @@ class HCSSolution:
     message: str = ""
     moments: dict = field(default_factory=dict)
     newton_converged: bool = True
+    #: the homogeneous state (:data:`sonine.theory.states.STATES`) and its friction (fokker-planck only)
+    state: str = "hcs"
+    friction: float | None = None
+    #: white noise: A of a fit ln f = ln B - A c^(3/2) (:func:`_tail_fit_driven`); None otherwise
+    tail_A: float | None = None
 
     def with_tolerance(self, tolerance: float) -> "HCSSolution":
         """The same solution judged against another refinement tolerance."""
@@ -400,6 +448,8 @@ class HCSSolution:
         row.update(mu2=self.mu2, tail_b=self.tail_b, tail_prefactor=self.tail_prefactor,
                    residual=self.residual, refinement_change=self.refinement_change,
                    converged=bool(self.converged), seconds=self.seconds)
+        if self.state != "hcs":  # a driven row: the same keys, plus its state (as in `sonine theory`)
+            row.update(state=self.state, friction=self.friction, tail_A=self.tail_A)
         return row
 
 
@@ -417,23 +467,48 @@ def _evaluate_f(h, n, length, b, c):
 
 # --- Newton's method -------------------------------------------------------------------
 
-def _newton(op: CollisionOperator, h0: np.ndarray, lam0: float, maxiter: int = 40):
-    """Least-squares Newton on (h, lambda) with mass and <c^2> imposed exactly."""
+def _newton(op: CollisionOperator, h0: np.ndarray, lam0: float, maxiter: int = 40, state=None):
+    """Least-squares Newton on (h, lambda) with mass and <c^2> imposed exactly.
+
+    A driven ``state`` (:func:`scaling_terms`) has a second-order (diffusion) term, so one more
+    condition is imposed: f = 0 at the end L of the domain, where the true f ~ exp(-A c^(3/2))
+    is far below exp(-W(L)); without it the least-squares problem keeps a direction, confined
+    to the far tail, along which Newton does not settle.  hcs: the same arithmetic as before.
+    """
     d, n = op.dim, op.basis.n
-    S = hcs_scaling_term(op)
-    cons = np.array([op.moment_vector(lambda c: np.ones_like(c)), op.moment_vector(lambda c: c * c)])
-    target = np.array([1.0, d / 2])
-    C = np.hstack([cons, np.zeros((2, 1))])
+    driven = state is not None and not state.is_hcs
+    rows = [op.moment_vector(lambda c: np.ones_like(c)), op.moment_vector(lambda c: c * c)]
+    target = [1.0, d / 2]
+    if driven:
+        lin_a, lin_b = scaling_terms(op, state)
+        rows.append(op.basis.matrix(np.array([op.basis.X]))[0])
+        target.append(0.0)
+        drive = abs(state.gamma) * d
+    else:
+        S = hcs_scaling_term(op)
+    cons, target = np.array(rows), np.array(target)
+    C = np.hstack([cons, np.zeros((cons.shape[0], 1))])
     q, _r = np.linalg.qr(C.T, mode="complete")
-    null = q[:, 2:]
+    null = q[:, cons.shape[0]:]
     pinv = np.linalg.pinv(C)
+
+    def residual(h, lam):
+        nu = op.frequency @ h
+        if driven:
+            scale = 1.0 / (1.0 + np.abs(nu) + abs(lam) * d + drive)
+            return ((lam * lin_a + lin_b) @ h - op.collision(h)) * scale, scale
+        scale = 1.0 / (1.0 + np.abs(nu) + abs(lam) * d)
+        return (lam * (S @ h) - op.collision(h)) * scale, scale
+
     h, lam = h0.copy(), float(lam0)
     history = []
     for it in range(maxiter):
-        nu = op.frequency @ h
-        scale = 1.0 / (1.0 + np.abs(nu) + abs(lam) * d)
-        r = (lam * (S @ h) - op.collision(h)) * scale
-        jac = np.hstack([(lam * S - op.collision_jacobian(h)) * scale[:, None], ((S @ h) * scale)[:, None]])
+        r, scale = residual(h, lam)
+        if driven:
+            jac = np.hstack([(lam * lin_a + lin_b - op.collision_jacobian(h)) * scale[:, None],
+                             ((lin_a @ h) * scale)[:, None]])
+        else:
+            jac = np.hstack([(lam * S - op.collision_jacobian(h)) * scale[:, None], ((S @ h) * scale)[:, None]])
         z = np.concatenate([h, [lam]])
         dp = pinv @ (target - C @ z)
         y, *_ = np.linalg.lstsq(jac @ null, -(r + jac @ dp), rcond=None)
@@ -445,9 +520,7 @@ def _newton(op: CollisionOperator, h0: np.ndarray, lam0: float, maxiter: int = 4
             break
         if size < 1e-13 or (it > 3 and size < 1e-11 and history[-2] < 1e-9):
             break
-    nu = op.frequency @ h
-    scale = 1.0 / (1.0 + np.abs(nu) + abs(lam) * d)
-    r = (lam * (S @ h) - op.collision(h)) * scale
+    r, _scale = residual(h, lam)
     ok = bool(np.all(np.isfinite(h)) and history and history[-1] < 1e-9)
     return h, lam, float(np.max(np.abs(r))), ok, len(history)
 
@@ -599,17 +672,37 @@ def _tail_fit(op: CollisionOperator, h: np.ndarray):
 
 # --- the solver ------------------------------------------------------------------------------
 
-def _solve_one(eps: float, dim: int, res: Resolution, prev: HCSSolution | None, b: float | None = None):
+def _tail_fit_driven(op: CollisionOperator, h: np.ndarray):
+    """White noise: fit ln f = ln B - A c^(3/2) (SPEC section 8) on the last 3 units of speed where
+    h is still above 1e-8 of its largest value (beyond, the values carry no relative precision);
+    the window must start at c >= 3 or no tail is reported.  Returns (A, window)."""
+    c = np.linspace(0.0, op.length, 801)
+    hv = _Basis(op.basis.n, op.length).values(h, c * c)
+    keep = np.nonzero(hv >= 1e-8 * np.max(np.abs(hv)))[0]
+    c_hi = float(c[keep[-1]]) if keep.size else 0.0
+    c_lo = c_hi - 3.0
+    if c_lo < 3.0:
+        return None, None
+    cw = np.linspace(c_lo, c_hi, 41)
+    f = _evaluate_f(h, op.basis.n, op.length, op.b, cw)
+    if np.any(f <= 0):
+        return None, None
+    slope, _intercept = np.polyfit(cw**1.5, np.log(f), 1)
+    return float(-slope), (c_lo, c_hi)
+
+
+def _solve_one(eps: float, dim: int, res: Resolution, prev: HCSSolution | None, b: float | None = None,
+               state=None):
     op = CollisionOperator(eps, dim, res, b=b)
     h0, lam0 = _predict(prev, op)
-    if eps >= 1.0:  # the Maxwellian, exactly (the truncated equation is not used)
+    if eps >= 1.0:  # the Maxwellian, exactly, in every state (the truncated equation is not used)
         h, lam, resid, ok = h0, 0.0, 0.0, True
     else:
-        h, lam, resid, ok, _ = _newton(op, h0, lam0)
+        h, lam, resid, ok, _ = _newton(op, h0, lam0, state=state)
     return op, h, lam, resid, ok
 
 
-def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = True) -> HCSSolution:
+def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = True, state=None) -> HCSSolution:
     coeffs, moments = _coefficients(op, h)
     if op.eps >= 1.0 or not with_mu2:  # mu2 = 0 at eps = 1; skipped for intermediate solutions
         mu2 = 0.0
@@ -618,7 +711,13 @@ def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = T
         # beyond W = 50 the pairs add < 1e-18 to mu_2
         top = min(op.length, _speed_at_weight(50.0, op.b))
         mu2 = cooling_rate_of(f, op.eps, op.dim, top, radial=res.radial, panel=res.panel)
-    tb, tB, win = _tail_fit(op, h)
+    driven = state is not None and not state.is_hcs
+    tail_a = None
+    if driven:  # no exponential tail: white noise has exp(-A c^(3/2)), the bath a Gaussian-like one
+        tb = tB = None
+        tail_a, win = _tail_fit_driven(op, h) if state.name == "white-noise" else (None, None)
+    else:
+        tb, tB, win = _tail_fit(op, h)
     converged = bool(ok and np.isfinite(change) and change <= tol)
     msg = "" if converged else ("Newton did not converge" if not ok else f"refinement change {change:.2e} > {tol:.1e}")
     return HCSSolution(
@@ -626,14 +725,20 @@ def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = T
         coefficients=coeffs, mu2=mu2, lam=float(lam), tail_b=tb, tail_prefactor=tB, tail_window=win,
         residual=resid, refinement_change=float(change), converged=converged, seconds=seconds,
         resolution=res, weight_b=op.b, length=op.length, message=msg, moments=moments,
-        newton_converged=bool(ok),
+        newton_converged=bool(ok), state="hcs" if state is None else state.name,
+        friction=None if state is None else state.friction, tail_A=tail_a,
     )
 
 
 def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None,
               tolerance: float | None = None, max_step: float = 0.1, refine: bool = True,
-              progress=None) -> list[HCSSolution]:
+              progress=None, state=None, friction=None) -> list[HCSSolution]:
     r"""The exact scaled HCS f(c) for each eps in ``restitution`` (path 1, strong collocation).
+
+    ``state``, ``friction`` (:func:`sonine.theory.states.as_state`): the steady scaled state of
+    white noise or of the Fokker-Planck bath instead (SPEC section 8): the scaling term is
+    that of :func:`scaling_terms`, the collision operator and everything else the same.  Path 2
+    (:func:`solve_hcs_weak`) is the cooling state's only.
 
     Vectorised over eps with continuation: the values are solved from eps = 1 (the
     Maxwellian, exact) downwards, each Newton iteration started from the solution at the
@@ -647,7 +752,10 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
     Returns the solutions in the order of ``restitution``.
     """
     from sonine._validate import check_restitution
+    from sonine.theory.states import as_state
 
+    st = as_state(state, friction)
+    st = None if st.is_hcs else st  # hcs: the cooling state's code path, unchanged
     d = check_dim(dim)
     eps = np.atleast_1d(np.asarray(restitution, dtype=float))
     if eps.ndim != 1 or eps.size == 0:
@@ -673,18 +781,19 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
         start = time.perf_counter()
         res = res_for(e)
         fine = res.refined() if refine else res
-        op, h, lam, resid, ok = _solve_one(e, d, res, prev_c)
-        coarse = _finish(op, h, lam, resid, ok, 0.0, math.inf, 0.0, res, with_mu2=not (wanted and refine))
+        op, h, lam, resid, ok = _solve_one(e, d, res, prev_c, state=st)
+        coarse = _finish(op, h, lam, resid, ok, 0.0, math.inf, 0.0, res, with_mu2=not (wanted and refine), state=st)
         if not wanted:
             prev_c = coarse
             continue
         if refine:
-            opf, hf, lamf, residf, okf = _solve_one(e, d, fine, prev_f if prev_f is not None else coarse)
+            opf, hf, lamf, residf, okf = _solve_one(e, d, fine, prev_f if prev_f is not None else coarse, state=st)
             if not okf:  # the coarse solution is the better start
-                opf, hf, lamf, residf, okf = _solve_one(e, d, fine, coarse)
+                opf, hf, lamf, residf, okf = _solve_one(e, d, fine, coarse, state=st)
             finec, _ = _coefficients(opf, hf)
             change = max(abs(finec[p] - coarse.coefficients[p]) for p in range(2, 7))
-            sol = _finish(opf, hf, lamf, residf, ok and okf, change, tol, time.perf_counter() - start, fine)
+            sol = _finish(opf, hf, lamf, residf, ok and okf, change, tol, time.perf_counter() - start, fine,
+                          state=st)
             prev_f = sol
         else:
             sol = replace(coarse, seconds=time.perf_counter() - start, converged=ok, refinement_change=math.nan,
