@@ -105,6 +105,17 @@ def test_driven_sweep_store_export_and_report(tmp_path, capsys, old_store):
     fits = rep["summary"]["tail_fits"]
     assert fits and all(np.isfinite(f["slope"]) and f["slope"] < 0 for f in fits)
     assert "## Against the cooling state's DSMC at the same eps\n\nNot available: a store holds one state" in text
+    # the exact steady state of this state (at the coarse $SONINE_EXACT of conftest.py), and the cooling state's
+    assert "## Against the exact steady state (sonine solve)" in text
+    from sonine.report.compute import ExactSettings
+    from sonine.sweep.hcs_cache import solve_cached
+
+    settings = ExactSettings.from_environment()
+    (wn,) = solve_cached([0.5], 3, resolution=settings.resolution, tolerance=settings.tolerance, state="white-noise")
+    (hcs,) = solve_cached([0.5], 3, resolution=settings.resolution, tolerance=settings.tolerance)
+    at05 = next(t for t in rep["summary"]["driven"] if t["eps"] == 0.5)
+    assert at05["exact_a2"] == wn.a(2) and at05["exact_hcs_a2"] == hcs.a(2) != wn.a(2)
+    assert f"| 0.5 | {wn.a(2):+.6f} | " in text
     # against the cooling state's DSMC: the 0.1.0 hcs store has the same eps and d
     assert main(["report", "--store", str(store), "--out", str(tmp_path / "rep2"), "--cooling-store",
                  str(old_store)]) == 0

@@ -149,7 +149,8 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
     compares with at the same eps (driven stores only).
     ``exact``: "auto" solves the exact HCS every 0.05 in eps at the solver's default resolution
     (:meth:`sonine.report.compute.ExactSettings.from_environment`: ``$SONINE_EXACT`` may change
-    that, or turn it "off"); otherwise as :func:`build_report`'s ``exact`` (hcs stores only).
+    that, or turn it "off"); otherwise as :func:`build_report`'s ``exact``.  A driven store gets its
+    own state's exact steady state, and the cooling state's at the same eps for comparison.
     """
     from sonine.sweep import StoreError, open_store
 
@@ -176,7 +177,11 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
         raise ParameterError(f"--cooling-store applies only to a driven store; {store_path} is a cooling-state store")
     if is_driven(params):  # a driven state has its own theories and tail (sonine.report.driven)
         cooling_rows = _cooling_rows(cooling_store, int(params.get("dim", 3))) if cooling_store is not None else None
-        result = build_driven_report(rows, histograms, params, out_dir, cooling_rows)
+        if isinstance(exact, str) and exact == "auto":
+            from sonine.report.compute import ExactSettings
+
+            exact = ExactSettings.from_environment()
+        result = build_driven_report(rows, histograms, params, out_dir, cooling_rows, exact=exact or None)
         result.notes[:0] = notes
         return result
     dim = int(params.get("dim", 3))

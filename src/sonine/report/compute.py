@@ -306,21 +306,26 @@ def exact_grid(rows: list[dict], step: float, eps_values=HIGHLIGHT_EPS) -> np.nd
     return np.unique(np.round(grid, 10))
 
 
-def exact_solutions(eps, dim: int, settings: ExactSettings) -> tuple[dict, list[str]]:
-    """({eps: HCSSolution} of the converged solutions, [notes on the others]); cached on disk."""
+def exact_solutions(eps, dim: int, settings: ExactSettings, state=None) -> tuple[dict, list[str]]:
+    """({eps: HCSSolution} of the converged solutions, [notes on the others]); cached on disk.
+
+    ``state``: a driven state's exact steady state instead (:func:`sonine.theory.hcs.solve_hcs`)."""
     from sonine.sweep.hcs_cache import solve_cached
+    from sonine.theory.states import as_state
 
     e = np.asarray(eps, dtype=float)
     if e.size == 0:
         return {}, []
+    st = as_state(state)
     sols = solve_cached(e, dim, resolution=settings.resolution, tolerance=settings.tolerance,
-                        directory=settings.directory)
+                        directory=settings.directory, state=st)
     good, notes = {}, []
+    name = "HCS" if st.is_hcs else f"{st.label()} state"
     for s in sols:
         if s.converged:
             good[float(s.eps)] = s
         else:
-            notes.append(f"exact HCS at ε = {s.eps:.3g} left out (not converged: {s.message})")
+            notes.append(f"exact {name} at ε = {s.eps:.3g} left out (not converged: {s.message})")
     return good, notes
 
 

@@ -4,7 +4,8 @@ Written by :func:`build_driven_report` instead of the cooling state's report whe
 the store's parameters name a driven ``state``:
 
 - ``fig1_a2``: DSMC a2 +- sigma against eps with the state's theories (linear a2,
-  non-linear a2, linear and non-linear a2-a3) and, dashed, the cooling state's a2-a3
+  non-linear a2, linear and non-linear a2-a3), the state's exact steady state (``sonine
+  solve --state``, when the report solves it) and, dashed, the cooling state's a2-a3
   theory at the same eps;
 - ``fig2_a3``: the same for a3;
 - ``fig6_tail``: ln f~ against c^(3/2) (white noise) or c^2 (bath) at every eps with a
@@ -12,7 +13,9 @@ the store's parameters name a driven ``state``:
   (-A, resp. -k);
 - ``results.csv`` (the aggregated table with ``state`` and ``friction``), ``tail.csv``,
   ``summary.md`` (with the cooling state's DSMC a2, a3 at the same eps when a cooling-state
-  store is given, else a line saying it is not available).
+  store is given, else a line saying it is not available; with the exact solutions, DSMC
+  against the exact state and, noise-free, the a2-a3 theory's error in this state and in
+  the cooling state at the same eps).
 """
 
 from __future__ import annotations
@@ -128,7 +131,7 @@ def _tails(rows, histograms, dim, state, theory_at) -> list[dict]:
     return out
 
 
-def _plot_coefficient(rows, theory, k: int):
+def _plot_coefficient(rows, theory, k: int, exact=None):
     from sonine.report.style import new_axes
 
     ax = new_axes()
@@ -143,6 +146,8 @@ def _plot_coefficient(rows, theory, k: int):
     ax.plot(te, theory[f"a2a3_linear_a{k}"], ls="-", label="$a_2$-$a_3$ theory")
     ax.plot(te, theory[f"a2a3_nonlinear_a{k}"], ls=":", label="$a_2$-$a_3$, non-linear")
     ax.plot(te, theory[f"hcs_a2a3_a{k}"], ls=(0, (5, 2)), color="0.6", label="cooling state, $a_2$-$a_3$")
+    if exact is not None and exact["eps"].size:
+        ax.plot(exact["eps"], exact[f"a{k}"], color="crimson", lw=1.6, zorder=4, label="exact (sonine solve)")
     ax.axhline(0.0, color="0.8", lw=0.6)
     ax.set_xlabel(r"$\varepsilon$")
     ax.set_ylabel(f"$a_{k}$")
@@ -181,14 +186,22 @@ def _cooling_row(cooling_rows, eps):
     return None
 
 
-def driven_numbers(rows, theory_at, tails, state, cooling_rows=None) -> dict:
+def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=None) -> dict:
     """Per eps: DSMC a2, a3 +- sigma, the state's theories, their deviations in sigma and the cooling state's
-    (its a2-a3 theory and, where ``cooling_rows`` has that eps, its DSMC a2, a3 +- sigma)."""
+    (its a2-a3 theory and, where ``cooling_rows`` has that eps, its DSMC a2, a3 +- sigma).
+    ``exact_at(eps)``: {"a2", "a3", "hcs_a2", "hcs_a3"} of the exact solutions (NaN where none), which
+    add ``exact_a{k}``, ``z_exact_a{k}`` and ``exact_hcs_a{k}``."""
     table = []
     for r in rows:
         eps = float(r["eps"])
         th = theory_at(eps)
         entry = {"eps": eps, "a2": r.get("a2"), "a2_err": r.get("a2_err"), "a3": r.get("a3"), "a3_err": r.get("a3_err")}
+        if exact_at is not None:
+            ex = exact_at(eps)
+            for k in (2, 3):
+                entry[f"exact_a{k}"] = ex[f"a{k}"]
+                entry[f"z_exact_a{k}"] = _z(r.get(f"a{k}"), r.get(f"a{k}_err"), ex[f"a{k}"])
+                entry[f"exact_hcs_a{k}"] = ex[f"hcs_a{k}"]
         for name, key2, key3 in (("linear", "a2_linear", None), ("a2a3", "a2a3_linear_a2", "a2a3_linear_a3"),
                                  ("a2a3_nonlinear", "a2a3_nonlinear_a2", "a2a3_nonlinear_a3")):
             entry[f"{name}_a2"] = float(th[key2])
@@ -205,7 +218,7 @@ def driven_numbers(rows, theory_at, tails, state, cooling_rows=None) -> dict:
                 entry[f"hcs_dsmc_a{k}{suffix}"] = None if value is None else float(value)
         table.append(entry)
     return {"state": state.name, "friction": state.friction, "table": table,
-            "cooling_dsmc": cooling_rows is not None,
+            "cooling_dsmc": cooling_rows is not None, "exact_state": exact_at is not None,
             "tails": [{k: v for k, v in t.items() if k != "_fit"} for t in tails]}
 
 
@@ -253,6 +266,7 @@ def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
         )
         lines.append("")
     lines += _cooling_dsmc_section(numbers)
+    lines += _exact_section(numbers)
     lines.append("## The tail")
     lines.append("")
     if numbers["tails"]:
@@ -300,11 +314,48 @@ def _cooling_dsmc_section(numbers: dict) -> list[str]:
     return lines
 
 
+def _exact_section(numbers: dict) -> list[str]:
+    """summary.md lines: DSMC against the exact steady state, and the a2-a3 theory's error in both states."""
+    if not numbers["exact_state"]:
+        return []
+    lines = ["## Against the exact steady state (sonine solve)", ""]
+    have = [t for t in numbers["table"] if np.isfinite(t["exact_a2"])]
+    if not have:
+        return lines + ["No exact solution at the eps of this store (see the notes).", ""]
+    lines += ["DSMC at finite N against the exact solution of the Boltzmann equation of this state (z in sigma), "
+              "and the a2-a3 theory's error without noise: in this state, and in the cooling state at the same "
+              "eps (its a2-a3 theory against its exact HCS).", "",
+              "| eps | exact a2 | DSMC a2 (z) | exact a3 | DSMC a3 (z) | a2-a3 theory - exact, a2; a3 | "
+              "cooling state: a2-a3 theory - exact, a2; a3 |", "|---|---|---|---|---|---|---|"]
+    for t in have:
+        cool = (f"{t['hcs_a2'] - t['exact_hcs_a2']:+.2e}; {t['hcs_a3'] - t['exact_hcs_a3']:+.2e}"
+                if np.isfinite(t["exact_hcs_a2"]) else "-")
+        lines.append(f"| {t['eps']:g} | {t['exact_a2']:+.6f} | {_f(t['a2'])} ({_f(t['z_exact_a2'], '{:+.1f}')}) | "
+                     f"{t['exact_a3']:+.6f} | {_f(t['a3'])} ({_f(t['z_exact_a3'], '{:+.1f}')}) | "
+                     f"{t['a2a3_a2'] - t['exact_a2']:+.2e}; {t['a2a3_a3'] - t['exact_a3']:+.2e} | {cool} |")
+    both = [t for t in have if np.isfinite(t["exact_hcs_a2"])]
+    if both:
+        err = [abs(t["a2a3_a2"] - t["exact_a2"]) for t in both]
+        err_h = [abs(t["hcs_a2"] - t["exact_hcs_a2"]) for t in both]
+        i, j = int(np.argmax(err)), int(np.argmax(err_h))
+        smaller = sum(a < b for a, b in zip(err, err_h))
+        lines += ["", f"The a2-a3 theory's error in a2 is at most {err[i]:.2e} in this state (at eps = "
+                  f"{both[i]['eps']:g}) against {err_h[j]:.2e} in the cooling state (at eps = {both[j]['eps']:g}); "
+                  f"it is the smaller of the two at {smaller} of {len(both)} eps."]
+    z = [abs(t["z_exact_a2"]) for t in have if np.isfinite(t["z_exact_a2"])]
+    if z:
+        lines += ["", f"DSMC a2 is within {max(z):.1f} sigma of the exact a2 at every eps with both."]
+    return lines + [""]
+
+
 def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_dir,
-                        cooling_rows: list[dict] | None = None) -> "ReportResult":
+                        cooling_rows: list[dict] | None = None, exact=None) -> "ReportResult":
     """The report of a driven store (see the module notes); plain data in.  ``cooling_rows``: the
-    aggregated rows of a cooling-state (hcs) store of the same d, compared at the same eps."""
+    aggregated rows of a cooling-state (hcs) store of the same d, compared at the same eps.
+    ``exact``: :class:`sonine.report.compute.ExactSettings` to solve this state's exact steady
+    state and the cooling state's on :func:`sonine.report.compute.exact_grid` (None: neither)."""
     from sonine.report import ReportResult, _check_out_dir
+    from sonine.report import compute
     from sonine.report.figures import save
     from sonine.sweep.export import write_csv
 
@@ -313,6 +364,19 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
     dim = int(params.get("dim", 3))
     result = ReportResult()
     rows = sorted(rows, key=lambda r: float(r["eps"]))
+    curves = hcs_curves = None
+    if exact is not None and rows:
+        grid_e = compute.exact_grid(rows, exact.step)
+        sols, notes = compute.exact_solutions(grid_e, dim, exact, state=state)
+        hcs_sols, hcs_notes = compute.exact_solutions(grid_e, dim, exact)
+        result.notes.extend(notes + hcs_notes)
+        curves, hcs_curves = compute.exact_curves(sols), compute.exact_curves(hcs_sols)
+
+    def exact_at(eps):
+        return {"a2": float(compute.exact_at(curves, eps, "a2")[0]), "a3": float(compute.exact_at(curves, eps, "a3")[0]),
+                "hcs_a2": float(compute.exact_at(hcs_curves, eps, "a2")[0]),
+                "hcs_a3": float(compute.exact_at(hcs_curves, eps, "a3")[0])}
+
     eps_rows = np.array([float(r["eps"]) for r in rows])
     lo = min([0.1] + list(eps_rows))
     grid = np.unique(np.concatenate([np.round(np.arange(lo, 1.0 + 1e-9, 0.005), 6), eps_rows]))
@@ -323,8 +387,8 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         return {k: v[i] for k, v in theory.items()}
 
     if rows:
-        result.paths["fig1_a2"] = save(_plot_coefficient(rows, theory, 2), out, "fig1_a2")
-        result.paths["fig2_a3"] = save(_plot_coefficient(rows, theory, 3), out, "fig2_a3")
+        result.paths["fig1_a2"] = save(_plot_coefficient(rows, theory, 2, curves), out, "fig1_a2")
+        result.paths["fig2_a3"] = save(_plot_coefficient(rows, theory, 3, curves), out, "fig2_a3")
     else:
         result.notes.append("the store holds no finished task")
     tails = _tails(rows, histograms or {}, dim, state, theory_at)
@@ -339,7 +403,7 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         raise SonineError(f"cannot write into {out}: {err.strerror}") from None
     result.paths["results_csv"] = [out / "results.csv"]
     result.paths["tail_csv"] = [out / "tail.csv"]
-    numbers = driven_numbers(rows, theory_at, tails, state, cooling_rows)
+    numbers = driven_numbers(rows, theory_at, tails, state, cooling_rows, exact_at if curves is not None else None)
     md = Path(out) / "summary.md"
     md.write_text(render_driven_summary(numbers, params, result.notes), encoding="utf-8")
     result.paths["summary_md"] = [md]
