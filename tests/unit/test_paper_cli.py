@@ -38,3 +38,20 @@ def test_run_paper_checks_the_scheduler_before_writing(tmp_path):
     with pytest.raises(ParameterError, match="scheduler"):
         run_paper("quick", tmp_path / "out", scheduler="localhost")
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("scale", ["quick", "full"])
+def test_the_header_states_the_full_scale_cost(tmp_path, capsys, monkeypatch, scale):
+    """`sonine paper --scale full` says what it will cost before it starts (the measured extrapolation)."""
+    import sonine.paper
+    from sonine._validate import ParameterError
+
+    def stop(*args, **kwargs):
+        raise ParameterError("stopped by the test")
+
+    monkeypatch.setattr(sonine.paper, "run_paper", stop)
+    assert main(["paper", "--scale", scale, "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"sonine paper --scale {scale}" in err and "stopped by the test" in err
+    assert ("expect about 1700-2100 tasks" in err) == (scale == "full")
+    assert list(tmp_path.iterdir()) == []
