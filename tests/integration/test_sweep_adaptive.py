@@ -115,6 +115,31 @@ def test_target_power_and_max_replicas_cap(tmp_path):
             assert all(max(p[f"ratio_a{k}"], p[f"ratio_batch_a{k}"]) <= 0.7 * worst for k in range(2, 7))
 
 
+def test_target_power_falls_back_to_the_quoted_ratio_where_the_batch_one_is_nan(tmp_path, monkeypatch):
+    """A run of one batch has no batch-means error: the decision then takes the quoted ratio alone."""
+    import math
+
+    import sonine.paper
+
+    store = tmp_path / "nan.sqlite"
+    run_sweep(EPS, 3, N, CPP, 2, SEED, store, **TINY)
+    with open_store(store) as db:
+        rows, params = list(db.rows()), db.params
+    both = evaluate_targets(rows, params, target_power=1.0)
+    real = sonine.paper.paper_power
+
+    def no_batch(*args, **kwargs):
+        out = real(*args, **kwargs)
+        for entry in out:
+            entry["ratio_batch_a3"] = math.nan
+        return out
+
+    monkeypatch.setattr(sonine.paper, "paper_power", no_batch)
+    for key, entry in evaluate_targets(rows, params, target_power=1.0).items():
+        assert entry["power"]["a3"] == entry["power_quoted"]["a3"] == both[key]["power_quoted"]["a3"]
+        assert math.isfinite(entry["ratio"]) and entry["power"]["a2"] == both[key]["power"]["a2"]
+
+
 def test_bad_targets_exit_2_one_line_and_write_nothing(tmp_path, capsys):
     base = ["sweep", "--eps", "0.5", "--particles", "500", "--collisions", "20", "--warmup", "5", "--workers", "1"]
     for extra, word in [

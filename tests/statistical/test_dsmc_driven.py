@@ -69,6 +69,7 @@ def test_white_noise_at_08_agrees_with_the_a2_a3_theory():
     from sonine.theory.hcs import solve_hcs
 
     exact = solve_hcs(0.8, 3, state="white-noise", refine=False, max_step=1.0)[0]
+    assert exact.newton_converged and abs(exact.a(2) + 0.0094655) < 1e-6 and abs(exact.a(3) + 0.0034586) < 1e-6
     assert abs(res.coefficients[2] - exact.a(2)) <= 4 * s2 + 1e-4
     assert abs(res.coefficients[3] - exact.a(3)) <= 4 * s3 + 1e-4
 

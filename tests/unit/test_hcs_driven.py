@@ -84,12 +84,23 @@ def test_bath_limits():
     assert a2[2] < 1e-4
 
 
+#: a2..a6 and lambda at eps = 0.6, d = 3, 40 nodes, no refinement, from the solver before the driven
+#: states were added (commit c05a057; float.hex, the same on this code on an AMD EPYC with AVX2)
+BEFORE_DRIVEN = (["0x1.5b7bd19ea08e9p-6", "-0x1.da26aad327caep-8", "0x1.3993e6094dbd4p-9",
+                  "-0x1.4aa08a1013dcdp-9", "0x1.5203fdadba381p-10"], "0x1.12da59ceeb26cp-1")
+
+
 def test_the_cooling_state_is_unchanged():
-    """state="hcs" (and None) takes the cooling state's code path: the same numbers, bit for bit."""
+    """state="hcs" (and None) takes the cooling state's code path: the same numbers, bit for bit, and
+    the numbers of the solver before the driven states (to 1e-13: LAPACK's last bits may follow the CPU)."""
     a = solve_hcs(0.6, 3, resolution=Resolution(nodes=40), refine=False, max_step=1.0)[0]
     b = solve_hcs(0.6, 3, resolution=Resolution(nodes=40), refine=False, max_step=1.0, state="hcs")[0]
     assert a.coefficients == b.coefficients and np.array_equal(a.h, b.h) and a.state == b.state == "hcs"
     assert "state" not in a.as_dict() and a.tail_b is not None
+    coefficients, lam = BEFORE_DRIVEN
+    for p, value in zip(range(2, 7), coefficients):
+        assert abs(a.coefficients[p] - float.fromhex(value)) <= 1e-13, p
+    assert abs(a.lam - float.fromhex(lam)) <= 1e-13
 
 
 def test_solve_cli_driven_json_cache_and_bad_input(capsys, tmp_path, monkeypatch):

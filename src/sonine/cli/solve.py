@@ -77,7 +77,7 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
 def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
     """Solve the scaled stationary Boltzmann equation of the HCS exactly for each eps.
 
-    Reduced speed c = v/sqrt(2T/m).  Results are cached on disk by (eps, d, resolution)
+    Reduced speed c = v/sqrt(2T/m).  Results are cached on disk by (state, eps, d, resolution)
     in $SONINE_CACHE_DIR (default ~/.cache/sonine/hcs).  A point whose refinement change
     exceeds the tolerance, or whose Newton iteration failed, is printed with converged
     false (exit status 0).  --state white-noise or fokker-planck --friction G: the

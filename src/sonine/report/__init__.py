@@ -150,7 +150,8 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
     ``exact``: "auto" solves the exact HCS every 0.05 in eps at the solver's default resolution
     (:meth:`sonine.report.compute.ExactSettings.from_environment`: ``$SONINE_EXACT`` may change
     that, or turn it "off"); otherwise as :func:`build_report`'s ``exact``.  A driven store gets its
-    own state's exact steady state, and the cooling state's at the same eps for comparison.
+    own state's exact steady state, and the cooling state's at the same eps for comparison
+    ("auto", :class:`sonine.report.compute.ExactSettings` or None only).
     """
     from sonine.sweep import StoreError, open_store
 
@@ -177,11 +178,13 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
         raise ParameterError(f"--cooling-store applies only to a driven store; {store_path} is a cooling-state store")
     if is_driven(params):  # a driven state has its own theories and tail (sonine.report.driven)
         cooling_rows = _cooling_rows(cooling_store, int(params.get("dim", 3))) if cooling_store is not None else None
-        if isinstance(exact, str) and exact == "auto":
-            from sonine.report.compute import ExactSettings
+        from sonine.report.compute import ExactSettings
 
+        if isinstance(exact, str) and exact == "auto":
             exact = ExactSettings.from_environment()
-        result = build_driven_report(rows, histograms, params, out_dir, cooling_rows, exact=exact or None)
+        if exact is not None and not isinstance(exact, ExactSettings):
+            raise ParameterError("exact: a driven store takes \"auto\", ExactSettings or None (it solves its own state)")
+        result = build_driven_report(rows, histograms, params, out_dir, cooling_rows, exact=exact)
         result.notes[:0] = notes
         return result
     dim = int(params.get("dim", 3))

@@ -202,6 +202,7 @@ def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=No
                 entry[f"exact_a{k}"] = ex[f"a{k}"]
                 entry[f"z_exact_a{k}"] = _z(r.get(f"a{k}"), r.get(f"a{k}_err"), ex[f"a{k}"])
                 entry[f"exact_hcs_a{k}"] = ex[f"hcs_a{k}"]
+            entry["exact_on_grid"] = ex["on_grid"]
         for name, key2, key3 in (("linear", "a2_linear", None), ("a2a3", "a2a3_linear_a2", "a2a3_linear_a3"),
                                  ("a2a3_nonlinear", "a2a3_nonlinear_a2", "a2a3_nonlinear_a3")):
             entry[f"{name}_a2"] = float(th[key2])
@@ -330,9 +331,14 @@ def _exact_section(numbers: dict) -> list[str]:
     for t in have:
         cool = (f"{t['hcs_a2'] - t['exact_hcs_a2']:+.2e}; {t['hcs_a3'] - t['exact_hcs_a3']:+.2e}"
                 if np.isfinite(t["exact_hcs_a2"]) else "-")
-        lines.append(f"| {t['eps']:g} | {t['exact_a2']:+.6f} | {_f(t['a2'])} ({_f(t['z_exact_a2'], '{:+.1f}')}) | "
+        mark = "" if t["exact_on_grid"] else " *"
+        lines.append(f"| {t['eps']:g}{mark} | {t['exact_a2']:+.6f} | {_f(t['a2'])} ({_f(t['z_exact_a2'], '{:+.1f}')}) | "
                      f"{t['exact_a3']:+.6f} | {_f(t['a3'])} ({_f(t['z_exact_a3'], '{:+.1f}')}) | "
                      f"{t['a2a3_a2'] - t['exact_a2']:+.2e}; {t['a2a3_a3'] - t['exact_a3']:+.2e} | {cool} |")
+    if not all(t["exact_on_grid"] for t in have):
+        lines += ["", "\\* between the solved eps: a cubic spline through them (`sonine solve` at that eps gives "
+                  f"the solved value; the spline's leave-one-out error on a2 is {_f(numbers.get('exact_spline_error', math.nan), '{:.1e}')} "
+                  f"here, on a3 {_f(numbers.get('exact_spline_error_a3', math.nan), '{:.1e}')})."]
     both = [t for t in have if np.isfinite(t["exact_hcs_a2"])]
     if both:
         err = [abs(t["a2a3_a2"] - t["exact_a2"]) for t in both]
@@ -373,9 +379,12 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         curves, hcs_curves = compute.exact_curves(sols), compute.exact_curves(hcs_sols)
 
     def exact_at(eps):
-        return {"a2": float(compute.exact_at(curves, eps, "a2")[0]), "a3": float(compute.exact_at(curves, eps, "a3")[0]),
-                "hcs_a2": float(compute.exact_at(hcs_curves, eps, "a2")[0]),
-                "hcs_a3": float(compute.exact_at(hcs_curves, eps, "a3")[0])}
+        out = {name: float(compute.exact_at(c, eps, f"a{k}")[0])
+               for name, c, k in (("a2", curves, 2), ("a3", curves, 3), ("hcs_a2", hcs_curves, 2),
+                                  ("hcs_a3", hcs_curves, 3))}
+        out["on_grid"] = bool(np.any(np.abs(curves["eps"] - eps) <= 1e-9)
+                              and np.any(np.abs(hcs_curves["eps"] - eps) <= 1e-9))
+        return out
 
     eps_rows = np.array([float(r["eps"]) for r in rows])
     lo = min([0.1] + list(eps_rows))
@@ -404,6 +413,10 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
     result.paths["results_csv"] = [out / "results.csv"]
     result.paths["tail_csv"] = [out / "tail.csv"]
     numbers = driven_numbers(rows, theory_at, tails, state, cooling_rows, exact_at if curves is not None else None)
+    if curves is not None:  # what the spline between the solved eps is worth (as in the cooling state's report)
+        for key, k in (("exact_spline_error", "a2"), ("exact_spline_error_a3", "a3")):
+            errs = np.array([compute.exact_interpolation_error(c, k) for c in (curves, hcs_curves)])
+            numbers[key] = float(np.max(errs[np.isfinite(errs)])) if np.isfinite(errs).any() else math.nan
     md = Path(out) / "summary.md"
     md.write_text(render_driven_summary(numbers, params, result.notes), encoding="utf-8")
     result.paths["summary_md"] = [md]

@@ -43,7 +43,7 @@ def cache_path(eps: float, dim: int, resolution: Resolution, directory: Path | N
 
     d = cache_dir() if directory is None else Path(directory)
     st = as_state(state)
-    lead = st.name + (f"-g{st.friction!r}" if st.friction is not None else "")
+    lead = st.name + (f"-g{float(st.friction)!r}" if st.friction is not None else "")
     return d / f"{lead}-d{int(dim)}-eps{float(eps)!r}-{resolution.key()}.npz"
 
 

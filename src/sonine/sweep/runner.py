@@ -408,8 +408,9 @@ def evaluate_targets(rows, params: dict, target_error=None, target_power=None) -
             p = power[float(row["eps"])]
             quoted = {k: p[f"ratio_a{k}"] for k in range(2, 7)}
             batch = {k: p[f"ratio_batch_a{k}"] for k in range(2, 7)}
-            larger = {k: math.nan if math.isnan(quoted[k]) or math.isnan(batch[k]) else max(quoted[k], batch[k])
-                      for k in range(2, 7)}
+            # the larger of the two; where one is NaN (a run of one batch has no batch error) the other
+            larger = {k: quoted[k] if math.isnan(batch[k]) else batch[k] if math.isnan(quoted[k])
+                      else max(quoted[k], batch[k]) for k in range(2, 7)}
             entry["power"] = {f"a{k}": larger[k] for k in range(2, 7)}
             entry["power_quoted"] = {f"a{k}": quoted[k] for k in range(2, 7)}
             entry["power_batch"] = {f"a{k}": batch[k] for k in range(2, 7)}
