@@ -2,7 +2,7 @@
 
 White noise at eps = 0.2, 0.5, 0.8 (d = 3) and 0.5 (d = 2), each with sigma(a2) <= 1.5e-4,
 against the white-noise a2-a3 theory (SPEC section 8) and the exact steady state, and the slope of the c^(3/2) tail at
-eps = 0.5 against A.  ``python tests/validate/test_driven_validate.py`` runs the same cases
+eps = 0.5 against A; and the Fokker-Planck bath at gamma* = 1, 10 (eps = 0.5, d = 3) against its exact steady state.  ``python tests/validate/test_driven_validate.py`` runs the same cases
 and prints their numbers as JSON.
 """
 
@@ -79,3 +79,15 @@ def test_tail_slope_at_05_against_A(case):
 if __name__ == "__main__":
     json.dump([run_case(*c) for c in CASES], sys.stdout, indent=1, default=float)
     print()
+
+
+@pytest.mark.parametrize("friction, seed", [(1.0, 41), (10.0, 42)])
+def test_bath_against_the_exact_steady_state(friction, seed):
+    """DSMC of the Fokker-Planck bath (eps = 0.5, d = 3) against the exact solution at the run's own
+    reduced friction (gamma / nu0 at the measured T): a2, a3 within 4 sigma + 2e-5 (the O(1/N) allowance)."""
+    res = sonine.simulate(0.5, 3, N, CPP, seed=seed, warmup_cpp=WARMUP, state="fokker-planck", friction=friction)
+    exact = solve_hcs(0.5, 3, state="fokker-planck", friction=res.drive["friction_effective"])[0]
+    assert exact.converged and res.majorant_exceedances == 0
+    assert res.coefficient_errors[2] <= 1.5e-4
+    for k in (2, 3):
+        assert abs(res.coefficients[k] - exact.a(k)) <= 4 * res.coefficient_errors[k] + 2e-5, k
