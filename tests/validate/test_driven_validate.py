@@ -1,9 +1,10 @@
 """Validation tier of the driven states (opt-in: ``pytest -m validate``; minutes per case on one core).
 
 White noise at eps = 0.2, 0.5, 0.8 (d = 3) and 0.5 (d = 2), each with sigma(a2) <= 1.5e-4,
-against the white-noise a2-a3 theory (SPEC section 8) and the exact steady state, and the slope of the c^(3/2) tail at
-eps = 0.5 against A; and the Fokker-Planck bath at gamma* = 1, 10 (eps = 0.5, d = 3) against its exact steady state.  ``python tests/validate/test_driven_validate.py`` runs the same cases
-and prints their numbers as JSON.
+against the white-noise a2-a3 theory (SPEC section 8) and the exact steady state, and the slope
+of the c^(3/2) tail at eps = 0.5 against A; and the Fokker-Planck bath at gamma* = 1, 10
+(eps = 0.5, d = 3) against its exact steady state.  ``python tests/validate/test_driven_validate.py``
+runs the white-noise cases and prints their numbers as JSON.
 """
 
 import json
