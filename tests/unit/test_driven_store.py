@@ -116,6 +116,10 @@ def test_driven_sweep_store_export_and_report(tmp_path, capsys, old_store):
     at05 = next(t for t in rep["summary"]["driven"] if t["eps"] == 0.5)
     assert at05["exact_a2"] == wn.a(2) and at05["exact_hcs_a2"] == hcs.a(2) != wn.a(2)
     assert f"| 0.5 | {wn.a(2):+.6f} | " in text
+    # the tail fit done on the exact solution too, at the same bins and weights (0.5 is a solved eps)
+    tail05 = next(t for t in fits if t["eps"] == 0.5)
+    assert np.isfinite(tail05["exact_window_slope"]) and tail05["exact_window_slope"] < 0
+    assert "| exact, same window |" in text
     # 0.8 is between the solved eps (step 0.25 here): marked, with the spline's error
     assert "| 0.8 * | " in text and "between the solved eps: a cubic spline" in text
     # against the cooling state's DSMC: the 0.1.0 hcs store has the same eps and d

@@ -109,7 +109,23 @@ def _maxwell_local_slope(c_lo: float, c_hi: float, power: float) -> float:
     return -(c_hi**2 - c_lo**2) / (c_hi**power - c_lo**power)
 
 
-def _tails(rows, histograms, dim, state, theory_at) -> list[dict]:
+def _exact_window_slope(solution, fit: dict, power: float):
+    """The DSMC tail fit of :func:`tail_slope` done on an exact solution: ln f~ at the same bin centres,
+    with the same weights (the line is not straight over the window, so the weights matter).
+    Returns the slope and the curve (x = c^power, ln f~) over the window."""
+    x = np.asarray(fit["x"], dtype=float)
+    f = solution(x ** (1.0 / power))
+    if np.any(f <= 0):
+        return math.nan, None
+    y = np.log(f)
+    w = 1.0 / np.asarray(fit["y_err"], dtype=float) ** 2
+    design = np.stack([np.ones_like(x), x], axis=1)
+    beta = np.linalg.solve(design.T @ (design * w[:, None]), design.T @ (w * y))
+    return float(beta[1]), (x, y)
+
+
+def _tails(rows, histograms, dim, state, theory_at, exact=None) -> list[dict]:
+    """Tail fits per eps; ``exact`` {eps: solution} adds the exact solution's slope over the same window."""
     power = 1.5 if state.name == "white-noise" else 2.0
     out = []
     for row in rows:
@@ -128,6 +144,10 @@ def _tails(rows, histograms, dim, state, theory_at) -> list[dict]:
                     "predicted_slope": predicted, "ratio": fit["slope"] / predicted if predicted else math.nan,
                     "c_lo": fit["c_lo"], "c_hi": fit["c_hi"], "bins": fit["bins"], "chi2_dof": fit["chi2_dof"],
                     "maxwell_local_slope": _maxwell_local_slope(fit["c_lo"], fit["c_hi"], power), "_fit": fit})
+        sol = (exact or {}).get(eps)
+        slope, curve = (math.nan, None) if sol is None else _exact_window_slope(sol, fit, power)
+        out[-1]["exact_window_slope"] = slope
+        out[-1]["_exact"] = curve
     return out
 
 
@@ -166,8 +186,12 @@ def _plot_tails(tails, state):
                            label=fr"$\varepsilon$ = {t['eps']:g}: slope {t['slope']:.3f} (theory {t['predicted_slope']:.3f})")
         xs = np.array([fit["x"][0], fit["x"][-1]])
         ax.plot(xs, fit["intercept"] + t["slope"] * xs, color=line[0].get_color(), lw=1)
+        if t.get("_exact") is not None:  # the exact steady state over the same window
+            ax.plot(*t["_exact"], color=line[0].get_color(), lw=1.2, ls="--")
     ax.set_xlabel(xl)
     ax.set_ylabel(r"$\ln \tilde f(c)$")
+    if any(t.get("_exact") is not None for t in tails):
+        ax.plot([], [], color="0.3", ls="--", lw=1.2, label="exact steady state (sonine solve)")
     ax.legend(fontsize=6)
     return ax
 
@@ -220,7 +244,7 @@ def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=No
         table.append(entry)
     return {"state": state.name, "friction": state.friction, "table": table,
             "cooling_dsmc": cooling_rows is not None, "exact_state": exact_at is not None,
-            "tails": [{k: v for k, v in t.items() if k != "_fit"} for t in tails]}
+            "tails": [{k: v for k, v in t.items() if not k.startswith("_")} for t in tails]}
 
 
 def _f(x, fmt="{:+.5f}") -> str:
@@ -276,16 +300,19 @@ def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
         lines.append(f"Straight-line fit of ln f~ against c^{numbers['tails'][0]['power']:g} (predicted: {kind}, "
                      "with the mu2 of the a2-a3 theory):")
         lines.append("")
-        lines.append("| eps | window in c | bins | fitted slope | predicted | ratio | Maxwellian over the window | chi2/dof |")
-        lines.append("|---|---|---|---|---|---|---|---|")
+        lines.append("| eps | window in c | bins | fitted slope | predicted | ratio | exact, same window | "
+                     "Maxwellian over the window | chi2/dof |")
+        lines.append("|---|---|---|---|---|---|---|---|---|")
         for t in numbers["tails"]:
             lines.append(f"| {t['eps']:g} | {t['c_lo']:.2f} - {t['c_hi']:.2f} | {t['bins']} | {t['slope']:.4f} +- "
                          f"{t['slope_err']:.4f} | {t['predicted_slope']:.4f} | {t['ratio']:.3f} | "
+                         f"{_f(t.get('exact_window_slope', math.nan), '{:.4f}')} | "
                          f"{t['maxwell_local_slope']:.4f} | {t['chi2_dof']:.2f} |")
         lines.append("")
         lines.append("The predicted slope is asymptotic (c -> infinity); a window that ends at moderate c lies in "
                      "the crossover from the Gaussian core, whose own mean slope over the same window is listed "
-                     "for scale.")
+                     "for scale. The exact steady state's slope, fitted at the same bin centres with the same weights (where "
+                     "the report solved it at that eps), is what the DSMC slope should match within its error.")
     else:
         lines.append("No histogram had enough counts beyond c = 2 for a tail fit.")
     if notes:
@@ -400,14 +427,14 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         result.paths["fig2_a3"] = save(_plot_coefficient(rows, theory, 3, curves), out, "fig2_a3")
     else:
         result.notes.append("the store holds no finished task")
-    tails = _tails(rows, histograms or {}, dim, state, theory_at)
+    tails = _tails(rows, histograms or {}, dim, state, theory_at, sols if curves is not None else None)
     if tails:
         result.paths["fig6_tail"] = save(_plot_tails(tails, state), out, "fig6_tail")
     else:
         result.notes.append("fig6_tail: not drawn (no histogram with enough counts in the tail)")
     try:
         write_csv(rows, out / "results.csv")  # the table of `sonine export --csv`, state and friction first
-        write_csv([{k: v for k, v in t.items() if k != "_fit"} for t in tails], out / "tail.csv")
+        write_csv([{k: v for k, v in t.items() if not k.startswith("_")} for t in tails], out / "tail.csv")
     except OSError as err:
         raise SonineError(f"cannot write into {out}: {err.strerror}") from None
     result.paths["results_csv"] = [out / "results.csv"]
