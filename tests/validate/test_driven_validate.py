@@ -14,7 +14,7 @@ import pytest
 
 import sonine
 from sonine.report.compute import TAIL_BIN_WIDTH, _merge_bins
-from sonine.report.driven import _maxwell_local_slope, tail_slope
+from sonine.report.driven import _exact_window_slope, _maxwell_local_slope, tail_slope
 from sonine.theory import a2_a3_linear, a2_a3_nonlinear, a2_linear, cooling_rate, tail_constant
 from sonine.theory.hcs import solve_hcs
 
@@ -44,7 +44,9 @@ def run_case(eps: float, dim: int, seed: int) -> dict:
     edges, counts = _merge_bins(res.histogram_edges, res.histogram_counts[None, :], TAIL_BIN_WIDTH)
     fit = tail_slope(edges, counts, dim, 1.5)
     a_pred = float(tail_constant(eps, dim, mu2=cooling_rate(eps, dim, l2, l3)))
+    exact_slope, _curve = _exact_window_slope(exact, fit, 1.5, dim)  # the same fit on the exact solution
     out.update(tail_slope=fit["slope"], tail_slope_err=fit["slope_err"], tail_c_lo=fit["c_lo"],
+               tail_exact_slope=exact_slope,
                tail_c_hi=fit["c_hi"], tail_A=a_pred,
                tail_maxwell_slope=_maxwell_local_slope(fit["c_lo"], fit["c_hi"], 1.5))
     return out
@@ -75,6 +77,8 @@ def test_tail_slope_at_05_against_A(case):
     # overpopulated against the Maxwellian over the same window, and within 15 % of -A
     assert slope > case["tail_maxwell_slope"]
     assert abs(slope / -a - 1) <= 0.15
+    # and the same fit on the exact steady state (same bins, shells and weights) within 4 sigma
+    assert abs(slope - case["tail_exact_slope"]) <= 4 * case["tail_slope_err"]
 
 
 if __name__ == "__main__":

@@ -109,12 +109,19 @@ def _maxwell_local_slope(c_lo: float, c_hi: float, power: float) -> float:
     return -(c_hi**2 - c_lo**2) / (c_hi**power - c_lo**power)
 
 
-def _exact_window_slope(solution, fit: dict, power: float):
-    """The DSMC tail fit of :func:`tail_slope` done on an exact solution: ln f~ at the same bin centres,
-    with the same weights (the line is not straight over the window, so the weights matter).
-    Returns the slope and the curve (x = c^power, ln f~) over the window."""
+def _exact_window_slope(solution, fit: dict, power: float, dim: int):
+    """The DSMC tail fit of :func:`tail_slope` done on an exact solution: the same bins, the same
+    weights (the line is not straight over the window, so the weights matter), and, as the histogram
+    measures it, f~ averaged over each shell with weight c^(d-1) (8-point Gauss-Legendre per bin;
+    at a bin's centre instead, ln f~ would be lower by about (width^2/24) (ln f~)'^2, which tilts the
+    slope by about 1e-3 here).  Returns the slope and the curve (x = c^power, ln f~) over the window."""
     x = np.asarray(fit["x"], dtype=float)
-    f = solution(x ** (1.0 / power))
+    width = (fit["c_hi"] - fit["c_lo"]) / fit["bins"]
+    lo = fit["c_lo"] + width * np.arange(fit["bins"])
+    gx, gw = np.polynomial.legendre.leggauss(8)
+    c = lo[:, None] + 0.5 * width * (gx[None, :] + 1.0)
+    shell = c ** (dim - 1) * gw[None, :]
+    f = np.sum(solution(c) * shell, axis=1) / np.sum(shell, axis=1)
     if np.any(f <= 0):
         return math.nan, None
     y = np.log(f)
@@ -145,7 +152,7 @@ def _tails(rows, histograms, dim, state, theory_at, exact=None) -> list[dict]:
                     "c_lo": fit["c_lo"], "c_hi": fit["c_hi"], "bins": fit["bins"], "chi2_dof": fit["chi2_dof"],
                     "maxwell_local_slope": _maxwell_local_slope(fit["c_lo"], fit["c_hi"], power), "_fit": fit})
         sol = (exact or {}).get(eps)
-        slope, curve = (math.nan, None) if sol is None else _exact_window_slope(sol, fit, power)
+        slope, curve = (math.nan, None) if sol is None else _exact_window_slope(sol, fit, power, dim)
         out[-1]["exact_window_slope"] = slope
         out[-1]["_exact"] = curve
     return out
