@@ -34,7 +34,7 @@ def white_noise():
 def test_the_state_moment_closure_holds_on_the_solution(state, friction, eps):
     """mu_p (weak kernel, not the solver's gain tensor) = the closure (S8) of the state, p = 4..12."""
     sol = _solve(eps, state, friction)
-    assert sol.converged or sol.newton_converged
+    assert sol.newton_converged
     powers = np.arange(2, 14, 2)
     mu = weak_collisional_moments(sol, eps, 3, powers, length=sol.length, radial=12, panel=0.5, angular=10)
     assert abs(mu[0] - sol.mu2) <= 1e-12 * sol.mu2
@@ -131,8 +131,9 @@ def test_solve_cli_driven_json_cache_and_bad_input(capsys, tmp_path, monkeypatch
 
 
 def test_white_noise_mu2_is_near_the_linear_theory():
-    """The collisional moment mu_2 of the exact state against mu_2(a2) of the a2-a3 theory: close, not equal."""
+    """The collisional moment mu_2 of the exact state against mu_2(a2, a3) of the a2-a3 theory: close, not
+    equal (-2.1e-5 relative at eps = 0.8, d = 3)."""
     sol = _solve(0.8, "white-noise")
     th2, th3 = a2_a3_linear(0.8, 3, "white-noise")
     approx = float(cooling_rate(0.8, 3, th2, th3))
-    assert 0 < abs(sol.mu2 / approx - 1) < 1e-3
+    assert 1e-6 < abs(sol.mu2 / approx - 1) < 1e-4

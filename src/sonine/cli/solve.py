@@ -17,8 +17,9 @@ _COLUMNS = [("eps", "{:.4g}")] + [(f"a{p}", "{:+.9f}") for p in range(2, 7)] + [
 ]
 
 
-_DRIVEN_COLUMNS = [c for c in _COLUMNS if c[0] not in ("tail_b", "tail_prefactor")]
-_DRIVEN_COLUMNS.insert(7, ("tail_A", "{:.4f}"))
+#: a driven state's table: its c^(3/2) tail constant where the cooling state has the exponential tail's b, B
+_DRIVEN_COLUMNS = [("tail_A", "{:.4f}") if name == "tail_b" else (name, fmt) for name, fmt in _COLUMNS
+                   if name != "tail_prefactor"]
 
 
 def format_table(rows: list[dict], dim: int, tolerance: float) -> str:

@@ -318,8 +318,9 @@ def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
         lines.append("")
         lines.append("The predicted slope is asymptotic (c -> infinity); a window that ends at moderate c lies in "
                      "the crossover from the Gaussian core, whose own mean slope over the same window is listed "
-                     "for scale. The exact steady state's slope, fitted at the same bin centres with the same weights (where "
-                     "the report solved it at that eps), is what the DSMC slope should match within its error.")
+                     "for scale. The exact steady state's slope, fitted on the same bins (f~ averaged over each shell, as the "
+                     "histogram measures it) with the same weights where the report solved it at that eps, is what "
+                     "the DSMC slope should match within its error.")
     else:
         lines.append("No histogram had enough counts beyond c = 2 for a tail fit.")
     if notes:
@@ -404,7 +405,7 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
     dim = int(params.get("dim", 3))
     result = ReportResult()
     rows = sorted(rows, key=lambda r: float(r["eps"]))
-    curves = hcs_curves = None
+    sols = curves = hcs_curves = None
     if exact is not None and rows:
         grid_e = compute.exact_grid(rows, exact.step)
         sols, notes = compute.exact_solutions(grid_e, dim, exact, state=state)
@@ -434,7 +435,7 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         result.paths["fig2_a3"] = save(_plot_coefficient(rows, theory, 3, curves), out, "fig2_a3")
     else:
         result.notes.append("the store holds no finished task")
-    tails = _tails(rows, histograms or {}, dim, state, theory_at, sols if curves is not None else None)
+    tails = _tails(rows, histograms or {}, dim, state, theory_at, sols)
     if tails:
         result.paths["fig6_tail"] = save(_plot_tails(tails, state), out, "fig6_tail")
     else:

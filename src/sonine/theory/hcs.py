@@ -360,25 +360,25 @@ def laplacian_term(op: CollisionOperator) -> np.ndarray:
             + 2.0 * d * (dx - np.diag(wp)))
 
 
-def scaling_terms(op: CollisionOperator, state) -> tuple[np.ndarray, np.ndarray]:
+def scaling_terms(op: CollisionOperator, state) -> tuple[np.ndarray, np.ndarray | None]:
     r"""(A, B) of a state's scaled equation (lambda A + B) h = exp(W) I[f, f], lambda = mu_2/d (SPEC section 8).
 
     The steady scaled equation of the thermostat family is
     I[f, f] = -gamma* nabla.(c f) - (xi*^2/2) nabla^2 f with xi*^2 = gamma* + lambda
     (its moments are (S8), :func:`sonine.theory.states.moment_closure`).  With S of
     :func:`hcs_scaling_term` (exp(W) nabla.(c f)) and L of :func:`laplacian_term`:
-    hcs (the Gaussian thermostat: gamma* = -lambda, xi = 0) A = S, B = 0; white noise
-    (gamma* = 0) A = -L/2, B = 0; fokker-planck (gamma* = G) A = -L/2, B = -G (S + L/2).
+    hcs (the Gaussian thermostat: gamma* = -lambda, xi = 0) A = S; white noise
+    (gamma* = 0) A = -L/2; fokker-planck (gamma* = G) A = -L/2, B = -G (S + L/2).
+    B is None where it vanishes (so the cooling state's arithmetic is lambda (S h), as always).
     The collision operator is the same for every state.
     """
     from sonine.theory.states import as_state
 
     st = as_state(state)
-    S = hcs_scaling_term(op)
     if st.is_hcs:
-        return S, np.zeros_like(S)
+        return hcs_scaling_term(op), None
     half_lap = 0.5 * laplacian_term(op)
-    return -half_lap, -st.gamma * (S + half_lap)
+    return -half_lap, (-st.gamma * (hcs_scaling_term(op) + half_lap) if st.gamma else None)
 
 
 @dataclass(frozen=True)
@@ -468,24 +468,25 @@ def _evaluate_f(h, n, length, b, c):
 # --- Newton's method -------------------------------------------------------------------
 
 def _newton(op: CollisionOperator, h0: np.ndarray, lam0: float, maxiter: int = 40, state=None):
-    """Least-squares Newton on (h, lambda) with mass and <c^2> imposed exactly.
+    """Least-squares Newton on (h, lambda) with mass and <c^2> imposed exactly; the state's
+    scaling term from :func:`scaling_terms` (None: the cooling state).
 
-    A driven ``state`` (:func:`scaling_terms`) has a second-order (diffusion) term, so one more
-    condition is imposed: f = 0 at the end L of the domain, where the true f ~ exp(-A c^(3/2))
-    is far below exp(-W(L)); without it the least-squares problem keeps a direction, confined
-    to the far tail, along which Newton does not settle.  hcs: the same arithmetic as before.
+    A driven state has a second-order (diffusion) term, so one more condition is imposed:
+    f = 0 at the end L of the domain, where the true f ~ exp(-A c^(3/2)) is far below
+    exp(-W(L)); without it the least-squares problem keeps a direction, confined to the far
+    tail, along which Newton does not settle.
     """
-    d, n = op.dim, op.basis.n
-    driven = state is not None and not state.is_hcs
+    from sonine.theory.states import as_state
+
+    st = as_state(state)
+    d = op.dim
+    lin_a, lin_b = scaling_terms(op, st)
     rows = [op.moment_vector(lambda c: np.ones_like(c)), op.moment_vector(lambda c: c * c)]
     target = [1.0, d / 2]
-    if driven:
-        lin_a, lin_b = scaling_terms(op, state)
+    if not st.is_hcs:
         rows.append(op.basis.matrix(np.array([op.basis.X]))[0])
         target.append(0.0)
-        drive = abs(state.gamma) * d
-    else:
-        S = hcs_scaling_term(op)
+    drive = 0.0 if st.is_hcs else abs(st.gamma) * d  # the friction's share of the row scale
     cons, target = np.array(rows), np.array(target)
     C = np.hstack([cons, np.zeros((cons.shape[0], 1))])
     q, _r = np.linalg.qr(C.T, mode="complete")
@@ -493,22 +494,19 @@ def _newton(op: CollisionOperator, h0: np.ndarray, lam0: float, maxiter: int = 4
     pinv = np.linalg.pinv(C)
 
     def residual(h, lam):
-        nu = op.frequency @ h
-        if driven:
-            scale = 1.0 / (1.0 + np.abs(nu) + abs(lam) * d + drive)
-            return ((lam * lin_a + lin_b) @ h - op.collision(h)) * scale, scale
-        scale = 1.0 / (1.0 + np.abs(nu) + abs(lam) * d)
-        return (lam * (S @ h) - op.collision(h)) * scale, scale
+        scale = 1.0 / (1.0 + np.abs(op.frequency @ h) + abs(lam) * d + drive)
+        lhs = lam * (lin_a @ h) if lin_b is None else lam * (lin_a @ h) + lin_b @ h
+        return (lhs - op.collision(h)) * scale, scale
+
+    def jacobian(h, lam, scale):
+        dh = lam * lin_a - op.collision_jacobian(h) if lin_b is None else lam * lin_a + lin_b - op.collision_jacobian(h)
+        return np.hstack([dh * scale[:, None], ((lin_a @ h) * scale)[:, None]])
 
     h, lam = h0.copy(), float(lam0)
     history = []
     for it in range(maxiter):
         r, scale = residual(h, lam)
-        if driven:
-            jac = np.hstack([(lam * lin_a + lin_b - op.collision_jacobian(h)) * scale[:, None],
-                             ((lin_a @ h) * scale)[:, None]])
-        else:
-            jac = np.hstack([(lam * S - op.collision_jacobian(h)) * scale[:, None], ((S @ h) * scale)[:, None]])
+        jac = jacobian(h, lam, scale)
         z = np.concatenate([h, [lam]])
         dp = pinv @ (target - C @ z)
         y, *_ = np.linalg.lstsq(jac @ null, -(r + jac @ dp), rcond=None)
@@ -677,7 +675,7 @@ def _tail_fit_driven(op: CollisionOperator, h: np.ndarray):
     h is still above 1e-8 of its largest value (beyond, the values carry no relative precision);
     the window must start at c >= 3 or no tail is reported.  Returns (A, window)."""
     c = np.linspace(0.0, op.length, 801)
-    hv = _Basis(op.basis.n, op.length).values(h, c * c)
+    hv = op.basis.values(h, c * c)
     keep = np.nonzero(hv >= 1e-8 * np.max(np.abs(hv)))[0]
     c_hi = float(c[keep[-1]]) if keep.size else 0.0
     c_lo = c_hi - 3.0
@@ -711,9 +709,11 @@ def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = T
         # beyond W = 50 the pairs add < 1e-18 to mu_2
         top = min(op.length, _speed_at_weight(50.0, op.b))
         mu2 = cooling_rate_of(f, op.eps, op.dim, top, radial=res.radial, panel=res.panel)
-    driven = state is not None and not state.is_hcs
+    from sonine.theory.states import as_state
+
+    state = as_state(state)
     tail_a = None
-    if driven:  # no exponential tail: white noise has exp(-A c^(3/2)), the bath a Gaussian-like one
+    if not state.is_hcs:  # no exponential tail: white noise has exp(-A c^(3/2)), the bath a Gaussian-like one
         tb = tB = None
         tail_a, win = _tail_fit_driven(op, h) if state.name == "white-noise" else (None, None)
     else:
@@ -725,8 +725,7 @@ def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = T
         coefficients=coeffs, mu2=mu2, lam=float(lam), tail_b=tb, tail_prefactor=tB, tail_window=win,
         residual=resid, refinement_change=float(change), converged=converged, seconds=seconds,
         resolution=res, weight_b=op.b, length=op.length, message=msg, moments=moments,
-        newton_converged=bool(ok), state="hcs" if state is None else state.name,
-        friction=None if state is None else state.friction, tail_A=tail_a,
+        newton_converged=bool(ok), state=state.name, friction=state.friction, tail_A=tail_a,
     )
 
 
@@ -755,7 +754,6 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
     from sonine.theory.states import as_state
 
     st = as_state(state, friction)
-    st = None if st.is_hcs else st  # hcs: the cooling state's code path, unchanged
     d = check_dim(dim)
     eps = np.atleast_1d(np.asarray(restitution, dtype=float))
     if eps.ndim != 1 or eps.size == 0:
