@@ -3,10 +3,10 @@ r"""The report of a driven store (white noise, Fokker-Planck bath; SPEC section 
 Written by :func:`build_driven_report` instead of the cooling state's report when
 the store's parameters name a driven ``state``:
 
-- ``fig1_a2``: DSMC a2 +- sigma against eps with the state's theories (linear a2,
-  non-linear a2, linear and non-linear a2-a3), the state's exact steady state (``sonine
-  solve --state``, when the report solves it) and, dashed, the cooling state's a2-a3
-  theory at the same eps;
+- ``fig1_a2``: (a) DSMC a2 +- sigma against eps with the state's theories (linear a2,
+  non-linear a2, linear and non-linear a2-a3) and the state's exact steady state (``sonine
+  solve --state``, when the report solves it), on the state's own scale; (b) the state's
+  and the cooling state's a2-a3 theory (dashed) and exact solution (solid) on one scale;
 - ``fig2_a3``: the same for a3;
 - ``fig6_tail``: ln f~ against c^(3/2) (white noise) or c^2 (bath) at every eps with a
   histogram, with the straight-line fit of the tail window and the predicted slope
@@ -158,27 +158,56 @@ def _tails(rows, histograms, dim, state, theory_at, exact=None) -> list[dict]:
     return out
 
 
-def _plot_coefficient(rows, theory, k: int, exact=None):
-    from sonine.report.style import new_axes
+def _own_limits(values, pad=0.12):
+    """y-limits spanning the finite ``values`` (and 0) with a margin of ``pad`` of the span."""
+    v = np.concatenate([np.ravel(np.asarray(x, dtype=float)) for x in values] + [np.zeros(1)])
+    v = v[np.isfinite(v)]
+    lo, hi = float(v.min()), float(v.max())
+    span = max(hi - lo, 1e-6)
+    return lo - pad * span, hi + pad * span
 
-    ax = new_axes()
+
+def _plot_coefficient(rows, theory, k: int, exact=None, hcs_exact=None, state_label="driven"):
+    """Two panels: (a) DSMC a_k with this state's theories and exact curve, on its own scale;
+    (b) this state against the cooling state on one scale (exact solid, a2-a3 theory dashed)."""
+    from sonine.report.style import COLORS, new_grid
+
+    ax, bx = new_grid(1, 2, figsize=(10.0, 3.8))[0]
     e = np.array([float(r["eps"]) for r in rows])
     y = np.array([np.nan if r.get(f"a{k}") is None else float(r[f"a{k}"]) for r in rows])
     s = np.array([np.nan if r.get(f"a{k}_err") is None else float(r[f"a{k}_err"]) for r in rows])
     ax.errorbar(e, y, yerr=s, fmt="o", ms=3.5, color="black", label="DSMC", zorder=3)
     te = theory["eps"]
+    own = [y - s, y + s]
+    inside = (te >= np.nanmin(e) - 0.02) & (te <= np.nanmax(e) + 0.02) if e.size else np.ones(te.size, bool)
     if k == 2:
-        ax.plot(te, theory["a2_linear"], ls="--", label="linear $a_2$")
-        ax.plot(te, theory["a2_nonlinear"], ls="-.", label="non-linear $a_2$")
-    ax.plot(te, theory[f"a2a3_linear_a{k}"], ls="-", label="$a_2$-$a_3$ theory")
-    ax.plot(te, theory[f"a2a3_nonlinear_a{k}"], ls=":", label="$a_2$-$a_3$, non-linear")
-    ax.plot(te, theory[f"hcs_a2a3_a{k}"], ls=(0, (5, 2)), color="0.6", label="cooling state, $a_2$-$a_3$")
-    if exact is not None and exact["eps"].size:
+        ax.plot(te, theory["a2_linear"], ls="--", color=COLORS["blue"], label="linear $a_2$")
+        ax.plot(te, theory["a2_nonlinear"], ls="-.", color=COLORS["orange"], label="non-linear $a_2$")
+        own += [theory["a2_linear"][inside], theory["a2_nonlinear"][inside]]
+    ax.plot(te, theory[f"a2a3_linear_a{k}"], ls="-", color=COLORS["green"], label="$a_2$-$a_3$ theory")
+    ax.plot(te, theory[f"a2a3_nonlinear_a{k}"], ls=":", color=COLORS["purple"], label="$a_2$-$a_3$, non-linear")
+    own += [theory[f"a2a3_linear_a{k}"][inside], theory[f"a2a3_nonlinear_a{k}"][inside]]
+    has_exact = exact is not None and exact["eps"].size
+    if has_exact:
         ax.plot(exact["eps"], exact[f"a{k}"], color="crimson", lw=1.6, zorder=4, label="exact (sonine solve)")
-    ax.axhline(0.0, color="0.8", lw=0.6)
-    ax.set_xlabel(r"$\varepsilon$")
-    ax.set_ylabel(f"$a_{k}$")
-    ax.legend(fontsize=7)
+        own.append(exact[f"a{k}"])
+    ax.set_ylim(*_own_limits(own))
+    ax.set_title(f"(a) {state_label}")
+    # (b) the same coefficient in both states, on one scale
+    colour = {"state": "crimson", "hcs": "0.35"}
+    bx.plot(te, theory[f"a2a3_linear_a{k}"], ls="--", color=colour["state"], label=f"{state_label}, $a_2$-$a_3$ theory")
+    bx.plot(te, theory[f"hcs_a2a3_a{k}"], ls="--", color=colour["hcs"], label="cooling state, $a_2$-$a_3$ theory")
+    if has_exact:
+        bx.plot(exact["eps"], exact[f"a{k}"], color=colour["state"], lw=1.6, label=f"{state_label}, exact")
+    if hcs_exact is not None and hcs_exact["eps"].size:
+        bx.plot(hcs_exact["eps"], hcs_exact[f"a{k}"], color=colour["hcs"], lw=1.6, label="cooling state, exact")
+    bx.errorbar(e, y, yerr=s, fmt="o", ms=2.5, color="black", label="DSMC", zorder=3)
+    bx.set_title("(b) against the cooling state")
+    for a in (ax, bx):
+        a.axhline(0.0, color="0.8", lw=0.6)
+        a.set_xlabel(r"$\varepsilon$")
+        a.set_ylabel(f"$a_{k}$")
+        a.legend(fontsize=7)
     return ax
 
 
@@ -431,8 +460,9 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         return {k: v[i] for k, v in theory.items()}
 
     if rows:
-        result.paths["fig1_a2"] = save(_plot_coefficient(rows, theory, 2, curves), out, "fig1_a2")
-        result.paths["fig2_a3"] = save(_plot_coefficient(rows, theory, 3, curves), out, "fig2_a3")
+        label = state.name if state.name == "white-noise" else f"{state.name}, $\\gamma^*$ = {state.friction:g}"
+        for k, name in ((2, "fig1_a2"), (3, "fig2_a3")):
+            result.paths[name] = save(_plot_coefficient(rows, theory, k, curves, hcs_curves, label), out, name)
     else:
         result.notes.append("the store holds no finished task")
     tails = _tails(rows, histograms or {}, dim, state, theory_at, sols)
