@@ -53,5 +53,5 @@ def test_the_header_states_the_full_scale_cost(tmp_path, capsys, monkeypatch, sc
     assert main(["paper", "--scale", scale, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert f"sonine paper --scale {scale}" in err and "stopped by the test" in err
-    assert ("expect about 1700-2100 tasks" in err) == (scale == "full")
+    assert ("expect about 1800-2050 tasks" in err) == (scale == "full")
     assert list(tmp_path.iterdir()) == []

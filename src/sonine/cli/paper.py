@@ -44,8 +44,8 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
             err=True,
         )
         if cfg.target_power is not None:  # the cost, measured (README: "The full scale, measured to the end")
-            click.echo("expect about 1700-2100 tasks of 1.55e8 collisions each: 3.5-4.2 h on 2 cores at the "
-                       "2.15e7 collisions/s measured on 2 vCPUs (6 eps run to the end); interrupted, the same "
+            click.echo("expect about 1800-2050 tasks of 1.55e8 collisions each: 2.8-4.1 h on 2 cores at the "
+                       "2.15-2.76e7 collisions/s measured on 2 vCPUs (9 eps run to the end); interrupted, the same "
                        "command resumes", err=True)
     result = run_paper(scale, out, workers=workers, scheduler=scheduler, quiet=quiet or as_json)
     if as_json:
