@@ -85,3 +85,41 @@ def test_forkserver_starts_early_only_for_several_local_workers(tmp_path):
                               capture_output=True, text=True, timeout=300)
         assert proc.returncode == 0, proc.stderr
         assert proc.stdout.split("\n")[:-1] == lines
+
+
+def test_sonine_sweep_starts_the_forkserver_before_its_own_imports(tmp_path):
+    """``sonine sweep``/``paper`` with several local workers start the forkserver before importing
+    sonine.sweep (so that its imports overlap the command's); --workers 1, --scheduler and --help
+    start none."""
+    import subprocess
+
+    code = (
+        "import sys\n"
+        "from multiprocessing import forkserver\n"
+        "seen = []\n"
+        "real = forkserver.ensure_running\n"
+        "def spy():\n"
+        "    seen.append('sonine.sweep' in sys.modules)\n"
+        "    return real()\n"
+        "forkserver.ensure_running = spy\n"
+        "from sonine.cli import main\n"
+        "if __name__ == '__main__':\n"
+        "    code = main(sys.argv[1:])\n"
+        "    print('starts', len(seen), 'first before sonine.sweep', bool(seen) and not seen[0], 'exit', code)\n"
+    )
+    script = tmp_path / "cli_once.py"
+    script.write_text(code)
+    sweep = ["sweep", "--eps", "0.5", "--particles", "200", "--collisions", "5", "--warmup", "1",
+             "--replicas", "2", "--seed", "3", "--quiet"]
+    cases = {
+        "two": ([*sweep, "--workers", "2", "--store", str(tmp_path / "two.sqlite")], "first before sonine.sweep True"),
+        "one": ([*sweep, "--workers", "1", "--store", str(tmp_path / "one.sqlite")], "starts 0 "),
+        "help": (["sweep", "--help"], "starts 0 "),
+        "scheduler": (["paper", "--scheduler", "not-an-address", "--out", str(tmp_path / "p")], "starts 0 "),
+    }
+    for name, (argv, expected) in cases.items():
+        proc = subprocess.run([sys.executable, str(script), *argv], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, (name, proc.stderr)
+        assert expected in proc.stdout.splitlines()[-1], (name, proc.stdout)
+    with open_store(tmp_path / "one.sqlite") as a, open_store(tmp_path / "two.sqlite") as b:
+        assert a.result_texts() == b.result_texts() and len(b.done()) == 2

@@ -58,7 +58,14 @@ def cli():
 
 
 def main(argv=None) -> int:
-    """Console entry point: one-line errors, exit status 2 for bad input."""
+    """Console entry point: one-line errors, exit status 2 for bad input.
+
+    ``sonine sweep`` and ``sonine paper`` with several local workers start the workers'
+    forkserver first, so that its imports run beside the command's own.
+    """
+    from sonine import _forkserver
+
+    _forkserver.start_for_command(sys.argv[1:] if argv is None else list(argv))
     try:
         cli.main(args=argv, prog_name="sonine", standalone_mode=False)
     except click.exceptions.Exit as exc:

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sonine import _forkserver
 from sonine._validate import ParameterError, SonineError
 from sonine._version import __version__
 from sonine.sweep.store import Store, StoreError, open_store, stored_backend
@@ -59,10 +60,7 @@ class SweepTaskError(SonineError):
 
 def default_workers() -> int:
     """The number of cores this process may run on."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - macOS
-        return max(1, os.cpu_count() or 1)
+    return _forkserver.usable_cores()
 
 
 # ---------------------------------------------------------------- one task
@@ -175,44 +173,11 @@ def _worker_init() -> None:
             pass
 
 
-#: What the forkserver imports once, so that each worker forked from it starts with them loaded:
-#: the engine, and the Numba modules its first compile (a cache load too) would import in every
-#: worker (those of ``numba.core.cpu.CPUContext.load_additional_registries``; the forkserver
-#: skips a name that this Numba lacks).
-_PRELOAD = (
-    "sonine.sweep.runner", "sonine.dsmc",
-    "numba.cpython.builtins", "numba.cpython.charseq", "numba.cpython.enumimpl", "numba.cpython.hashing",
-    "numba.cpython.heapq", "numba.cpython.iterators", "numba.cpython.listobj", "numba.cpython.numbers",
-    "numba.cpython.rangeobj", "numba.cpython.setobj", "numba.cpython.slicing", "numba.cpython.tupleobj",
-    "numba.cpython.unicode", "numba.core.optional", "numba.core.inline_closurecall", "numba.misc.gdb_hook",
-    "numba.misc.literal", "numba.np.linalg", "numba.np.arraymath", "numba.np.arrayobj",
-    "numba.np.random.generator_core", "numba.np.random.generator_methods", "numba.np.random.legacy",
-    "numba.np.polynomial.polynomial_core", "numba.np.polynomial.polynomial_functions",
-    "numba.typed.typeddict", "numba.typed.dictimpl", "numba.typed.typedlist", "numba.typed.listobject",
-    "numba.typed.typedset", "numba.typed.setobject", "numba.experimental.jitclass",
-    "numba.experimental.function_type", "numba.np.types.datetime_registry", "numba.np.npdatetime",
-    "numba.np.npyimpl", "numba.cpython.cmathimpl", "numba.cpython.mathimpl", "numba.cpython.printimpl",
-    "numba.cpython.randomimpl", "numba.misc.cffiimpl",
-)
+#: What the forkserver imports once (:data:`sonine._forkserver.PRELOAD`).
+_PRELOAD = _forkserver.PRELOAD
 
-
-def _pool_context() -> multiprocessing.context.BaseContext:
-    """The start method of local workers: a forkserver that has imported :data:`_PRELOAD`, else spawn.
-
-    Both start each worker from a clean single-threaded process, never by forking this
-    (possibly threaded) one.  The forkserver is a fresh interpreter that imports the engine
-    once and forks every worker from itself, so a worker no longer pays the imports (about
-    1 CPU s); it starts with this process's first local pool and serves later ones (its
-    preload list is set only if it is not running yet), so the workers of a later pool get
-    the environment variables of that start (sys.path and the working directory are sent
-    with each worker, as for spawn).  Spawn, where there is no forkserver (Windows), starts
-    an interpreter per worker.
-    """
-    if "forkserver" not in multiprocessing.get_all_start_methods():  # pragma: no cover - Windows
-        return multiprocessing.get_context("spawn")
-    context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(list(_PRELOAD))
-    return context
+#: The start method of local workers (:func:`sonine._forkserver.pool_context`).
+_pool_context = _forkserver.pool_context
 
 
 def _start_pool_early(workers, executor, scheduler) -> None:
@@ -221,6 +186,8 @@ def _start_pool_early(workers, executor, scheduler) -> None:
     It then imports the engine in the background while this process imports it too (for
     the default warm-up) and reads the store, instead of after that.  A sweep that turns
     out to have at most one task to run leaves it unused (it ends with this process).
+    ``sonine sweep`` and ``sonine paper`` start it earlier still, before their own imports
+    (:func:`sonine._forkserver.start_for_command`); then this finds it running.
     """
     if executor is not None or scheduler is not None or isinstance(workers, bool):
         return
@@ -228,13 +195,8 @@ def _start_pool_early(workers, executor, scheduler) -> None:
         several = default_workers() > 1
     else:
         several = isinstance(workers, (int, np.integer)) and workers > 1
-    if several and _pool_context().get_start_method() == "forkserver":
-        from multiprocessing import forkserver
-
-        try:
-            forkserver.ensure_running()
-        except OSError:  # pragma: no cover - the pool will say what is wrong
-            pass
+    if several:
+        _forkserver.start()
 
 
 def _local_pool(workers: int) -> ProcessPoolExecutor:
