@@ -53,5 +53,26 @@ def test_the_header_states_the_full_scale_cost(tmp_path, capsys, monkeypatch, sc
     assert main(["paper", "--scale", scale, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert f"sonine paper --scale {scale}" in err and "stopped by the test" in err
-    assert ("expect about 1800-2050 tasks" in err) == (scale == "full")
+    assert ("expect about 1790-2050 tasks" in err) == (scale == "full")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_full_scale_cost_follows_the_workers(tmp_path, capsys, monkeypatch):
+    """The header's hours scale as 1/workers from the measured 2-worker cost (2.8-4.1 h)."""
+    import sonine.paper
+    from sonine._validate import ParameterError
+    from sonine.paper import full_scale_hours
+
+    low, high = full_scale_hours(2)
+    assert round(low, 1) == 2.8 and round(high, 1) == 4.1  # the README's extrapolation
+    assert full_scale_hours(8) == pytest.approx((low / 4, high / 4))
+
+    def stop(*args, **kwargs):
+        raise ParameterError("stopped by the test")
+
+    monkeypatch.setattr(sonine.paper, "run_paper", stop)
+    for workers, text in ((2, "2.8-4.1 h with 2 local workers"), (8, "0.7-1 h with 8 local workers")):
+        assert main(["paper", "--scale", "full", "--workers", str(workers), "--out", str(tmp_path / "o")]) == 2
+        assert text in capsys.readouterr().err
+    assert main(["paper", "--scale", "full", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "o")]) != 0
+    assert "divided by its cores" in capsys.readouterr().err

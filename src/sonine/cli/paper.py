@@ -27,7 +27,7 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
     rerunning the command runs only what is missing.
     """
     from sonine.paper import SCALES, run_paper
-    from sonine.sweep.runner import check_scheduler
+    from sonine.sweep.runner import check_scheduler, default_workers
 
     if workers is not None and scheduler is not None:
         raise click.UsageError("--workers and --scheduler exclude each other")
@@ -44,9 +44,18 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
             err=True,
         )
         if cfg.target_power is not None:  # the cost, measured (README: "The full scale, measured to the end")
-            click.echo("expect about 1800-2050 tasks of 1.55e8 collisions each: 2.8-4.1 h on 2 cores at the "
-                       "2.15-2.76e7 collisions/s measured on 2 vCPUs (9 eps run to the end); interrupted, the same "
-                       "command resumes", err=True)
+            from sonine.paper import FULL_SCALE_TASKS, FULL_SCALE_WORKER_RATE, full_scale_hours
+
+            rate = f"{FULL_SCALE_WORKER_RATE[0]:.3g}-{FULL_SCALE_WORKER_RATE[1]:.3g}"
+            if scheduler is None:
+                n = workers or default_workers()
+                low, high = full_scale_hours(n)
+                where = f"{low:.2g}-{high:.2g} h with {n} local worker{'s' if n != 1 else ''}"
+            else:
+                where = "on the cluster: that divided by its cores"
+            click.echo(f"expect about {FULL_SCALE_TASKS[0]}-{FULL_SCALE_TASKS[1]} tasks of 1.55e8 collisions each: "
+                       f"{where}, at the {rate} collisions/s per worker measured on 2 vCPUs (9 eps run to the "
+                       "end); interrupted, the same command resumes", err=True)
     result = run_paper(scale, out, workers=workers, scheduler=scheduler, quiet=quiet or as_json)
     if as_json:
         print_json(result)
