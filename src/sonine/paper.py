@@ -65,18 +65,25 @@ SCALES = {
 
 
 #: The full scale's cost, measured (README: "The full scale, measured to the end at 9 eps"):
-#: tasks for the 91 eps (19.6 to 22.6 replicas each), collisions per task (3000 + 100 cpp at
-#: N = 1e5), and the collisions/s of one worker of a 2-worker sweep on the 2 vCPUs of the
-#: development machine (2.15e7 and 2.76e7 for the two runs).
+#: tasks for the 91 eps (19.6 to 22.6 replicas each) and the collisions/s of one worker of a
+#: 2-worker sweep on the 2 vCPUs of the development machine (2.15e7 and 2.76e7 for the two runs).
 FULL_SCALE_TASKS = (1790, 2050)
-FULL_SCALE_TASK_COLLISIONS = 1.55e8
 FULL_SCALE_WORKER_RATE = (1.08e7, 1.38e7)
+
+
+def full_scale_task_collisions() -> float:
+    """Accepted collisions of one full-scale task: N/2 per cpp over the sampled and the default warm-up cpp."""
+    from sonine.dsmc.engine import DEFAULT_WARMUP_CPP
+
+    cfg = SCALES["full"]
+    return cfg.particles / 2 * (cfg.collisions_per_particle + DEFAULT_WARMUP_CPP)
 
 
 def full_scale_hours(workers: int) -> tuple[float, float]:
     """(fewest, most) hours of ``sonine paper --scale full`` on ``workers`` workers as fast as those measured."""
-    low = FULL_SCALE_TASKS[0] * FULL_SCALE_TASK_COLLISIONS / (workers * FULL_SCALE_WORKER_RATE[1])
-    high = FULL_SCALE_TASKS[1] * FULL_SCALE_TASK_COLLISIONS / (workers * FULL_SCALE_WORKER_RATE[0])
+    per_task = full_scale_task_collisions()
+    low = FULL_SCALE_TASKS[0] * per_task / (workers * FULL_SCALE_WORKER_RATE[1])
+    high = FULL_SCALE_TASKS[1] * per_task / (workers * FULL_SCALE_WORKER_RATE[0])
     return low / 3600.0, high / 3600.0
 
 def influence_polynomial(k: int, moments, dim: int) -> np.ndarray:

@@ -53,7 +53,7 @@ def test_the_header_states_the_full_scale_cost(tmp_path, capsys, monkeypatch, sc
     assert main(["paper", "--scale", scale, "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert f"sonine paper --scale {scale}" in err and "stopped by the test" in err
-    assert ("expect about 1790-2050 tasks" in err) == (scale == "full")
+    assert ("expect about 1790-2050 tasks of 1.55e+08 collisions each" in err) == (scale == "full")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -61,8 +61,9 @@ def test_the_full_scale_cost_follows_the_workers(tmp_path, capsys, monkeypatch):
     """The header's hours scale as 1/workers from the measured 2-worker cost (2.8-4.1 h)."""
     import sonine.paper
     from sonine._validate import ParameterError
-    from sonine.paper import full_scale_hours
+    from sonine.paper import full_scale_hours, full_scale_task_collisions
 
+    assert full_scale_task_collisions() == 1.55e8  # what each task of the measured full-scale runs did
     low, high = full_scale_hours(2)
     assert round(low, 1) == 2.8 and round(high, 1) == 4.1  # the README's extrapolation
     assert full_scale_hours(8) == pytest.approx((low / 4, high / 4))

@@ -44,7 +44,7 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
             err=True,
         )
         if cfg.target_power is not None:  # the cost, measured (README: "The full scale, measured to the end")
-            from sonine.paper import FULL_SCALE_TASKS, FULL_SCALE_WORKER_RATE, full_scale_hours
+            from sonine.paper import FULL_SCALE_TASKS, FULL_SCALE_WORKER_RATE, full_scale_hours, full_scale_task_collisions
 
             rate = f"{FULL_SCALE_WORKER_RATE[0]:.3g}-{FULL_SCALE_WORKER_RATE[1]:.3g}"
             if scheduler is None:
@@ -53,7 +53,8 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
                 where = f"{low:.2g}-{high:.2g} h with {n} local worker{'s' if n != 1 else ''}"
             else:
                 where = "on the cluster: that divided by its cores"
-            click.echo(f"expect about {FULL_SCALE_TASKS[0]}-{FULL_SCALE_TASKS[1]} tasks of 1.55e8 collisions each: "
+            click.echo(f"expect about {FULL_SCALE_TASKS[0]}-{FULL_SCALE_TASKS[1]} tasks of "
+                       f"{full_scale_task_collisions():.3g} collisions each: "
                        f"{where}, at the {rate} collisions/s per worker measured on 2 vCPUs (9 eps run to the "
                        "end); interrupted, the same command resumes", err=True)
     result = run_paper(scale, out, workers=workers, scheduler=scheduler, quiet=quiet or as_json)

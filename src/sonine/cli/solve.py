@@ -26,7 +26,9 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
     """Aligned table of ``sonine solve`` rows; a row that is not converged is marked ``NO``."""
     driven = bool(rows) and "state" in rows[0]
     if driven:
-        label = rows[0]["state"] + (f" (friction {rows[0]['friction']:g})" if rows[0]["friction"] is not None else "")
+        from sonine.theory.states import as_state
+
+        label = as_state(rows[0]["state"], rows[0]["friction"]).label()
         head = [
             f"# sonine solve, d = {dim}, state {label}: exact steady scaled state (deterministic Boltzmann solver,"
             " sonine.theory.hcs)",

@@ -179,7 +179,7 @@ def _plot_coefficient(rows, theory, k: int, exact=None, hcs_exact=None, state_la
     ax.errorbar(e, y, yerr=s, fmt="o", ms=3.5, color="black", label="DSMC", zorder=3)
     te = theory["eps"]
     own = [y - s, y + s]
-    inside = (te >= np.nanmin(e) - 0.02) & (te <= np.nanmax(e) + 0.02) if e.size else np.ones(te.size, bool)
+    inside = (te >= e.min() - 0.02) & (te <= e.max() + 0.02)  # the theory over the DSMC range only
     if k == 2:
         ax.plot(te, theory["a2_linear"], ls="--", color=COLORS["blue"], label="linear $a_2$")
         ax.plot(te, theory["a2_nonlinear"], ls="-.", color=COLORS["orange"], label="non-linear $a_2$")
@@ -460,9 +460,8 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         return {k: v[i] for k, v in theory.items()}
 
     if rows:
-        label = state.name if state.name == "white-noise" else f"{state.name}, $\\gamma^*$ = {state.friction:g}"
         for k, name in ((2, "fig1_a2"), (3, "fig2_a3")):
-            result.paths[name] = save(_plot_coefficient(rows, theory, k, curves, hcs_curves, label), out, name)
+            result.paths[name] = save(_plot_coefficient(rows, theory, k, curves, hcs_curves, state.label()), out, name)
     else:
         result.notes.append("the store holds no finished task")
     tails = _tails(rows, histograms or {}, dim, state, theory_at, sols)
