@@ -86,6 +86,7 @@ def full_scale_hours(workers: int) -> tuple[float, float]:
     high = FULL_SCALE_TASKS[1] * per_task / (workers * FULL_SCALE_WORKER_RATE[0])
     return low / 3600.0, high / 3600.0
 
+
 def influence_polynomial(k: int, moments, dim: int) -> np.ndarray:
     r"""Coefficients h_0..h_k of the first-order influence function IF_k(u) of a_k, u = c^2.
 

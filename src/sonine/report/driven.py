@@ -69,6 +69,14 @@ def driven_theory(eps, dim: int, state) -> dict[str, np.ndarray]:
     return out
 
 
+def _weighted_line(x, y, w):
+    """Weighted least squares y ~ beta_0 + beta_1 x with weights w: (beta, its covariance, residuals)."""
+    design = np.stack([np.ones_like(x), x], axis=1)
+    cov = np.linalg.inv(design.T @ (design * w[:, None]))
+    beta = cov @ (design.T @ (w * y))
+    return beta, cov, y - design @ beta
+
+
 def tail_slope(edges, counts, dim: int, power: float, c_lo: float = TAIL_C_LO,
                min_counts: float = TAIL_MIN_COUNTS) -> dict | None:
     r"""Weighted straight-line fit of ln f~ against c^power over the tail window.
@@ -94,10 +102,7 @@ def tail_slope(edges, counts, dim: int, power: float, c_lo: float = TAIL_C_LO,
     y = np.log(dist.f[sel])
     sy = dist.f_err[sel] / dist.f[sel]
     w = 1.0 / sy**2
-    design = np.stack([np.ones_like(x), x], axis=1)
-    cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    beta = cov @ (design.T @ (w * y))
-    resid = y - design @ beta
+    beta, cov, resid = _weighted_line(x, y, w)
     dof = max(sel.size - 2, 1)
     return {"slope": float(beta[1]), "slope_err": float(math.sqrt(cov[1, 1])), "intercept": float(beta[0]),
             "c_lo": float(dist.edges[sel[0]]), "c_hi": float(dist.edges[sel[-1] + 1]), "bins": int(sel.size),
@@ -125,9 +130,7 @@ def _exact_window_slope(solution, fit: dict, power: float, dim: int):
     if np.any(f <= 0):
         return math.nan, None
     y = np.log(f)
-    w = 1.0 / np.asarray(fit["y_err"], dtype=float) ** 2
-    design = np.stack([np.ones_like(x), x], axis=1)
-    beta = np.linalg.solve(design.T @ (design * w[:, None]), design.T @ (w * y))
+    beta, _cov, _resid = _weighted_line(x, y, 1.0 / np.asarray(fit["y_err"], dtype=float) ** 2)
     return float(beta[1]), (x, y)
 
 
@@ -246,6 +249,11 @@ def _cooling_row(cooling_rows, eps):
     return None
 
 
+def _public(tail: dict) -> dict:
+    """A tail entry without its private (``_``) keys: the fit and the exact curve kept for the figure."""
+    return {k: v for k, v in tail.items() if not k.startswith("_")}
+
+
 def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=None) -> dict:
     """Per eps: DSMC a2, a3 +- sigma, the state's theories, their deviations in sigma and the cooling state's
     (its a2-a3 theory and, where ``cooling_rows`` has that eps, its DSMC a2, a3 +- sigma).
@@ -280,7 +288,7 @@ def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=No
         table.append(entry)
     return {"state": state.name, "friction": state.friction, "table": table,
             "cooling_dsmc": cooling_rows is not None, "exact_state": exact_at is not None,
-            "tails": [{k: v for k, v in t.items() if not k.startswith("_")} for t in tails]}
+            "tails": [_public(t) for t in tails]}
 
 
 def _f(x, fmt="{:+.5f}") -> str:
@@ -424,8 +432,7 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
     aggregated rows of a cooling-state (hcs) store of the same d, compared at the same eps.
     ``exact``: :class:`sonine.report.compute.ExactSettings` to solve this state's exact steady
     state and the cooling state's on :func:`sonine.report.compute.exact_grid` (None: neither)."""
-    from sonine.report import ReportResult, _check_out_dir
-    from sonine.report import compute
+    from sonine.report import ReportResult, _check_out_dir, compute
     from sonine.report.figures import save
     from sonine.sweep.export import write_csv
 
@@ -471,7 +478,7 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         result.notes.append("fig6_tail: not drawn (no histogram with enough counts in the tail)")
     try:
         write_csv(rows, out / "results.csv")  # the table of `sonine export --csv`, state and friction first
-        write_csv([{k: v for k, v in t.items() if not k.startswith("_")} for t in tails], out / "tail.csv")
+        write_csv([_public(t) for t in tails], out / "tail.csv")
     except OSError as err:
         raise SonineError(f"cannot write into {out}: {err.strerror}") from None
     result.paths["results_csv"] = [out / "results.csv"]

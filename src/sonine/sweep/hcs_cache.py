@@ -22,6 +22,7 @@ import numpy as np
 
 from sonine._version import __version__
 from sonine.theory.hcs import HCSSolution, Resolution, solve_hcs
+from sonine.theory.states import as_state
 
 __all__ = ["cache_dir", "solve_cached", "cache_path"]
 
@@ -39,8 +40,6 @@ def cache_dir() -> Path:
 
 
 def cache_path(eps: float, dim: int, resolution: Resolution, directory: Path | None = None, state=None) -> Path:
-    from sonine.theory.states import as_state
-
     d = cache_dir() if directory is None else Path(directory)
     st = as_state(state)
     lead = st.name + (f"-g{float(st.friction)!r}" if st.friction is not None else "")
@@ -94,7 +93,6 @@ def solve_cached(eps, dim: int, *, resolution: Resolution | None = None, toleran
     each new solution is written as soon as it is finished, so an interrupted grid resumes.
     """
     from sonine.theory.hcs import DEFAULT_TOLERANCE
-    from sonine.theory.states import as_state
 
     st = as_state(state, friction)
     values = [float(e) for e in np.atleast_1d(np.asarray(eps, dtype=float))]

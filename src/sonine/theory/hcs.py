@@ -71,6 +71,7 @@ from scipy.special import ellipe, ellipk, gammaln
 from sonine._validate import ParameterError, check_dim, check_positive
 from sonine.theory import _hcs_kernels as kern
 from sonine.theory.polynomials import sonine_polynomial
+from sonine.theory.states import as_state
 
 __all__ = [
     "Resolution",
@@ -372,8 +373,6 @@ def scaling_terms(op: CollisionOperator, state) -> tuple[np.ndarray, np.ndarray 
     B is None where it vanishes (so the cooling state's arithmetic is lambda (S h), as always).
     The collision operator is the same for every state.
     """
-    from sonine.theory.states import as_state
-
     st = as_state(state)
     if st.is_hcs:
         return hcs_scaling_term(op), None
@@ -476,8 +475,6 @@ def _newton(op: CollisionOperator, h0: np.ndarray, lam0: float, maxiter: int = 4
     exp(-W(L)); without it the least-squares problem keeps a direction, confined to the far
     tail, along which Newton does not settle.
     """
-    from sonine.theory.states import as_state
-
     st = as_state(state)
     d = op.dim
     lin_a, lin_b = scaling_terms(op, st)
@@ -709,8 +706,6 @@ def _finish(op, h, lam, resid, ok, change, tol, seconds, res, with_mu2: bool = T
         # beyond W = 50 the pairs add < 1e-18 to mu_2
         top = min(op.length, _speed_at_weight(50.0, op.b))
         mu2 = cooling_rate_of(f, op.eps, op.dim, top, radial=res.radial, panel=res.panel)
-    from sonine.theory.states import as_state
-
     state = as_state(state)
     tail_a = None
     if not state.is_hcs:  # no exponential tail: white noise has exp(-A c^(3/2)), the bath a Gaussian-like one
@@ -751,7 +746,6 @@ def solve_hcs(restitution, dim: int = 3, *, resolution: Resolution | None = None
     Returns the solutions in the order of ``restitution``.
     """
     from sonine._validate import check_restitution
-    from sonine.theory.states import as_state
 
     st = as_state(state, friction)
     d = check_dim(dim)
