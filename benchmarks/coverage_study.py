@@ -1,4 +1,4 @@
-"""Coverage of the quoted error bars of a2..a6 at quick scale (issue 12).
+"""Coverage of the quoted error bars of a2..a6 at quick scale.
 
     nice -n 10 .venv/bin/python benchmarks/coverage_study.py run --eps 0.5 --tasks 320 --data DIR
     .venv/bin/python benchmarks/coverage_study.py analyse --data DIR [--markdown] [--exact]
@@ -6,7 +6,7 @@
 ``run`` executes independent quick-size tasks (N = 1e4, 1000 cpp, engine defaults, seeds
 SeedSequence([1212, eps_key, replica])) one after another in this process and appends them to
 DIR/coverage-eps<eps>.npz (resumable: finished replicas are skipped).  ``analyse`` prints the
-coverage tables of sonine.sweep.coverage for every file in DIR; with ``--exact`` they are also
+coverage tables of error_coverage.py (beside this script) for every file in DIR; with ``--exact`` they are also
 scored against the exact a_k(inf) of sonine.theory.solve_hcs (independent of the runs, ~30 CPU s
 per eps), which tests the finite-N offset too.
 """
@@ -27,7 +27,7 @@ def _path(data: Path, eps: float) -> Path:
 
 
 def cmd_run(args) -> None:
-    from sonine.sweep.coverage import run_tasks
+    from error_coverage import run_tasks
 
     t0 = time.process_time()
 
@@ -40,7 +40,7 @@ def cmd_run(args) -> None:
 
 
 def cmd_analyse(args) -> None:
-    from sonine.sweep.coverage import analyse_file
+    from error_coverage import analyse_file
 
     paths = sorted(args.data.glob("coverage-eps*.npz"))
     exact = {}

@@ -1,4 +1,4 @@
-"""Finite-N offset of a2..a6: runs at N = 1e4, 2e4, 5e4, 1e5 at equal sampling cost (issue 12).
+"""Finite-N offset of a2..a6: runs at N = 1e4, 2e4, 5e4, 1e5 at equal sampling cost.
 
     nice -n 10 .venv/bin/python benchmarks/finite_n_study.py run --eps 0.5 --cost 1.6e9 --data DIR
     .venv/bin/python benchmarks/finite_n_study.py fit --data DIR
@@ -173,8 +173,8 @@ def cmd_grid(args) -> None:
 
 def grid_offsets(path: Path, kmax: int = 6) -> dict:
     """Per eps of a grid file: B_k = N (mean a_k(N) - a_k^exact) and its error (N x the replica-spread
-    error of the mean), k = 2..kmax, with the exact a_k of sonine.sweep.hcs_cache.solve_cached."""
-    from sonine.sweep.hcs_cache import solve_cached
+    error of the mean), k = 2..kmax, with the exact a_k of sonine.cache.solve_cached."""
+    from sonine.cache import solve_cached
 
     with np.load(path) as z:
         rows = {k: z[k] for k in z.files}
@@ -193,7 +193,7 @@ def grid_offsets(path: Path, kmax: int = 6) -> dict:
 
 
 def _module_text(report: dict, command: str) -> str:
-    lines = ['"""B_k(eps, d) of sonine.dsmc.finite_n, measured (generated; do not edit by hand).', "",
+    lines = ['"""B_k(eps, d) of sonine.stats.finite_n, measured (generated; do not edit by hand).', "",
              f"Produced by ``{command}``", "from the grid files:"]
     for name, t in report.items():
         lines.append(f"  {name}: d = {t['dim']}, N = {t['particles']}, {min(t['replicas'])}-{max(t['replicas'])} "

@@ -1,4 +1,4 @@
-"""How often to sample: the variance of a_k per CPU second against the sampling interval (issue 10).
+"""How often to sample: the variance of a_k per CPU second against the sampling interval.
 
 One run samples every 0.25 cpp (``keep_series``); a_k of each snapshot gives the
 autocorrelation rho_k(t) of a_k on that grid, summed up to its first negative value.  The
@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from sonine import simulate
-from sonine.dsmc.estimators import coefficients_from_moments
+from sonine.theory import coefficients_from_moments
 
 FINE = 0.25  # cpp between the snapshots of the main run
 INTERVALS = (1, 2, 4, 8, 16)  # in units of FINE

@@ -7,7 +7,7 @@ import pytest
 
 from sonine.cli import main
 from sonine.sweep import open_store, run_sweep
-from sonine.sweep.runner import evaluate_targets, next_replicas, plan_adaptive
+from sonine.sweep.adaptive import evaluate_targets, next_replicas, plan_adaptive
 
 sys.path.insert(0, os.path.dirname(__file__))
 from test_sweep_kill import kill_9_once_stored  # noqa: E402
@@ -84,8 +84,8 @@ def test_target_power_and_max_replicas_cap(tmp_path):
     assert all(entry["replicas"] == 5 and entry["ratio"] > 1 and entry["limiting_k"] in range(2, 7)
                for entry in ad["eps"])
     # the decision takes the larger of the quoted and the batch-means ratio of paper_power, for every k
-    from sonine.paper import paper_power
-    from sonine.sweep.runner import _histograms
+    from sonine.stats.power import paper_power
+    from sonine.sweep.adaptive import _histograms
 
     with open_store(store) as db:
         rows = list(db.rows())
@@ -119,14 +119,14 @@ def test_target_power_falls_back_to_the_quoted_ratio_where_the_batch_one_is_nan(
     """A run of one batch has no batch-means error: the decision then takes the quoted ratio alone."""
     import math
 
-    import sonine.paper
+    import sonine.stats.power
 
     store = tmp_path / "nan.sqlite"
     run_sweep(EPS, 3, N, CPP, 2, SEED, store, **TINY)
     with open_store(store) as db:
         rows, params = list(db.rows()), db.params
     both = evaluate_targets(rows, params, target_power=1.0)
-    real = sonine.paper.paper_power
+    real = sonine.stats.power.paper_power
 
     def no_batch(*args, **kwargs):
         out = real(*args, **kwargs)
@@ -134,7 +134,7 @@ def test_target_power_falls_back_to_the_quoted_ratio_where_the_batch_one_is_nan(
             entry["ratio_batch_a3"] = math.nan
         return out
 
-    monkeypatch.setattr(sonine.paper, "paper_power", no_batch)
+    monkeypatch.setattr(sonine.stats.power, "paper_power", no_batch)
     for key, entry in evaluate_targets(rows, params, target_power=1.0).items():
         assert entry["power"]["a3"] == entry["power_quoted"]["a3"] == both[key]["power_quoted"]["a3"]
         assert math.isfinite(entry["ratio"]) and entry["power"]["a2"] == both[key]["power"]["a2"]

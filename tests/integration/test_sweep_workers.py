@@ -1,4 +1,4 @@
-"""The local pool of a sweep: workers forked from a forkserver that has the engine imported (issue 10 goal 2)."""
+"""The local pool of a sweep: workers forked from a forkserver that has the engine imported."""
 
 import multiprocessing
 import os
@@ -22,7 +22,7 @@ def _worker_state() -> dict:
 def test_workers_are_forked_from_a_preloaded_forkserver():
     import sonine.sweep.runner as runner
 
-    assert "sonine.dsmc" in _PRELOAD and "sonine.sweep.runner" in _PRELOAD
+    assert "sonine.dsmc.engine" in _PRELOAD and "sonine.sweep.runner" in _PRELOAD
     pool = _local_pool(2)
     try:
         state = pool.submit(_worker_state).result(timeout=120)

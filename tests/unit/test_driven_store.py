@@ -44,7 +44,7 @@ def test_old_store_opens_exports_and_reports_unchanged(old_store, tmp_path, caps
     assert code == 0
     rows = json.loads(out)
     expected = json.loads((FIXTURES / "hcs_store_v010_export.json").read_text())
-    # every 0.1.0 column keeps its value and no state column appears (issue 12 adds error marks)
+    # every 0.1.0 column keeps its value and no state column appears (the error marks are new columns)
     assert [{k: r[k] for k in e} for r, e in zip(rows, expected)] == expected
     assert not any("state" in r or "friction" in r for r in rows)
     code = main(["report", "--store", str(old_store), "--out", str(tmp_path / "rep")])
@@ -107,8 +107,8 @@ def test_driven_sweep_store_export_and_report(tmp_path, capsys, old_store):
     assert "## Against the cooling state's DSMC at the same eps\n\nNot available: a store holds one state" in text
     # the exact steady state of this state (at the coarse $SONINE_EXACT of conftest.py), and the cooling state's
     assert "## Against the exact steady state (sonine solve)" in text
-    from sonine.report.compute import ExactSettings
-    from sonine.sweep.hcs_cache import solve_cached
+    from sonine.report.exact import ExactSettings
+    from sonine.cache import solve_cached
 
     settings = ExactSettings.from_environment()
     (wn,) = solve_cached([0.5], 3, resolution=settings.resolution, tolerance=settings.tolerance, state="white-noise")
@@ -188,3 +188,73 @@ def test_a_driven_store_of_the_earlier_noise_stream_is_refused_on_resume(tmp_pat
     assert store.read_bytes() == before
     with open_store(store) as db:  # it still reads (and reports) as what it is
         assert db.sweep_params.noise_stream == 1
+
+
+def _as_buckets_store(path):
+    """Make a copy of a small store look as if its tasks ran the retired buckets backend."""
+    import sqlite3
+
+    conn = sqlite3.connect(path)
+    params = json.loads(conn.execute("SELECT value FROM meta WHERE key = 'params'").fetchone()[0])
+    params["backend"] = "buckets"
+    conn.execute("UPDATE meta SET value = ? WHERE key = 'params'", (json.dumps(params),))
+    conn.execute("UPDATE tasks SET backend = 'buckets'")
+    conn.commit()
+    conn.close()
+
+
+def test_a_store_of_the_retired_buckets_backend_reads_but_does_not_resume(old_store, capsys):
+    """Its tasks cannot be continued by the backends this version runs: resuming is one line, exit 2,
+    naming the last release that resumes it, and nothing is written; it still opens and exports."""
+    import sonine
+    from sonine.sweep import StoreRetiredError
+    from sonine.sweep.tasks import RETIRED_BACKENDS
+
+    _as_buckets_store(old_store)
+    with open_store(old_store) as db:
+        assert db.params["backend"] == db.sweep_params.backend == "buckets"
+        assert db.result_schema == 1 and len(db) == 4
+    assert main(["export", "--store", str(old_store), "--json"]) == 0
+    rows = json.loads(capsys.readouterr()[0])
+    expected = json.loads((FIXTURES / "hcs_store_v010_export.json").read_text())
+    assert [{k: r[k] for k in e} for r, e in zip(rows, expected)] == expected
+    assert RETIRED_BACKENDS["buckets"] == sonine.__version__ == "0.1.0"
+    before = {p.name: p.read_bytes() for p in old_store.parent.iterdir()}
+    resume = ["sweep", "--eps", OLD["eps"], "--particles", "300", "--collisions", "20", "--warmup", "5",
+              "--replicas", "3", "--seed", "7", "--store", str(old_store), "--workers", "1", "--quiet"]
+    for extra in ([], ["--backend", "fast"]):
+        code = main([*resume, *extra])
+        _, err = capsys.readouterr()
+        lines = err.strip().splitlines()
+        assert code == 2 and len(lines) == 1, err
+        assert "buckets backend" in lines[0] and "sonine 0.1.0 is the last release that can resume it" in lines[0]
+    with pytest.raises(StoreRetiredError, match="sonine 0.1.0 is the last release"):
+        run_sweep(OLD["eps"], OLD["dim"], OLD["particles"], OLD["collisions_per_particle"], 3, OLD["seed"],
+                  old_store, workers=1, warmup_cpp=OLD["warmup_cpp"], quiet=True)
+    assert {p.name: p.read_bytes() for p in old_store.parent.iterdir()} == before  # no lock file either
+    with open_store(old_store) as db:
+        assert len(db) == 4
+
+
+def test_a_new_store_of_a_retired_backend_is_refused(tmp_path):
+    from sonine._validate import ParameterError
+
+    with pytest.raises(ParameterError, match="backend must be one of fast, reference, got 'buckets'"):
+        run_sweep("0.5", 3, 200, 5, 1, 1, tmp_path / "b.sqlite", workers=1, warmup_cpp=1, quiet=True,
+                  backend="buckets")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_result_schema_is_recorded_in_new_stores_and_left_alone_in_old_ones(old_store, tmp_path):
+    from sonine.sweep.store import RESULT_SCHEMA
+
+    new = tmp_path / "new.sqlite"
+    run_sweep("0.5", 3, 200, 5, 1, 1, new, workers=1, warmup_cpp=1, quiet=True)
+    with open_store(new) as db:
+        assert db.meta["result_schema"] == RESULT_SCHEMA == db.result_schema == 2
+    with open_store(old_store) as db:
+        assert "result_schema" not in db.meta and db.result_schema == 1
+    run_sweep(OLD["eps"], OLD["dim"], OLD["particles"], OLD["collisions_per_particle"], 3, OLD["seed"],
+              old_store, workers=1, warmup_cpp=OLD["warmup_cpp"], quiet=True)
+    with open_store(old_store) as db:  # resumed, not migrated
+        assert "result_schema" not in db.meta and db.result_schema == 1 and len(db) == 6

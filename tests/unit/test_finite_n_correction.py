@@ -1,4 +1,4 @@
-"""The finite-N correction a_k(inf) = a_k - B_k/N (sonine.dsmc.finite_n, issue 12): the table, its use,
+"""The finite-N correction a_k(inf) = a_k - B_k/N (sonine.stats.finite_n): the table, its use,
 and the columns that carry it beside the measured values."""
 
 import json
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sonine.dsmc.finite_n import FINITE_N_OFFSETS, OFFSET_K, finite_n_offset, infinite_n_estimate
+from sonine.stats.finite_n import FINITE_N_OFFSETS, OFFSET_K, finite_n_offset, infinite_n_estimate
 from sonine.sweep.aggregate import aggregate_rows
 
 

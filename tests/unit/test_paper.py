@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from sonine.paper import (
+from sonine.paper import SCALES
+from sonine.stats.power import (
     PAPER_PARTICLES,
     PAPER_SNAPSHOTS,
-    SCALES,
     paper_equivalent_errors,
     paper_power,
 )

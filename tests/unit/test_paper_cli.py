@@ -1,4 +1,4 @@
-"""Bad input to `sonine paper`: one line on stderr, exit 2, nothing written (issue 3)."""
+"""Bad input to `sonine paper`: one line on stderr, exit 2, nothing written."""
 
 import pytest
 

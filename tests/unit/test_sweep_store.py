@@ -219,3 +219,13 @@ def test_default_warmup_is_stored_as_a_number(tmp_path):
     run_sweep("0.5", 3, 500, 20, 2, 1, path, workers=1, quiet=True, warmup_cpp=DEFAULT_WARMUP_CPP)
     with pytest.raises(StoreMismatchError, match="warmup_cpp"):
         run_sweep("0.5", 3, 500, 20, 2, 1, path, workers=1, quiet=True, warmup_cpp=DEFAULT_WARMUP_CPP / 2)
+
+
+def test_a_store_of_a_newer_result_schema_is_refused_untouched(tmp_path):
+    path = tmp_path / "future.sqlite"
+    _sweep(path, eps="0.5", replicas=1)
+    conn = sqlite3.connect(path)
+    conn.execute("UPDATE meta SET value = '3' WHERE key = 'result_schema'")
+    conn.commit()
+    conn.close()
+    _refused(path, StoreError, "result schema 3; this sonine .* reads result schemas 1 to 2")

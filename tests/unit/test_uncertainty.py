@@ -1,4 +1,4 @@
-"""The error rule of issue 12 on synthetic skewed replicas with a known answer (seeded).
+"""The pooled error rule of the sweep on synthetic skewed replicas with a known answer (seeded).
 
 Replicas are x = mu + sigma(eps) (g - kappa) / sqrt(kappa), g ~ Gamma(kappa), kappa = 0.45:
 skewness 2 / sqrt(kappa) = 3.0, the measured skewness of one quick-size run's a6 at eps = 0.5.
@@ -8,13 +8,17 @@ it within binomial error, and the plain replica spread (the old rule) must miss 
 """
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy import stats
 
-from sonine.dsmc.uncertainty import MAX_DOMINANCE, MIN_POOLED_DOF, pooled_variance, reliable, reliable_single_run
+from sonine.stats.uncertainty import MAX_DOMINANCE, MIN_POOLED_DOF, pooled_variance, reliable, reliable_single_run
 from sonine.sweep.aggregate import aggregate_rows
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the coverage study's library
 
 KAPPA = 0.45
 R = 16
@@ -136,7 +140,7 @@ def _tasks(rng, m, skewed=False):
 def test_coverage_against_a_known_truth_and_the_grand_mean():
     from scipy.stats import norm, t
 
-    from sonine.sweep.coverage import coverage, rule_spread
+    from error_coverage import coverage, rule_spread
 
     rng = np.random.default_rng(12)
     data = _tasks(rng, 3200)  # 200 sets of 16 Gaussian replicas
@@ -160,7 +164,7 @@ def test_coverage_against_a_known_truth_and_the_grand_mean():
 def test_rare_event_shift_predicts_the_missed_coverage():
     from scipy.stats import norm
 
-    from sonine.sweep.coverage import rare_event
+    from error_coverage import rare_event
 
     x = np.random.default_rng(3).normal(size=320)
     x[17] = x.std() * 47 + x.mean()  # one run 47 sigma out, as a6 at eps = 0.7 (320 quick-size runs)

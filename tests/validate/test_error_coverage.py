@@ -1,24 +1,29 @@
-"""Validation (opt-in): the quoted errors of a2..a6 cover at the nominal rate at quick scale (issue 12).
+"""Validation (opt-in): the quoted errors of a2..a6 cover at the nominal rate at quick scale.
 
 Reruns the coverage study at eps = 0.5: 320 independent quick-size tasks (N = 1e4, 1000 cpp,
 the sweep's engine defaults; seeds SeedSequence([1212, 500000, replica])), grouped into 20
 disjoint 16-replica sets, each combined by the sweep's rule (replica variances pooled over
-+-0.05 in eps, :mod:`sonine.dsmc.uncertainty`, the 20 sets standing in for neighbouring eps),
++-0.05 in eps, :mod:`sonine.stats.uncertainty`, the 20 sets standing in for neighbouring eps),
 averaged over 100 random partitions.  The truth is the grand mean of the 320 tasks.  Coverage of
 mean +- 1 sigma and +- 2 sigma must be nominal (0.683, 0.954) within 3 binomial errors of
 20 sets, for every k = 2..6.  About 350 CPU s (two workers: ~3 min).
 
 The same sets with the finite-N offset removed (the a{k}_inf columns: a_k - B_k/N, sigma_B/N
-carried, :mod:`sonine.dsmc.finite_n`) must cover the exact a_k(inf) of the deterministic solver
-(:func:`sonine.sweep.hcs_cache.solve_cached`) at the nominal rate too: the truth then is not the
+carried, :mod:`sonine.stats.finite_n`) must cover the exact a_k(inf) of the deterministic solver
+(:func:`sonine.cache.solve_cached`) at the nominal rate too: the truth then is not the
 grand mean of the same runs, so this also tests the bias.
 """
+
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from sonine.sweep.coverage import coverage, rule_infinite_n, rule_pooled, run_tasks
-from sonine.sweep.hcs_cache import solve_cached
+from sonine.cache import solve_cached
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))  # the coverage study's library
+from error_coverage import coverage, rule_infinite_n, rule_pooled, run_tasks  # noqa: E402
 
 NOMINAL = {1.0: 0.6827, 2.0: 0.9545}
 

@@ -43,7 +43,7 @@ def paper(scale, out, workers, scheduler, quiet, as_json):
             + f", seed {cfg.seed}",
             err=True,
         )
-        if cfg.target_power is not None:  # the cost, measured (README: "The full scale, measured to the end")
+        if cfg.target_power is not None:  # the cost, measured: 9 eps of the full scale run to the end
             from sonine.paper import FULL_SCALE_TASKS, FULL_SCALE_WORKER_RATE, full_scale_hours, full_scale_task_collisions
 
             rate = f"{FULL_SCALE_WORKER_RATE[0]:.3g}-{FULL_SCALE_WORKER_RATE[1]:.3g}"

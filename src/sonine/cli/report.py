@@ -22,8 +22,8 @@ __all__ = ["report"]
 def report(store, out, cooling_store, as_json):
     """Draw the report of a sweep: fig1..fig7 (PNG + PDF), results.csv, tail.csv and summary.md.
 
-    fig1_a2, fig2_a3, fig3_a456, fig4_breakdown (issue 3); fig5_distribution,
-    fig6_tail, fig7_hierarchy (issue 4).  Whatever a small sweep cannot support
+    fig1_a2, fig2_a3, fig3_a456 (the paper's), fig4_breakdown, fig5_distribution,
+    fig6_tail, fig7_hierarchy.  Whatever a small sweep cannot support
     (a missing eps, no histograms) is skipped and named in summary.md.  With
     --json, prints the written files and the key numbers of the summary.
     """

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 
 import click
@@ -61,7 +60,7 @@ NUMBER = _Number()
               help="Adaptive: add replicas until sigma(a_k)/sigma_paper <= P for k = 2..6 (P = 1: the paper's power).")
 @click.option("--max-replicas", "max_replicas", type=NUMBER, default=None, metavar="R",
               help="Adaptive: at most R replicas per eps [default: 64]; --replicas is the first round's count.")
-@click.option("--backend", type=click.Choice(["fast", "reference", "buckets"]), default=None,
+@click.option("--backend", type=click.Choice(["fast", "reference"]), default=None,
               help="Collision backend of every task, recorded in the store [default: the store's own when it "
                    "exists (a resume continues with it), else fast].")
 @state_options

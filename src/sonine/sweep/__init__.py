@@ -3,6 +3,11 @@
     run_sweep(eps, dim, particles, collisions_per_particle, replicas, seed, store,
               workers=None, executor=None, scheduler=None, warmup_cpp=None, quiet=False) -> dict
     open_store(path, mode="r") -> Store   # .params .aggregate() .histograms(eps) .rows()
+
+Modules: :mod:`~sonine.sweep.tasks` (task identity, seeds, parameters), :mod:`~sonine.sweep.layout`
+and :mod:`~sonine.sweep.store` (the SQLite file), :mod:`~sonine.sweep.runner` (execution),
+:mod:`~sonine.sweep.adaptive` (targets and rounds), :mod:`~sonine.sweep.aggregate` (replicas
+combined per eps), :mod:`~sonine.sweep.export` and :mod:`~sonine.sweep.dataframe` (tables).
 """
 
 from sonine.sweep.aggregate import P_INCONSISTENT, aggregate_rows, combine_replicas
@@ -14,6 +19,7 @@ from sonine.sweep.store import (
     StoreError,
     StoreLockedError,
     StoreMismatchError,
+    StoreRetiredError,
     open_store,
 )
 from sonine.sweep.tasks import SweepParams, Task, eps_key, make_tasks, task_seed
@@ -28,6 +34,7 @@ __all__ = [
     "StoreDamagedError",
     "StoreLockedError",
     "StoreMismatchError",
+    "StoreRetiredError",
     "SweepTaskError",
     "SweepParams",
     "Task",

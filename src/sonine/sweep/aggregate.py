@@ -1,7 +1,7 @@
 r"""Combine the replicas of a sweep into a_k +- standard error per eps.
 
 For each eps with R finished replicas i = 1..R, each giving a_k^(i) with a
-within-run batch-means error s_k^(i) (SPEC section 4):
+within-run batch-means error s_k^(i):
 
 * ``a{k}``: the mean  \bar a_k = (1/R) sum_i a_k^(i);
 * ``a{k}_err``: the standard error from the spread between replicas,
@@ -19,8 +19,8 @@ within-run batch-means error s_k^(i) (SPEC section 4):
   which widens the true distribution, so the flag is conservative in that
   direction only.  It is reported, never used to drop data.
 
-The quoted error ``a{k}_err`` (since issue 12) pools the replica variances of the
-neighbouring eps (:mod:`sonine.dsmc.uncertainty`, :func:`pool_errors`): for R >= 2,
+The quoted error ``a{k}_err`` pools the replica variances of the
+neighbouring eps (:mod:`sonine.stats.uncertainty`, :func:`pool_errors`): for R >= 2,
 ``a{k}_err`` = sqrt(vhat_k(eps) / R) with vhat_k the pooled per-replica variance of the
 eps within +-0.05; ``a{k}_err_replicas`` keeps the plain spread of this eps alone,
 ``a{k}_err_dof`` the pooled degrees of freedom, and ``a{k}_reliable`` says whether
@@ -28,9 +28,9 @@ the error is trusted (False where one replica carries more than half of the pool
 variance, ``a{k}_dominance``; for k >= 4 with fewer than 60 pooled degrees of freedom,
 or from one replica shorter than N x cpp = 1.6e8 or with fewer than 20 batches).
 A cooling-state table also carries ``a{k}_inf`` and ``a{k}_inf_err``, k = 2..6, the estimate
-at infinite N (:mod:`sonine.dsmc.finite_n`: a_k - B_k/N, the measured B_k's error carried).  ``err_source`` is
+at infinite N (:mod:`sonine.stats.finite_n`: a_k - B_k/N, the measured B_k's error carried).  ``err_source`` is
 "pooled" where neighbouring eps entered the pool (an eps alone keeps its own spread and
-"replicas").  The values ``a{k}`` are unchanged.
+"replicas").  Pooling changes errors only, never the values ``a{k}``.
 
 Timing fields carry ``seconds`` or ``time`` in their names.
 """
@@ -43,7 +43,8 @@ from collections.abc import Iterable
 import numpy as np
 from scipy.special import chdtrc
 
-__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "pool_errors", "add_infinite_n", "COLUMNS"]
+__all__ = ["P_INCONSISTENT", "REQUIRED_K", "combine_replicas", "aggregate_rows", "pool_errors", "add_infinite_n",
+           "COLUMNS"]
 
 #: chi^2 p-value below which an eps is flagged inconsistent.
 P_INCONSISTENT = 1e-3
@@ -111,7 +112,7 @@ def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) 
         errors = np.stack([np.asarray(row["coefficient_errors"], dtype=float) for row in group])
         top = coefficients.shape[1] - 1 if kmax is None else min(kmax, coefficients.shape[1] - 1)
         entry = {"eps": group[0]["eps"], **_params_fields(params), "replicas": len(group)}
-        if params.get("state", "hcs") != "hcs":  # a driven store's rows name its state (hcs rows as before)
+        if params.get("state", "hcs") != "hcs":  # a driven store's rows name its state (hcs rows have no state)
             entry = {"state": params["state"], "friction": params.get("friction"), **entry}
         entry["err_source"] = "replicas" if len(group) >= 2 else "batch"
         flagged = []
@@ -160,9 +161,9 @@ def aggregate_rows(rows: Iterable[dict], params: dict, kmax: int | None = None) 
 def add_infinite_n(table: list[dict]) -> list[dict]:
     """Add ``a{k}_inf`` and ``a{k}_inf_err`` (k = 2..6) to each row of a cooling-state table (in place):
     the estimate at infinite N, a_k - B_k(eps)/N with sigma_B/N added in quadrature to the quoted
-    error (:func:`sonine.dsmc.finite_n.infinite_n_estimate`); NaN where B_k is not measured.
-    The measured ``a{k}`` and ``a{k}_err`` are unchanged."""
-    from sonine.dsmc.finite_n import OFFSET_K, infinite_n_estimate
+    error (:func:`sonine.stats.finite_n.infinite_n_estimate`); NaN where B_k is not measured.
+    The measured ``a{k}`` and ``a{k}_err`` are left as they are."""
+    from sonine.stats.finite_n import OFFSET_K, infinite_n_estimate
 
     for row in table:
         for k in OFFSET_K:
@@ -173,15 +174,15 @@ def add_infinite_n(table: list[dict]) -> list[dict]:
 
 
 def pool_errors(table: list[dict], top_k: int = 6) -> list[dict]:
-    """Replace ``a{k}_err`` by the pooled error of :mod:`sonine.dsmc.uncertainty` (in place; returns table).
+    """Replace ``a{k}_err`` by the pooled error of :mod:`sonine.stats.uncertainty` (in place; returns table).
 
     Adds ``a{k}_err_replicas`` (this eps's own spread), ``a{k}_err_dof`` (pooled
     degrees of freedom), ``a{k}_dominance`` (the largest share of one replica in the
     pooled variance) and ``a{k}_reliable``.  Rows of one replica keep their
     batch-means error; their reliability follows :func:`reliable_single_run`.
     """
-    from sonine.dsmc.engine import _auto_batches
-    from sonine.dsmc.uncertainty import dominance, pooled_variance, reliable, reliable_single_run
+    from sonine.dsmc.drive import auto_batches
+    from sonine.stats.uncertainty import dominance, pooled_variance, reliable, reliable_single_run
 
     if not table:
         return table
@@ -209,7 +210,7 @@ def pool_errors(table: list[dict], top_k: int = 6) -> list[dict]:
             row[f"a{k}_err_dof"] = float(dof[i, j]) if multi else 0.0
             row[f"a{k}_dominance"] = float(share[i, j]) if multi else math.nan
             row[f"a{k}_reliable"] = bool(reliable(k, dof[i, j], share[i, j])) if multi else reliable_single_run(
-                k, int(row["particles"]), float(row["collisions_per_particle"]), _auto_batches(int(row["samples"])))
+                k, int(row["particles"]), float(row["collisions_per_particle"]), auto_batches(int(row["samples"])))
     return table
 
 

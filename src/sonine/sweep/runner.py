@@ -12,13 +12,14 @@ commits each result the moment it arrives.  The executor is
 * any Executor the caller injects (``executor=``).
 
 The code path after that choice is the same, and since every task carries its
-own SeedSequence the stored results are bit-identical whatever runs them.
+own SeedSequence the stored results are bit-identical whatever runs them.  Which
+tasks an adaptive sweep runs in each round is decided by :mod:`sonine.sweep.adaptive`;
+this module runs them.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import multiprocessing
 import os
 import re
@@ -34,11 +35,17 @@ import numpy as np
 from sonine import _forkserver
 from sonine._validate import ParameterError, SonineError
 from sonine._version import __version__
+from sonine.stats._moved import forward
+from sonine.sweep import adaptive
 from sonine.sweep.store import Store, StoreError, open_store, stored_backend
-from sonine.sweep.tasks import SweepParams, Task, eps_from_key, eps_key, make_round_tasks, make_tasks, normalize_eps
+from sonine.sweep.tasks import SweepParams, Task, check_count, eps_from_key, make_round_tasks, make_tasks, normalize_eps
 
-__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler",
-           "check_targets", "evaluate_targets", "next_replicas", "plan_adaptive"]
+__all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler"]
+
+# The targets and rounds of an adaptive sweep live in sonine.sweep.adaptive; the old names warn and forward.
+__getattr__ = forward(__name__, {name: "sonine.sweep.adaptive" for name in
+                                 ("check_targets", "evaluate_targets", "next_replicas", "plan_adaptive",
+                                  "DEFAULT_MAX_REPLICAS")})
 
 #: Result fields that differ between identical runs; kept out of the stored ``result`` text.
 _TIMING_KEYS = {"wall_seconds", "compile_seconds", "collisions_per_second", "version"}
@@ -233,18 +240,6 @@ def _dask_client(address: str):
 # ---------------------------------------------------------------- the sweep
 
 
-def _check_count(value, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool):
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}") from None
-    if not math.isfinite(x) or x != int(x) or x < minimum:
-        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(x)
-
-
 class _Progress:
     """tqdm bar on stderr: tasks done, ETA, and collisions/s of this run."""
 
@@ -273,7 +268,7 @@ class _Progress:
         """An adaptive sweep's round: the new total and the eps still short of the target."""
         if self.bar is None:
             return
-        short = _short_eps(plan)
+        short = adaptive.short_eps(plan)
         listed = ", ".join(f"{e:g}" for e in short[:4]) + (", ..." if len(short) > 4 else "")
         self.bar.total = total
         self.bar.set_description_str(f"sweep round {plan['round']}, {len(short)} eps short ({listed})", refresh=False)
@@ -286,155 +281,6 @@ class _Progress:
 
 def _describe(task: Task) -> str:
     return f"eps={task.eps:g} replica {task.replica}"
-
-
-# ---------------------------------------------------------------- adaptive precision
-
-
-#: Replicas per eps of an adaptive sweep when --max-replicas is not given.
-DEFAULT_MAX_REPLICAS = 64
-#: The most an eps's replica count grows in one round (a noisy sigma cannot overshoot by more).
-_GROWTH = 2
-
-
-def check_targets(target_error, target_power, max_replicas, replicas) -> tuple[float | None, float | None, int | None]:
-    """Checked (target_error, target_power, max_replicas) of an adaptive sweep; ParameterError otherwise.
-
-    At most one target; a target is a finite number > 0; max_replicas an integer >= 1
-    (default :data:`DEFAULT_MAX_REPLICAS`) and >= the first round's replicas; without a
-    target max_replicas is refused (it would mean nothing).
-    """
-    from sonine._validate import check_positive
-
-    if target_error is not None and target_power is not None:
-        raise ParameterError("give at most one of target_error and target_power")
-    if target_error is None and target_power is None:
-        if max_replicas is not None:
-            raise ParameterError("max_replicas needs target_error or target_power")
-        return None, None, None
-    if target_error is not None:
-        target_error = check_positive(target_error, "target_error")
-    if target_power is not None:
-        target_power = check_positive(target_power, "target_power")
-    max_replicas = DEFAULT_MAX_REPLICAS if max_replicas is None else _check_count(max_replicas, "max_replicas")
-    if replicas > max_replicas:
-        raise ParameterError(f"max_replicas must be >= replicas ({replicas}), got {max_replicas}")
-    return target_error, target_power, max_replicas
-
-
-def _histograms(rows) -> dict:
-    """{eps: (edges, counts of shape (replicas, nbins))} of the given task rows (as Store.histograms)."""
-    groups: dict[float, list[dict]] = {}
-    for row in rows:
-        groups.setdefault(float(row["eps"]), []).append(row)
-    out = {}
-    for eps, group in groups.items():
-        if group[0].get("histogram_counts") is None:
-            raise SonineError(f"the stored runs at eps={eps:g} hold no velocity histogram (needed for target_power)")
-        out[eps] = (np.asarray(group[0]["histogram_edges"], dtype=float),
-                    np.stack([np.asarray(row["histogram_counts"], dtype=np.int64) for row in group]))
-    return out
-
-
-def evaluate_targets(rows, params: dict, target_error=None, target_power=None) -> dict[int, dict]:
-    """Per eps key, how far the stored ``rows`` are from the target.
-
-    The errors are the sweep's quoted ones, :func:`sonine.sweep.aggregate.aggregate_rows`
-    (``a{k}_err``, pooled over neighbouring eps).  target_error: ratio = a2_err / E.
-    target_power: ratio = max over k = 2..6 of sigma(a_k)/sigma_paper / P, with sigma_paper
-    from :func:`sonine.paper.paper_power` and sigma(a_k) the larger of the two errors there:
-    the quoted one (``ratio_a{k}``) and the batch-means one (``ratio_batch_a{k}``, which
-    decides ``at_least_paper``).  Stopping on one noisy estimate stops where it happens to
-    fall low: on 6 lone eps at full scale the quoted ratio alone stopped 4 of them with
-    the batch ratio at 1.00-1.13.  Each entry: {"eps", "replicas", "ratio", "met" (ratio
-    <= 1), "sigma" {a2..a6}, and for power "power" {a2..a6} (the larger ratio),
-    "power_quoted", "power_batch" and "limiting_k"}.
-    """
-    from sonine.sweep.aggregate import aggregate_rows
-
-    rows = list(rows)
-    table = aggregate_rows(rows, params)
-    power = {}
-    if target_power is not None:
-        from sonine.paper import paper_power  # the paper's error model lives with the paper
-
-        for entry in paper_power(table, _histograms(rows), int(params["dim"])):
-            power[entry["eps"]] = entry
-    out = {}
-    for row in table:
-        sigma = {f"a{k}": float(row[f"a{k}_err"]) for k in range(2, 7)}
-        entry = {"eps": row["eps"], "replicas": int(row["replicas"]), "sigma": sigma}
-        if target_power is None:
-            ratio = sigma["a2"] / target_error
-        else:
-            p = power[float(row["eps"])]
-            quoted = {k: p[f"ratio_a{k}"] for k in range(2, 7)}
-            batch = {k: p[f"ratio_batch_a{k}"] for k in range(2, 7)}
-            # the larger of the two; where one is NaN (a run of one batch has no batch error) the other
-            larger = {k: quoted[k] if math.isnan(batch[k]) else batch[k] if math.isnan(quoted[k])
-                      else max(quoted[k], batch[k]) for k in range(2, 7)}
-            entry["power"] = {f"a{k}": larger[k] for k in range(2, 7)}
-            entry["power_quoted"] = {f"a{k}": quoted[k] for k in range(2, 7)}
-            entry["power_batch"] = {f"a{k}": batch[k] for k in range(2, 7)}
-            entry["limiting_k"] = max(range(2, 7), key=lambda k: -math.inf if math.isnan(larger[k]) else larger[k])
-            ratios = list(larger.values())
-            ratio = math.nan if any(math.isnan(r) for r in ratios) else max(ratios) / target_power
-        entry["ratio"] = float(ratio)
-        entry["met"] = bool(ratio <= 1.0)  # NaN (no error yet) is not met
-        out[eps_key(row["eps"])] = entry
-    return out
-
-
-def next_replicas(replicas: int, ratio: float, max_replicas: int) -> int:
-    """Replicas for the next round of an eps at ``ratio`` = sigma/target with ``replicas`` now.
-
-    sigma falls as 1/sqrt(R), so R * ratio^2 replicas meet the target; a round adds at
-    least one and at most doubles R (a noisy sigma from few replicas must not overshoot far),
-    and never passes max_replicas.  ratio <= 1: unchanged.
-    """
-    if ratio <= 1.0:
-        return replicas
-    want = replicas * ratio**2 if math.isfinite(ratio) else _GROWTH * replicas
-    want = math.ceil(want * (1 - 1e-12))
-    return int(min(max_replicas, max(replicas + 1, min(_GROWTH * replicas, want))))
-
-
-def plan_adaptive(rows, keys, params: dict, first: int, max_replicas: int,
-                  target_error=None, target_power=None) -> dict:
-    """Replay an adaptive sweep's rounds from its stored task ``rows``; the round to run now.
-
-    Round 1 runs replicas 0..first-1 at every eps.  When a round is complete, each eps
-    gets :func:`next_replicas` from :func:`evaluate_targets` of the rows of that round and
-    before (replica < its count), so a decision depends only on results that any run of
-    the sweep stores identically (each task's seed is fixed): an interrupted sweep
-    resumes into the same rounds.  Returns {"targets" {key: replicas}, "round",
-    "finished", "evaluation" (of the last complete round; None before), "history"
-    (the targets of every round so far)}.
-    """
-    rows = [row for row in rows if row["eps_key"] in set(keys)]
-    done = {(row["eps_key"], row["replica"]) for row in rows}
-    targets = {k: first for k in keys}
-    evaluation = None
-    history = [targets]
-    while True:
-        if any((k, r) not in done for k in keys for r in range(targets[k])):
-            return {"targets": targets, "round": len(history), "finished": False, "evaluation": evaluation,
-                    "history": history}
-        used = [row for row in rows if row["replica"] < targets[row["eps_key"]]]
-        evaluation = evaluate_targets(used, params, target_error, target_power)
-        new = {k: next_replicas(targets[k], evaluation[k]["ratio"], max_replicas) for k in keys}
-        if new == targets:
-            return {"targets": targets, "round": len(history), "finished": True, "evaluation": evaluation,
-                    "history": history}
-        targets = new
-        history.append(targets)
-
-
-def _short_eps(plan: dict) -> list[float]:
-    """The eps still short of the target (all of them before the first evaluation)."""
-    if plan["evaluation"] is None:
-        return [eps_from_key(k) for k in sorted(plan["targets"])]
-    return [e["eps"] for k, e in sorted(plan["evaluation"].items()) if not e["met"]]
 
 
 def _run_tasks(store: Store, tasks: list[Task], executor: Executor | None, simulate, progress: _Progress) -> int:
@@ -533,10 +379,11 @@ def run_sweep(
     sweep runs in rounds.  Round 1 runs ``replicas`` per eps; after each
     complete round every eps whose quoted sigma(a2) is above E (or whose
     sigma(a_k)/sigma_paper exceeds P for some k = 2..6) gets more replicas
-    (:func:`next_replicas`, at most ``max_replicas``, default 64), until every
-    eps meets the target or has max_replicas.  The decisions are replayed from
-    the stored results (:func:`plan_adaptive`), so a killed sweep resumes into
-    the same rounds and the same final store.  The summary then holds
+    (:func:`sonine.sweep.adaptive.next_replicas`, at most ``max_replicas``,
+    default 64), until every eps meets the target or has max_replicas.  The
+    decisions are replayed from the stored results
+    (:func:`sonine.sweep.adaptive.plan_adaptive`), so a killed sweep resumes
+    into the same rounds and the same final store.  The summary then holds
     ``adaptive``: per eps the replicas used, the final sigma(a2..a6), the
     ratio to the target and whether it is met.
 
@@ -552,28 +399,21 @@ def run_sweep(
         warmup_cpp = DEFAULT_WARMUP_CPP
     if backend is None:
         backend = stored_backend(store) or "fast"
-    params = SweepParams(
-        dim=dim,
-        particles=particles,
-        collisions_per_particle=collisions_per_particle,
-        seed=seed,
-        warmup_cpp=warmup_cpp,
-        sample_interval_cpp=sample_interval_cpp,
-        backend=backend,
-        state="hcs" if state is None else state,
-        friction=friction,
-    )
+    params = SweepParams(dim=dim, particles=particles, collisions_per_particle=collisions_per_particle, seed=seed,
+                         warmup_cpp=warmup_cpp, sample_interval_cpp=sample_interval_cpp, backend=backend,
+                         state="hcs" if state is None else state, friction=friction)
     params.check_engine_limits()
     keys = normalize_eps(eps)
-    replicas = _check_count(replicas, "replicas")
-    target_error, target_power, max_replicas = check_targets(target_error, target_power, max_replicas, replicas)
-    adaptive = max_replicas is not None
+    replicas = check_count(replicas, "replicas")
+    target_error, target_power, max_replicas = adaptive.check_targets(target_error, target_power, max_replicas,
+                                                                       replicas)
+    in_rounds = max_replicas is not None
     chosen = [name for name, value in (("workers", workers), ("executor", executor), ("scheduler", scheduler))
               if value is not None]
     if len(chosen) > 1:
         raise ParameterError(f"give at most one of workers, executor and scheduler, got {' and '.join(chosen)}")
     if workers is not None:
-        workers = _check_count(workers, "workers")
+        workers = check_count(workers, "workers")
     check_scheduler(scheduler)
     if executor is not None and not isinstance(executor, Executor):
         raise ParameterError(f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
@@ -600,8 +440,8 @@ def run_sweep(
     try:
         done_before = db.done()
         plan = None
-        if adaptive:
-            plan = _replan(db, keys, replicas, max_replicas, target_error, target_power)
+        if in_rounds:
+            plan = adaptive.replan(db, keys, replicas, max_replicas, target_error, target_power)
             tasks = make_round_tasks(plan["targets"], params, done=done_before)
             wanted = {(k, r) for k, n in plan["targets"].items() for r in range(n)}
         else:
@@ -620,7 +460,7 @@ def run_sweep(
         else:
             # an adaptive sweep's later rounds may have more tasks than its first
             n_workers = workers or default_workers()
-            if not adaptive:
+            if not in_rounds:
                 n_workers = min(n_workers, max(len(tasks), 1))
             executor_used = None if n_workers == 1 else "pool"
             where = f"{n_workers} local worker{'s' if n_workers != 1 else ''}"
@@ -637,7 +477,7 @@ def run_sweep(
                     stored += _run_tasks(db, tasks, executor_used, _simulate, progress)
                 if plan is None:
                     break
-                plan = _replan(db, keys, replicas, max_replicas, target_error, target_power)
+                plan = adaptive.replan(db, keys, replicas, max_replicas, target_error, target_power)
                 if plan["finished"]:
                     break
                 tasks = make_round_tasks(plan["targets"], params, done=db.done())
@@ -682,23 +522,5 @@ def run_sweep(
         "status": status,
     }
     if plan is not None:
-        evaluation = plan["evaluation"]
-        summary["adaptive"] = {
-            "target_error": target_error,
-            "target_power": target_power,
-            "max_replicas": max_replicas,
-            "first_replicas": replicas,
-            "rounds": plan["round"],
-            "replicas_per_round": [[t[k] for k in sorted(t)] for t in plan["history"]],
-            "all_met": all(e["met"] for e in evaluation.values()),
-            "eps_short": _short_eps(plan),
-            "eps": [evaluation[k] for k in sorted(evaluation)],
-        }
+        summary["adaptive"] = adaptive.adaptive_summary(plan, replicas, max_replicas, target_error, target_power)
     return summary
-
-
-def _replan(db: Store, keys, first: int, max_replicas: int, target_error, target_power) -> dict:
-    """:func:`plan_adaptive` of what ``db`` holds now."""
-    wanted = set(keys)
-    rows = [row for row in db.rows() if row["eps_key"] in wanted]
-    return plan_adaptive(rows, keys, db.params, first, max_replicas, target_error, target_power)

@@ -1,37 +1,6 @@
 """The crash-safe results store of a sweep: one SQLite file (standard library).
 
-Layout (schema version 1)::
-
-    PRAGMA application_id = 0x534F4E49 ('SONI'), PRAGMA user_version = 1, WAL journal
-
-    meta(key TEXT PRIMARY KEY, value TEXT)      -- JSON values:
-        application    "sonine"
-        schema_version 1
-        params         {"dim", "particles", "collisions_per_particle", "seed",
-                        "warmup_cpp", "sample_interval_cpp", "backend"}
-        created_utc, created_version
-
-    tasks(eps_key, replica) PRIMARY KEY        -- one row per finished task
-        eps, seed (JSON [root, eps_key, replica]), the physics parameters,
-        samples, accepted_collisions, rejected_pairs, majorant_exceedances,
-        a2..a6 and a2_err..a6_err (batch-means errors) for quick SQL looks,
-        result         canonical JSON of SimulationResult.to_dict() without the
-                       timings and the per-batch histograms: moments (11,),
-                       coefficients a_0..a_10, coefficient_errors (batch means),
-                       batch_moments (batches, 11), tau_int (11,), samples, batches,
-                       histogram_edges, histogram_counts, histogram_overflow,
-                       accepted_collisions, rejected_pairs, majorant_exceedances, ...
-        result_sha256  sha256 of ``result``
-        version, finished_utc, host, wall_seconds, collisions_per_second
-
-    invocations(id) -- one row per sweep run: started_utc, finished_utc, host,
-        pid, version, eps (JSON), replicas, workers (where it ran), tasks_run,
-        status (running | complete | failed | interrupted; "running" after a kill)
-
-``result`` holds only what the same seed and parameters reproduce bit for bit
-(floats are written with ``repr``, which round-trips float64 exactly), so two
-stores made with any worker counts, at once or resumed, have equal ``result``
-texts.  Timings and provenance live in their own columns.
+The file's tables and metadata are described in :mod:`sonine.sweep.layout`.
 
 Safety:
 
@@ -42,174 +11,55 @@ Safety:
 * one writer at a time: an exclusive ``flock`` on ``<store>.lock``, which the
   kernel releases when the holder dies, so a killed sweep leaves no stale lock;
 * a file is checked before anything is written: a file that is not an SQLite
-  database, an SQLite file of another application, a damaged store, or a store
-  of other physics parameters raises a :class:`StoreError` and is left as it
-  was, byte for byte.
+  database, an SQLite file of another application, a damaged store, a store
+  of other physics parameters, or (for a sweep) a store of a retired backend
+  raises a :class:`StoreError` and is left as it was, byte for byte.
 """
 
 from __future__ import annotations
 
-import datetime as _dt
 import hashlib
 import json
 import os
 import socket
 import sqlite3
-import struct
 from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import quote
 
 import numpy as np
 
-from sonine._validate import SonineError
+from sonine._validate import ParameterError
 from sonine._version import __version__
-from sonine.sweep.tasks import SweepParams, Task, eps_from_key, eps_key
+from sonine.sweep.layout import (
+    APPLICATION_ID,
+    KMAX_COLUMNS,
+    RESULT_SCHEMA,
+    SCHEMA_VERSION,
+    NotAStoreError,
+    StoreDamagedError,
+    StoreError,
+    StoreLockedError,
+    StoreMismatchError,
+    StoreRetiredError,
+    build,
+    check_header,
+    read_meta,
+    utc_now,
+)
+from sonine.sweep.tasks import RETIRED_BACKENDS, SweepParams, Task, eps_from_key, eps_key, runnable_backends
 
 try:  # POSIX only; the lock needs flock
     import fcntl
 except ImportError:  # pragma: no cover - Windows
     fcntl = None
 
-__all__ = [
-    "APPLICATION_ID",
-    "SCHEMA_VERSION",
-    "Store",
-    "StoreError",
-    "NotAStoreError",
-    "StoreDamagedError",
-    "StoreLockedError",
-    "StoreMismatchError",
-    "open_store",
-    "stored_backend",
-    "utc_now",
-]
-
-APPLICATION_ID = 0x534F4E49  # 'SONI'
-SCHEMA_VERSION = 1
-_SQLITE_MAGIC = b"SQLite format 3\x00"
-_KMAX_COLUMNS = range(2, 7)
-
-_SCHEMA = """
-CREATE TABLE meta (
-    key   TEXT PRIMARY KEY,
-    value TEXT NOT NULL
-);
-CREATE TABLE tasks (
-    eps_key                 INTEGER NOT NULL,
-    replica                 INTEGER NOT NULL,
-    eps                     REAL    NOT NULL,
-    seed                    TEXT    NOT NULL,
-    dim                     INTEGER NOT NULL,
-    particles               INTEGER NOT NULL,
-    collisions_per_particle REAL    NOT NULL,
-    warmup_cpp              REAL,
-    sample_interval_cpp     REAL    NOT NULL,
-    backend                 TEXT    NOT NULL,
-    samples                 INTEGER NOT NULL,
-    accepted_collisions     INTEGER NOT NULL,
-    rejected_pairs          INTEGER NOT NULL,
-    majorant_exceedances    INTEGER NOT NULL,
-    a2 REAL, a2_err REAL, a3 REAL, a3_err REAL, a4 REAL, a4_err REAL,
-    a5 REAL, a5_err REAL, a6 REAL, a6_err REAL,
-    result                  TEXT    NOT NULL,
-    result_sha256           TEXT    NOT NULL,
-    version                 TEXT    NOT NULL,
-    finished_utc            TEXT    NOT NULL,
-    host                    TEXT,
-    wall_seconds            REAL,
-    collisions_per_second   REAL,
-    PRIMARY KEY (eps_key, replica)
-);
-CREATE TABLE invocations (
-    id           INTEGER PRIMARY KEY,
-    started_utc  TEXT NOT NULL,
-    finished_utc TEXT,
-    host         TEXT,
-    pid          INTEGER,
-    version      TEXT,
-    eps          TEXT,
-    replicas     INTEGER,
-    workers      TEXT,
-    tasks_run    INTEGER,
-    status       TEXT
-);
-"""
-
-
-class StoreError(SonineError):
-    """A store that cannot be used as asked; nothing was written to it."""
-
-
-class NotAStoreError(StoreError):
-    """The file is not a sonine store (not SQLite, or another application's database)."""
-
-
-class StoreDamagedError(StoreError):
-    """The file claims to be a sonine store but SQLite finds it damaged."""
-
-
-class StoreLockedError(StoreError):
-    """Another sweep holds the store's writer lock."""
-
-
-class StoreMismatchError(StoreError):
-    """The store was made with other physics parameters than those asked for."""
-
-
-def utc_now() -> str:
-    """The current UTC time, ISO 8601 with microseconds and a 'Z'."""
-    return _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
+# The layout's public names (the errors, APPLICATION_ID, SCHEMA_VERSION, RESULT_SCHEMA, utc_now) are
+# importable from here as well.
+__all__ = ["Store", "open_store", "stored_backend"]
 
 
 # ---------------------------------------------------------------- file checks
-
-
-def _check_header(path: Path) -> None:
-    """Refuse, from the raw 100-byte header, files that are not sonine stores.
-
-    Reading the header ourselves means a foreign file is never even opened by
-    SQLite (which could create -wal/-shm files beside it).
-    """
-    try:
-        with open(path, "rb") as fh:
-            header = fh.read(100)
-    except IsADirectoryError:
-        raise StoreError(f"store {path} is a directory, not a file") from None
-    except OSError as err:
-        raise StoreError(f"cannot read store {path}: {err.strerror}") from None
-    if not header:
-        raise NotAStoreError(f"{path} is an empty file, not a sonine store; refusing to touch it")
-    if len(header) < 100 or not header.startswith(_SQLITE_MAGIC):
-        raise NotAStoreError(f"{path} is not an SQLite database, so not a sonine store; refusing to touch it")
-    (app_id,) = struct.unpack(">I", header[68:72])
-    if app_id != APPLICATION_ID:
-        raise NotAStoreError(
-            f"{path} is an SQLite database of another application (application_id {app_id:#x}), "
-            "not a sonine store; refusing to touch it"
-        )
-
-
-def _read_meta(conn: sqlite3.Connection, path: Path) -> dict:
-    try:
-        rows = conn.execute("SELECT key, value FROM meta").fetchall()
-    except sqlite3.DatabaseError as err:
-        if "no such table" in str(err):
-            raise NotAStoreError(f"{path} has no sonine metadata, not a sonine store; refusing to touch it") from None
-        raise
-    meta = {}
-    for key, value in rows:
-        meta[key] = json.loads(value)
-    if meta.get("application") != "sonine":
-        raise NotAStoreError(f"{path} has no sonine metadata, not a sonine store; refusing to touch it")
-    version = meta.get("schema_version")
-    if version != SCHEMA_VERSION:
-        raise StoreError(
-            f"store {path} has schema version {version!r}; this sonine {__version__} reads version {SCHEMA_VERSION}"
-        )
-    if "params" not in meta:
-        raise StoreDamagedError(f"store {path} is damaged (its parameters are missing); it was not modified")
-    return meta
 
 
 def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
@@ -236,7 +86,7 @@ def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
 
 def _open_checked(path: Path, readonly: bool) -> tuple[sqlite3.Connection, dict]:
     """Open an existing store and check it; raise a StoreError (file untouched) if it is unusable."""
-    _check_header(path)
+    check_header(path)
     conn = None
     try:
         conn = _connect(path, readonly)
@@ -244,7 +94,7 @@ def _open_checked(path: Path, readonly: bool) -> tuple[sqlite3.Connection, dict]
         if check != [("ok",)]:
             first = str(check[0][0]).splitlines()[0] if check else "unknown"
             raise StoreDamagedError(f"store {path} is damaged (sqlite quick_check: {first}); it was not modified")
-        meta = _read_meta(conn, path)
+        meta = read_meta(conn, path)
         columns = {row[1] for row in conn.execute("PRAGMA table_info(tasks)")}
         if not {"eps_key", "replica", "result"} <= columns:
             raise StoreDamagedError(f"store {path} is damaged (its tasks table is missing); it was not modified")
@@ -375,6 +225,11 @@ class Store:
         return dict(self.meta["params"])
 
     @property
+    def result_schema(self) -> int:
+        """The version of the stored ``result`` JSON (:data:`sonine.sweep.layout.RESULT_SCHEMA`; 1 where unrecorded)."""
+        return int(self.meta.get("result_schema", 1))
+
+    @property
     def sweep_params(self) -> SweepParams:
         return SweepParams.from_dict(self.meta["params"])
 
@@ -493,7 +348,7 @@ class Store:
             "wall_seconds": outcome.get("wall_seconds"),
             "collisions_per_second": outcome.get("collisions_per_second"),
         }
-        for k in _KMAX_COLUMNS:
+        for k in KMAX_COLUMNS:
             values[f"a{k}"] = res.get(f"a{k}")
             values[f"a{k}_err"] = res.get(f"a{k}_err")
         names = ", ".join(values)
@@ -537,7 +392,7 @@ def _create(path: Path, params: SweepParams) -> None:
     """Build a new store under a temporary name, then move it into place."""
     tmp = path.with_name(f".{path.name}.creating-{os.getpid()}")
     try:
-        _build(tmp, params)
+        build(tmp, params)
     except (sqlite3.Error, OSError) as err:
         for leftover in (tmp, Path(str(tmp) + "-wal"), Path(str(tmp) + "-shm")):
             if leftover.exists():
@@ -557,32 +412,15 @@ def _create(path: Path, params: SweepParams) -> None:
             tmp.unlink()
 
 
-def _build(tmp: Path, params: SweepParams) -> None:
-    if tmp.exists():
-        tmp.unlink()
-    conn = sqlite3.connect(str(tmp), isolation_level=None)
-    try:
-        conn.execute("PRAGMA journal_mode=WAL")
-        conn.execute(f"PRAGMA application_id={APPLICATION_ID}")
-        conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
-        conn.execute("BEGIN IMMEDIATE")
-        for statement in _SCHEMA.split(";"):
-            if statement.strip():
-                conn.execute(statement)
-        meta = {
-            "application": "sonine",
-            "schema_version": SCHEMA_VERSION,
-            "params": params.to_dict(),
-            "created_utc": utc_now(),
-            "created_version": __version__,
-        }
-        conn.executemany("INSERT INTO meta (key, value) VALUES (?, ?)", [(k, json.dumps(v)) for k, v in meta.items()])
-        conn.execute("COMMIT")
-    finally:
-        conn.close()
-
-
 def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
+    """Refuse to add ``wanted``'s tasks to a store of other parameters, or of a retired backend."""
+    last = RETIRED_BACKENDS.get(stored.get("backend"))
+    if last is not None:
+        raise StoreRetiredError(
+            f"store {path} was made with the {stored['backend']} backend, which this sonine {__version__} "
+            f"no longer runs; sonine {last} is the last release that can resume it (this one reads, exports "
+            "and reports it)"
+        )
     want = wanted.to_dict()
     # an hcs sweep's params have no state keys: a driven store's state must still be compared
     for key, default in (("state", "hcs"), ("friction", None)):
@@ -635,6 +473,8 @@ def open_store(path, mode: str = "r", params: SweepParams | None = None) -> Stor
         conn, meta = _open_checked(path, readonly=True)
         conn.close()
         _check_params(path, meta["params"], params)
+    elif params.backend in RETIRED_BACKENDS:
+        raise ParameterError(f"backend must be one of {', '.join(runnable_backends())}, got {params.backend!r}")
     lock = _WriterLock(path)
     lock.acquire()
     try:

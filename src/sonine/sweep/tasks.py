@@ -7,13 +7,13 @@ replica index, never by its position in a list, and its random stream is
 
     numpy.random.SeedSequence([root_seed, eps_key, replica])
 
-(the cooling state, hcs) or, for a driven state (SPEC section 8),
+(the cooling state, hcs) or, for a driven state,
 
     numpy.random.SeedSequence([root_seed, eps_key, replica, state_code, friction_key])
 
 with state_code 1 (white-noise) or 2 (fokker-planck) and friction_key =
-round(friction * 10**6) (0 for white noise), so that the hcs seeds are exactly
-those of before the driven states.  Adding eps values or replicas to a sweep later changes no finished task,
+round(friction * 10**6) (0 for white noise); an hcs task's entropy has no state
+entries.  Adding eps values or replicas to a sweep later changes no finished task,
 and the stored results do not depend on the worker count or the order in
 which tasks run (HOOMD-style counter-based seeding, STYLE habit 5).
 """
@@ -37,6 +37,8 @@ from sonine.theory.states import as_state
 
 __all__ = [
     "EPS_SCALE",
+    "RETIRED_BACKENDS",
+    "runnable_backends",
     "SweepParams",
     "Task",
     "eps_key",
@@ -46,6 +48,7 @@ __all__ = [
     "make_tasks",
     "make_round_tasks",
     "task_seed",
+    "check_count",
 ]
 
 #: eps is identified by round(eps * EPS_SCALE): a grid resolution of 1e-6.
@@ -59,6 +62,19 @@ STATE_CODES = {"white-noise": 1, "fokker-planck": 2}
 #: drew its numbers in another order; such stores have no ``noise_stream`` key) is refused on
 #: resume instead of mixing rows of two streams.  hcs stores never carry it.
 NOISE_STREAM = 2
+
+
+#: Collision backends that a store may record but this version no longer runs, each with the last
+#: release that can resume such a store.  Their stores still open, export and report; a sweep
+#: refuses to add tasks to them, since no other backend continues their random stream.
+RETIRED_BACKENDS = {"buckets": "0.1.0"}
+
+
+def runnable_backends() -> tuple[str, ...]:
+    """The collision backends a sweep can run: the engine's, without :data:`RETIRED_BACKENDS`."""
+    from sonine.dsmc.engine import BACKENDS
+
+    return tuple(b for b in BACKENDS if b not in RETIRED_BACKENDS)
 
 
 def eps_key(eps) -> int:
@@ -110,6 +126,19 @@ def normalize_eps(eps) -> list[int]:
     return sorted(keys)
 
 
+def check_count(value, name: str, minimum: int = 1) -> int:
+    """``value`` as an int >= ``minimum`` (a whole float such as 4.0 is accepted); ParameterError naming ``name``."""
+    if isinstance(value, bool):
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}") from None
+    if not math.isfinite(x) or x != int(x) or x < minimum:
+        raise ParameterError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(x)
+
+
 def root_seed(seed) -> int:
     """The sweep's root seed as a non-negative int, which is stored with the sweep.
 
@@ -141,10 +170,11 @@ class SweepParams:
     dim: 2 or 3; particles: N >= 2; collisions_per_particle: sampling length
     in collisions per particle (> 0); warmup_cpp: warm-up length in cpp, or
     None for the engine's default; sample_interval_cpp: cpp between samples;
-    backend: the engine backend; seed: the root seed (int >= 0); state: "hcs"
+    backend: the engine backend (one of :data:`RETIRED_BACKENDS` only as read
+    from a store); seed: the root seed (int >= 0); state: "hcs"
     (default), "white-noise" or "fokker-planck"; friction: gamma* of the bath;
     noise_stream: the driven noise kernel's random stream (:data:`NOISE_STREAM`; None for hcs).
-    An hcs sweep's :meth:`to_dict` has no state keys, exactly as before.
+    An hcs sweep's :meth:`to_dict` has no state keys.
     """
 
     dim: int
@@ -178,10 +208,8 @@ class SweepParams:
         if interval > 1.0:
             raise ParameterError(f"sample_interval_cpp must lie in (0, 1], got {self.sample_interval_cpp!r}")
         object.__setattr__(self, "sample_interval_cpp", interval)
-        from sonine.dsmc.engine import BACKENDS
-
-        if self.backend not in BACKENDS:
-            raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {self.backend!r}")
+        if self.backend not in RETIRED_BACKENDS and self.backend not in runnable_backends():
+            raise ParameterError(f"backend must be one of {', '.join(runnable_backends())}, got {self.backend!r}")
 
     def check_engine_limits(self) -> None:
         """The engine's limits on this machine (memory, one sampling interval), checked

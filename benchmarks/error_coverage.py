@@ -1,5 +1,9 @@
 r"""Coverage study: how often the quoted error bars of a2..a6 cover the truth.
 
+The library of ``coverage_study.py`` (and of the tests that check its arithmetic,
+``tests/unit/test_uncertainty.py`` and ``tests/validate/test_error_coverage.py``, which import
+it from this directory).
+
 Many independent quick-size tasks (one DSMC run each, exactly as a sweep task
 runs) are grouped into disjoint sets of R replicas; each set is combined into
 a value +- sigma by the sweep's own rule (:func:`sonine.sweep.aggregate.combine_replicas`,
@@ -219,7 +223,7 @@ def _coefficients_of_blocks(fine_moments: np.ndarray, blocks: int, dim: int = 3)
 
 
 def rule_spread(block: dict, kmax: int = 6):
-    """The sweep's rule today: replica mean +- std(ddof=1) / sqrt(R)."""
+    """The plain replica spread: replica mean +- std(ddof=1) / sqrt(R)."""
     from sonine.sweep.aggregate import combine_replicas
 
     cs = [combine_replicas(block["coefficients"][:, k], block["coefficient_errors"][:, k]) for k in range(2, kmax + 1)]
@@ -227,7 +231,7 @@ def rule_spread(block: dict, kmax: int = 6):
 
 
 def rule_batch(block: dict, kmax: int = 6):
-    """The sweep's cross-check today: replica mean +- sqrt(sum s_i^2) / R (batch means, 20 per run)."""
+    """The sweep's cross-check: replica mean +- sqrt(sum s_i^2) / R (batch means, 20 per run)."""
     from sonine.sweep.aggregate import combine_replicas
 
     cs = [combine_replicas(block["coefficients"][:, k], block["coefficient_errors"][:, k]) for k in range(2, kmax + 1)]
@@ -258,12 +262,10 @@ def rule_max(block: dict, kmax: int = 6):
 
 
 def rule_pooled(blocks: list, kmax: int = 6, spacing: float = 0.01):
-    """The sweep's rule (:func:`sonine.dsmc.uncertainty.pooled_variance`), the G sets of a partition
+    """The sweep's rule (:func:`sonine.stats.uncertainty.pooled_variance`), the G sets of a partition
     standing in for G neighbouring eps on a grid of ``spacing`` (same true variance: an eps
     window of +-0.05 pools 11 sets by the local log-linear fit, fewer at the ends)."""
-    from sonine.dsmc.uncertainty import pooled_variance
-
-    from sonine.dsmc.uncertainty import dominance, reliable
+    from sonine.stats.uncertainty import dominance, pooled_variance, reliable
 
     a = np.array([b["coefficients"][:, 2:kmax + 1] for b in blocks])  # (G, R, K)
     r = a.shape[1]
@@ -282,9 +284,9 @@ rule_pooled.partition_rule = True
 
 def rule_infinite_n(rule, eps: float, dim: int, particles: int, kmax: int = 6):
     """``rule`` with the finite-N offset removed: mean - B_k/N and sigma (+) sigma_B/N, as
-    :func:`sonine.dsmc.finite_n.infinite_n_estimate` forms the columns a{k}_inf of a sweep's table;
+    :func:`sonine.stats.finite_n.infinite_n_estimate` forms the columns a{k}_inf of a sweep's table;
     to be scored against the exact a_k(inf)."""
-    from sonine.dsmc.finite_n import finite_n_offset
+    from sonine.stats.finite_n import finite_n_offset
 
     b = np.array([finite_n_offset(eps, dim, k, particles) for k in range(2, kmax + 1)])  # (K, 2)
 
