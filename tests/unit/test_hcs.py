@@ -1,4 +1,4 @@
-"""The exact HCS solver (sonine.theory.hcs): identities it was not built from, at reduced resolution."""
+"""The exact HCS solver (sonine.theory.boltzmann): identities it was not built from, at reduced resolution."""
 
 import math
 
@@ -7,7 +7,7 @@ import pytest
 
 from sonine._validate import ParameterError
 from sonine.theory.collision import collisional_moment
-from sonine.theory.hcs import (
+from sonine.theory.boltzmann import (
     Resolution,
     solve_hcs,
     solve_hcs_weak,
@@ -137,3 +137,26 @@ def test_bad_restitution(bad):
 def test_bad_dimension():
     with pytest.raises(ParameterError):
         solve_hcs(0.5, 4)
+
+
+def test_the_restitution_enters_the_operator_through_k_alone():
+    """k = (1 + eps)/2 is derived once (restitution_factor) and handed to every kernel."""
+    from sonine.theory.boltzmann import CollisionOperator, restitution_factor
+
+    assert restitution_factor(0.5) == 0.75 and restitution_factor(1.0) == 1.0
+    op = CollisionOperator(0.5, 3, Resolution(nodes=16, radial=6, angular=6))
+    assert op.k == restitution_factor(0.5)
+
+
+def test_the_old_import_path_warns_and_serves_the_same_objects():
+    import sonine.theory.boltzmann as new
+    import sonine.theory.hcs as old
+
+    for name in ("solve_hcs", "solve_hcs_weak", "HCSSolution", "Resolution", "DEFAULT_TOLERANCE",
+                 "scaling_terms", "weak_collisional_moments"):
+        vars(old).pop(name, None)  # served once already: ask again
+        with pytest.warns(DeprecationWarning, match="sonine.theory.boltzmann"):
+            value = getattr(old, name)
+        assert value is getattr(new, name)
+    with pytest.raises(AttributeError):
+        old.no_such_name

@@ -1,7 +1,7 @@
 """The exact solver for the driven states (white noise, Fokker-Planck bath): identities it was not built from.
 
 The solver collocates (lambda A + B) h = exp(W) I[f, f] with the state's scaling term
-(sonine.theory.hcs.scaling_terms).  The checks use the independent weak-kernel quadrature of the
+(sonine.theory.boltzmann.scaling_terms).  The checks use the independent weak-kernel quadrature of the
 collisional moments, the state's moment closure (S8) and the limits of SPEC section 8.
 """
 
@@ -12,7 +12,7 @@ import pytest
 
 from sonine.cli import main
 from sonine.theory import tail_constant
-from sonine.theory.hcs import Resolution, solve_hcs, weak_collisional_moments
+from sonine.theory.boltzmann import Resolution, solve_hcs, weak_collisional_moments
 from sonine.theory.predictions import a2_a3_linear, cooling_rate
 from sonine.theory.states import as_state, moment_closure
 

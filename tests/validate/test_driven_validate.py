@@ -16,7 +16,7 @@ import sonine
 from sonine.report.compute import TAIL_BIN_WIDTH, _merge_bins
 from sonine.report.driven import _exact_window_slope, _maxwell_local_slope, tail_slope
 from sonine.theory import a2_a3_linear, a2_a3_nonlinear, a2_linear, cooling_rate, tail_constant
-from sonine.theory.hcs import solve_hcs
+from sonine.theory.boltzmann import solve_hcs
 
 pytestmark = pytest.mark.validate
 

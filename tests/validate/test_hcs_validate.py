@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from sonine.sweep.hcs_cache import solve_cached
-from sonine.theory.hcs import DEFAULT_TOLERANCE, solve_hcs_weak
+from sonine.cache import solve_cached
+from sonine.theory.boltzmann import DEFAULT_TOLERANCE, solve_hcs_weak
 
 pytestmark = pytest.mark.validate
 

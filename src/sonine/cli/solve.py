@@ -31,13 +31,13 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
         label = as_state(rows[0]["state"], rows[0]["friction"]).label()
         head = [
             f"# sonine solve, d = {dim}, state {label}: exact steady scaled state (deterministic Boltzmann solver,"
-            " sonine.theory.hcs)",
-            "# a_p = moments of f (not fitted); mu2: collisional moment of c^2 (= d xi*^2 - d gamma*, SPEC section 8);"
+            " sonine.theory.boltzmann)",
+            "# a_p = moments of f (not fitted); mu2: collisional moment of c^2 (= d xi*^2 - d gamma*);"
             " tail_A: fit of f ~ B exp(-A c^(3/2)) (white noise)",
         ]
     else:
         head = [
-            f"# sonine solve, d = {dim}: exact scaled HCS (deterministic Boltzmann solver, sonine.theory.hcs)",
+            f"# sonine solve, d = {dim}: exact scaled HCS (deterministic Boltzmann solver, sonine.theory.boltzmann)",
             "# a_p = moments of f (not fitted); mu2: cooling rate; tail_b, tail_prefactor: fit of f ~ B exp(-b c)",
         ]
     columns = _DRIVEN_COLUMNS if driven else _COLUMNS
@@ -84,11 +84,11 @@ def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
     in $SONINE_CACHE_DIR (default ~/.cache/sonine/hcs).  A point whose refinement change
     exceeds the tolerance, or whose Newton iteration failed, is printed with converged
     false (exit status 0).  --state white-noise or fokker-planck --friction G: the
-    steady state of that drive instead (SPEC section 8; same collision operator).
+    steady state of that drive instead (same collision operator).
     """
-    from sonine.theory.hcs import DEFAULT_TOLERANCE, Resolution
+    from sonine.theory.boltzmann import DEFAULT_TOLERANCE, Resolution
     from sonine.theory.states import as_state
-    from sonine.sweep.hcs_cache import solve_cached
+    from sonine.cache import solve_cached
 
     st = as_state(state, friction)  # bad input: one line, before any work
 

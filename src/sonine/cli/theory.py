@@ -36,7 +36,7 @@ def _cell(value, fmt: str) -> str:
 
 _DRIVEN_HEADER = (
     "# sonine theory, d = {dim}, state {state}: reduced speed c = v/sqrt(2T/m); the state's moment closure "
-    "(SPEC section 8) in every theory\n"
+    "in every theory\n"
     "# a2_lin: linear a2 (a3 = 0); a2_nonlin: non-linear a2; *_bp06: linear a2-a3 theory; *_bp06nl: with full "
     "quadratic mu4, mu6; mu2: collisional cooling rate of the linear a2-a3 theory; tail_A: A of exp(-A c^1.5) "
     "(white noise); tail_k: k of exp(-k c^2) (bath)"
@@ -87,7 +87,7 @@ def theory(eps, dim, order, state, friction, as_json):
     Poeschel (eq:a3lin), evaluated for any d from the exactly verified
     collisional moments; --order K adds the order-K Sonine hierarchy.  --state
     white-noise or fokker-planck --friction G: the same theories with that
-    driven state's closure (SPEC section 8), plus its tail constant.
+    driven state's closure, plus its tail constant.
     """
     from sonine.theory.predictions import theory_table
     from sonine.theory.states import as_state

@@ -7,7 +7,7 @@ from sonine.theory.collision import (
     collisional_moment,
     collisional_moment_jacobian,
 )
-from sonine.theory.hcs import HCSSolution, Resolution, solve_hcs, solve_hcs_weak
+from sonine.theory.boltzmann import HCSSolution, Resolution, solve_hcs, solve_hcs_weak
 from sonine.theory.hierarchy import (
     HierarchySolution,
     hierarchy_residual,

@@ -7,7 +7,7 @@ With f = phi [1 + sum_{k=2}^{k0} a_k S_k(c^2)] the stationarity conditions
 
 are k0 - 1 equations for a_2..a_k0.  mu_p = K_d a.M_p.a is the exact quadratic
 form of :mod:`sonine.theory.collision` (eq:mupviaDelta) and <c^{2m}> is linear
-in the a_k (eq:ckak, general d in SPEC section 2), so the "non-linear" system
+in the a_k (eq:ckak, the same form in any d), so the "non-linear" system
 is cubic in the unknowns and nothing is dropped.  The "linearised" variant
 drops every product of two or more a_k in mu_p and in mu_2 <c^p>, as the
 paper does for (eq:a3lin) at k0 = 3; it is a linear system at any order.
@@ -94,7 +94,7 @@ class _System:
 
     For a driven state (``closure_coefficients`` not None) the equations are
     d m_p = (A + B m_2) <c^(p-2)> + (C + D m_2) <c^p> (:func:`sonine.theory.states.closure`);
-    for hcs the closure d m_p = p m_2 <c^p> is evaluated as it always was.
+    for hcs the closure is d m_p = p m_2 <c^p> (eq:mu2mup).
     """
 
     dim: int
@@ -189,7 +189,7 @@ def hierarchy_residual(coefficients, eps, dim: int, state=None, friction=None) -
 
     ``coefficients`` = (a_2, ..., a_k0), shape (..., k0 - 1), broadcast against ``eps``.
     Full quadratic mu_p (eq:mupviaDelta), no linearisation.  Zero for a solution.
-    A driven ``state`` (SPEC section 8) replaces p mu_2 <c^p> by its closure
+    A driven ``state`` (white noise, the Fokker-Planck bath) replaces p mu_2 <c^p> by its closure
     (:func:`sonine.theory.states.closure`) and divides by 1 + gamma*/K_d as well.
     """
     a = np.asarray(coefficients, dtype=float)
@@ -301,7 +301,7 @@ def solve_linearised(eps, dim: int, order: int, state=None, friction=None) -> np
     coefficients and solve the linear system.  At k0 = 3, d = 3 this is
     (eq:a3lin) exactly; at k0 = 2 it is van Noije & Ernst's a2.  At eps = 1
     the solution is exactly 0.  Valid for 0 <= eps <= 1.  A driven ``state``
-    (``friction`` for the bath) uses its closure of SPEC section 8 instead of (eq:mu2mup).
+    (``friction`` for the bath) uses its moment closure (:func:`sonine.theory.states.closure`) instead of (eq:mu2mup).
     """
     d = check_dim(dim)
     k0 = _check_order(order)
@@ -327,7 +327,7 @@ class HierarchySolution:
         below it are invalid.
     reason : None, "fold", "jump" or "diverged" (see the module docstring).
     linearised : whether this is the linearised variant (always valid where solvable).
-    state, friction : the homogeneous state (SPEC section 8) and its reduced friction (bath only).
+    state, friction : the homogeneous state (:data:`sonine.theory.states.STATES`) and its reduced friction (bath only).
     """
 
     eps: np.ndarray
@@ -490,7 +490,7 @@ def solve_hierarchies(eps, dim: int, order: int, *, step: float = 0.005, tol: fl
     eps_break; the Jacobian changes sign or Newton finds nothing nearby),
     ``"jump"`` (the only nearby solution is far from the extrapolated branch) or
     ``"diverged"`` (|a_k| > ``bound``).  Returns {K: HierarchySolution}.
-    ``state``/``friction``: the homogeneous state whose closure (SPEC section 8) the
+    ``state``/``friction``: the homogeneous state whose moment closure (:func:`sonine.theory.states.closure`) the
     equations use (default hcs, eq:mu2mup); every state has a = 0 at eps = 1.
     """
     st = as_state(state, friction)
@@ -544,7 +544,7 @@ def solve_hierarchy(eps, dim: int, order: int, linearised: bool = False, state=N
     (:func:`solve_linearised`; (eq:a3lin) at k0 = 3, d = 3), valid wherever it is
     non-singular.  eps in (0, 1], d = 2, 3, 2 <= k0 <= 10.  The residual stored
     is max |R_p| (non-linear) or of the linear system (linearised).  ``state`` (and
-    ``friction`` for the bath) selects the closure of SPEC section 8; default hcs.
+    ``friction`` for the bath) selects its moment closure (:func:`sonine.theory.states.closure`); default hcs.
     """
     st = as_state(state, friction)
     d = check_dim(dim)

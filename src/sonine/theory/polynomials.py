@@ -1,6 +1,6 @@
 r"""Sonine polynomials and the moments <c^{2k}> of a Sonine expansion, any dimension.
 
-Conventions (SPEC section 2): reduced speed c = v / v_T with v_T = sqrt(2T/m),
+Conventions: reduced speed c = v / v_T with v_T = sqrt(2T/m),
 Maxwellian phi(c) = pi^{-d/2} exp(-c^2), and
 
     f(c) = phi(c) [1 + sum_{p>=1} a_p S_p(c^2)]                      (eq:Sonexp)
@@ -62,7 +62,7 @@ def moment_matrix(kmax: int) -> np.ndarray:
     r"""Lower-triangular matrix B with B[k, p] = (-1)^p C(k, p), 0 <= p <= k <= kmax.
 
     It maps the coefficients (a_0 = 1, a_1, ..., a_kmax) to the reduced moments
-    r_k = <c^{2k}> / <c^{2k}>_Maxwell (SPEC section 2).  B is an involution,
+    r_k = <c^{2k}> / <c^{2k}>_Maxwell.  B is an involution,
     B @ B = identity, so the same matrix maps the moments back.
     """
     k = np.arange(kmax + 1)[:, None]
@@ -75,7 +75,7 @@ def moments_from_coefficients(coefficients, dim: int, kmax: int | None = None) -
     r"""<c^{2k}>, k = 0..kmax, from Sonine coefficients (a_0, a_1, a_2, ...).
 
     <c^{2k}> = Gamma(k+d/2)/Gamma(d/2) [1 + sum_{p=1}^{k} (-1)^p C(k,p) a_p]
-    (eq:ckak for d = 3; general d in SPEC section 2).
+    (eq:ckak for d = 3; the same form in any d).
 
     ``coefficients`` has shape (..., K+1) and starts with a_0 (= 1); missing
     coefficients beyond K are zero.  Returns shape (..., kmax+1), kmax

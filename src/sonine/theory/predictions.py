@@ -2,7 +2,7 @@ r"""Named predictions of kinetic theory for the homogeneous states, d = 2 and 3.
 
 The cooling state (hcs) is the default; the a2 and a2-a3 theories also take a
 driven ``state`` ("white-noise", "fokker-planck" with ``friction`` gamma* >= 0),
-whose moment closure (SPEC section 8, :func:`sonine.theory.states.closure`)
+whose moment closure ((S8), :func:`sonine.theory.states.closure`)
 replaces (eq:mu2mup) in the very same equations.
 
 All functions are vectorised over ``eps`` (restitution in (0, 1], or [0, 1]
@@ -13,7 +13,7 @@ there and the tail exponent is infinite.
 
 The coefficients of the paper's linear forms (eq:mu4lin, eq:T2) are taken from
 the exact evaluator :mod:`sonine.theory.collision`, which confirms mu_2, T1,
-T2, D1 as printed and corrects T3, D2 and B (SPEC section 6).
+T2, D1 as printed and corrects T3, D2 and B.
 """
 
 from __future__ import annotations
@@ -65,7 +65,7 @@ def _eps(eps, allow_zero: bool = True) -> np.ndarray:
 
 
 def a2_van_noije_ernst(eps, dim: int = 3):
-    r"""Linear a2 with a3 = 0 (van Noije & Ernst 1998; SPEC section 3):
+    r"""Linear a2 with a3 = 0 (van Noije & Ernst 1998):
 
         a2 = 16 (1 - eps)(1 - 2 eps^2) / [9 + 24 d - eps (41 - 8 d) + 30 eps^2 (1 - eps)].
 
@@ -86,8 +86,8 @@ def nonlinear_a2_cubic(eps, dim: int = 3, state=None, friction=None) -> np.ndarr
     <c^4> = d(d+2)/4 (1 + a2) (eq:c4c6).  In d = 3 it is 3(1+eps)/2048 times
     90(eps-1) a2^3 + (30eps^3 - 30eps^2 + 2001eps - 1873) a2^2
     + (-1920eps^3 + 1920eps^2 - 1088eps + 5184) a2 - 1024(2eps^3 - 2eps^2 - eps + 1)
-    (Brilliantov & Poeschel 2000; SPEC section 6).  For a driven ``state`` the p = 4
-    equation is the state's closure (SPEC section 8): d mu_4 - K_d [(A + B m_2) <c^2>
+    (Brilliantov & Poeschel 2000).  For a driven ``state`` the p = 4
+    equation is the state's closure (S8): d mu_4 - K_d [(A + B m_2) <c^2>
     + (C + D m_2) <c^4>] with (A, B, C, D) of :func:`sonine.theory.states.closure`
     (white noise: a quadratic, c3 = 0).
     """
@@ -169,7 +169,7 @@ def a2_linear(eps, dim: int = 3, state=None, friction=None):
     r"""Linear a2 (a3 = 0) of a state: the order-2 linearised hierarchy with its closure.
 
     hcs: van Noije & Ernst (:func:`a2_van_noije_ernst`); driven states: the p = 4
-    equation of SPEC section 8 linearised in a2, which is
+    equation of the state's closure (S8) linearised in a2, which is
     :func:`a2_linear_closed_form` (checked in the tests).  Exactly 0 at eps = 1.
     """
     st = as_state(state, friction)
@@ -182,7 +182,7 @@ def a2_linear(eps, dim: int = 3, state=None, friction=None):
 
 
 def a2_linear_closed_form(eps, dim: int = 3, friction: float = 0.0):
-    r"""The closed form of the linear a2 of the thermostat family (SPEC section 8):
+    r"""The closed form of the linear a2 of the thermostat family (the p = 4 closure (S8), linear in a2):
 
         a2 = 16 (1-eps)(1-2eps^2) / [73 + 56d - 3eps(35+8d) + 30eps^2(1-eps) + 32 d(d+2) g/(1+eps)],
 
@@ -200,11 +200,11 @@ def a2_a3_linear(eps, dim: int = 3, state=None, friction=None):
     r"""The paper's linear a2-a3 theory for any d: returns (a2, a3).
 
     (eq:mu4lin) with the verified coefficients (exact mu_2, T1..T3, D1..D3; the
-    corrected T3, D2, B of SPEC section 6), (eq:c4c6), inserted into (eq:mu2mup)
+    T3, D2, B as corrected by :mod:`sonine.theory.collision`), (eq:c4c6), inserted into (eq:mu2mup)
     for p = 4, 6; the products mu_2 <c^p> expanded and every a2^2, a2 a3, a3^2
     dropped; the 2x2 linear system solved.  Equals (eq:a3lin) for d = 3.
     Exactly 0 at eps = 1.  Valid for 0 <= eps <= 1, d = 2, 3.  A driven ``state``
-    uses its closure (SPEC section 8) in place of (eq:mu2mup).
+    uses its closure (S8) in place of (eq:mu2mup).
     """
     a = solve_linearised(_eps(eps), check_dim(dim), 3, as_state(state, friction))
     return a[..., 0], a[..., 1]
@@ -218,7 +218,7 @@ def a2_a3_nonlinear(eps, dim: int = 3, state=None, friction=None):
     Newton's method (analytic Jacobian) started from :func:`a2_a3_linear`.  It is
     the order-3 hierarchy of :mod:`sonine.theory.hierarchy`.  NaN where Newton
     does not converge (it does for every eps in [0, 1] in d = 2 and 3).
-    Exactly 0 at eps = 1.  A driven ``state``: the same with its closure (SPEC section 8).
+    Exactly 0 at eps = 1.  A driven ``state``: the same with its closure (S8).
     """
     st = as_state(state, friction)
     d = check_dim(dim)
@@ -283,7 +283,7 @@ def tail_exponent_bp06(eps, dim: int = 3):
 
 
 def tail_constant(eps, dim: int = 3, mu2=None):
-    r"""Constant A of the white-noise tail f ~ exp(-A c^(3/2)) (SPEC section 8):
+    r"""Constant A of the white-noise tail f ~ exp(-A c^(3/2)):
 
         A = (2/3) sqrt(2 d beta1 / mu_2),   d beta1 = pi^{(d-1)/2} d / Gamma((d+1)/2),
 
@@ -303,7 +303,7 @@ def tail_bath_coefficient(eps, dim: int = 3, friction: float = 0.0, mu2=None):
     r"""The bath's tail f ~ exp(-k c^2): k = gamma* / xi*^2 = gamma* / (gamma* + mu_2/d) = T / T_b.
 
     At large c the friction and the noise dominate the collisions, so the tail is the
-    bath's Maxwellian; k follows from the p = 2 case of the closure (SPEC section 8).
+    bath's Maxwellian; k follows from the p = 2 case of the closure (S8).
     ``mu2`` defaults to the Maxwellian K_d (1 - eps^2).  friction = 0 (white noise): k = 0,
     the tail is then exp(-A c^(3/2)) (:func:`tail_constant`).  At eps = 1, k = 1.
     """
@@ -333,7 +333,7 @@ def theory_table(eps, dim: int = 3, order: int | None = None, state=None, fricti
     non-linear hierarchy of :func:`sonine.theory.hierarchy.solve_hierarchy`
     (None where the branch does not exist).  eps in (0, 1].
 
-    A driven ``state`` (SPEC section 8) gives the same keys with that state's
+    A driven ``state`` (white noise, the Fokker-Planck bath) gives the same keys with that state's
     theories (``a2_vne``: its linear a2; ``a2_nonlinear``: its non-linear a2;
     ``*_bp06*``: its a2-a3 theories; ``mu2``: the collisional cooling rate of its
     linear a2-a3 theory) and adds :data:`STATE_KEYS`: ``state``, ``friction``,

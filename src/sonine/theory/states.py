@@ -1,4 +1,4 @@
-r"""The homogeneous states of a granular gas and their moment closures (SPEC section 8).
+r"""The homogeneous states of a granular gas and their moment closures (the thermostat family).
 
 The kinetic equation of the thermostat family is
 
@@ -56,7 +56,7 @@ class DrivenState:
     """A homogeneous state: ``name`` in :data:`STATES`, ``friction`` = gamma* (fokker-planck only).
 
     ``friction`` is the friction rate reduced by nu0 = n sigma^(d-1) v_T at the steady
-    temperature (SPEC section 8); it is None for hcs and white-noise.
+    temperature; it is None for hcs and white-noise.
     """
 
     name: str = "hcs"
@@ -136,7 +136,8 @@ def closure(state: DrivenState, p, dim: int):
 def moment_closure(state: DrivenState, p: int, dim: int, mu2, c_pm2, c_p):
     r"""mu_p that ``state`` requires of a steady distribution with cooling rate ``mu2``.
 
-    ``c_pm2`` = <c^(p-2)>, ``c_p`` = <c^p>; mu_p and mu_2 in the SPEC's units (K_d included).
+    ``c_pm2`` = <c^(p-2)>, ``c_p`` = <c^p>; mu_p and mu_2 are collisional moments with their
+    prefactor K_d (mu_p = K_d m_p).
     hcs: mu_p = (p/d) mu_2 <c^p> (eq:mu2mup); white noise: mu_p = p (p+d-2)/(2d) mu_2 <c^(p-2)>;
     bath: (S8).  Evaluated through :func:`closure`, the function every theory uses.
     """

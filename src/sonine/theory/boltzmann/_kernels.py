@@ -1,9 +1,11 @@
-r"""Compiled quadrature kernels of the exact HCS solver (:mod:`sonine.theory.hcs`).
+r"""Compiled quadrature kernels of the exact Boltzmann solver (:mod:`sonine.theory.boltzmann`).
 
 Pure ``@njit`` functions over arrays and scalars: they fill arrays the caller
-passes and hold no state.  Notation of SPEC section 7: k = (1+eps)/2, the
-impact direction e, normal components a_i = c_i.e, u = a2 - a1 > 0 for an
-approaching pair, a1' = a1 + k u, a2' = a2 - k u; the weight
+passes and hold no state.  Notation: the impact direction e, normal components
+a_i = c_i.e, u = a2 - a1 > 0 for an approaching pair, a1' = a1 + k u,
+a2' = a2 - k u with the normal restitution factor k (k = (1+eps)/2 for a
+constant restitution eps; the caller passes k, from
+:func:`sonine.theory.boltzmann.rule.restitution_factor`); the weight
 W(c) = b (sqrt(c^2 + b^2/4) - b/2), f = exp(-W) h.
 
 Gain (push-forward form, any d).  Fix e.  A collision changes only particle
@@ -33,9 +35,9 @@ import numpy as np
 from sonine._jit import njit
 
 # t-panel offsets from max(a', 0): the integrand peaks at t = a' (slowest pre-collision speed)
-_T_OFFSETS = np.array([-4.0, -1.5, 0.0, 1.5, 4.0, 9.0, 20.0, 45.0])
-#: contributions below exp(-_PRUNE) of the scaled integrand are dropped (round-off level)
-_PRUNE = 38.0
+T_OFFSETS = np.array([-4.0, -1.5, 0.0, 1.5, 4.0, 9.0, 20.0, 45.0])
+#: contributions below exp(-PRUNE) of the scaled integrand are dropped (round-off level)
+PRUNE = 38.0
 
 
 @njit
@@ -48,15 +50,15 @@ def weight(c, b):
 
 
 @njit
-def gain_points(s, eps, dim, length, b, ang_x, ang_w, gl_x, gl_w, offsets, prune, c1sq, a2sq, wts):
+def gain_points(s, k, dim, length, b, ang_x, ang_w, gl_x, gl_w, offsets, prune, c1sq, a2sq, wts):
     """Quadrature points of exp(W(s)) Q+(s): fills c1^2, a2^2 and weights; returns their number.
 
     Q+(s) exp(W(s)) = sum_i wts[i] h(c1sq[i]) r(a2sq[i]) with h = f exp(W) and r = g exp(W)
     (see the module docstring).  ``ang_x, ang_w``: the angular rule (mu on [-1, 1] for d = 3,
     theta on [0, pi] for d = 2) including the factor of the average over e; ``gl_x, gl_w``:
     a Gauss-Legendre rule on [-1, 1] used on every t-panel.  f and g vanish beyond ``length``.
+    ``k``: the normal restitution factor, 0 < k <= 1.
     """
-    k = 0.5 * (1.0 + eps)
     ws = weight(s, b)
     count = 0
     nq = gl_x.size
@@ -110,18 +112,17 @@ def gain_points(s, eps, dim, length, b, ang_x, ang_w, gl_x, gl_w, offsets, prune
 
 
 @njit
-def weak_moment_kernel_d3(c1, c2, eps, powers, gl_x, gl_w, out):
+def weak_moment_kernel_d3(c1, c2, k, powers, gl_x, gl_w, out):
     r"""K_psi(c1, c2) for psi = c^p (p even, ascending in ``powers``), d = 3, by the exact 1-D reduction.
 
-    K = 1/(4 c1 c2) Int_0^{c1+c2} du { [Psi(x1)]_{lo}^{hi}/(1+eps) - [Psi(x2)]_{lo}^{hi}/(1+eps)
+    K = 1/(4 c1 c2) Int_0^{c1+c2} du { [Psi(x1)]_{lo}^{hi}/(2k) - [Psi(x2)]_{lo}^{hi}/(2k)
         - u (hi - lo) (psi(c1) + psi(c2)) },
 
     Psi(x) = x^{p/2+1}/(p/2+1) the antiderivative of psi in energy, x1 = c1^2 + 2k u a1 + k^2 u^2,
-    x2 = c2^2 - 2k u (a1 + u) + k^2 u^2, a1 in [max(-c1, -c2-u), min(c1, c2-u)] (SPEC section 7).
+    x2 = c2^2 - 2k u (a1 + u) + k^2 u^2, a1 in [max(-c1, -c2-u), min(c1, c2-u)] (k: the normal restitution factor).
     The integrand is a polynomial in u on [0, |c1-c2|] and on [|c1-c2|, c1+c2]: Gauss-Legendre
     with len(gl_x) >= (p+4)/2 points is exact there.  ``out`` has shape (len(c1), len(powers)).
     """
-    k = 0.5 * (1.0 + eps)
     nq = gl_x.size
     nt = out.shape[1]
     scratch = np.empty(nt)
@@ -201,7 +202,7 @@ def _angle_pieces(a, bb, dim, lo_out, hi_out):
 
 
 @njit
-def weak_kernel_values(c1, c2, eps, dim, tests, tb, tx, theta, gl_x, gl_w, out):
+def weak_kernel_values(c1, c2, k, dim, tests, tb, tx, theta, gl_x, gl_w, out):
     r"""K_psi(c1, c2) = E[Theta(u) u (psi(s1') + psi(s2') - psi(c1) - psi(c2))] for a family of tests.
 
     The expectation is over the directions of c1, c2 and e.
@@ -218,9 +219,8 @@ def weak_kernel_values(c1, c2, eps, dim, tests, tb, tx, theta, gl_x, gl_w, out):
     Test functions: ``tests`` = 0 gives psi = c^p for p in ``tx``; ``tests`` = 1 gives
     psi_i(c) = exp(theta W_tb(c)) T_i(min(2 c^2 / tx[0] - 1, 1)), i = 0..out.shape[1]-1
     (held at T_i(1) = 1 beyond c^2 = tx[0]).
-    ``out`` has shape (len(c1), number of tests).
+    ``k``: the normal restitution factor.  ``out`` has shape (len(c1), number of tests).
     """
-    k = 0.5 * (1.0 + eps)
     nq = gl_x.size
     nt = out.shape[1]
     lo_out = np.empty(2)
@@ -339,7 +339,6 @@ def _psi(c, tests, tb, tx, theta, nt, out):
         out[j] = scale * t2
         t0 = t1
         t1 = t2
-
 
 
 @njit
