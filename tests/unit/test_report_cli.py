@@ -35,8 +35,8 @@ def test_report_writes_every_figure_csv_and_summary(store, tmp_path, capsys):
     # the eps this small sweep lacks are named, not silently dropped
     text = (out / "summary.md").read_text()
     assert "eps = 0.7, 0.3, 0.1 not in the table" in text
-    # the exact HCS (issue 8) at the settings of $SONINE_EXACT (tests/conftest.py: coarse, low resolution)
-    assert "## The exact cooling state (issue 8)" in text and "every 0.25 in ε, resolution n16" in text
+    # the exact HCS at the settings of $SONINE_EXACT (tests/conftest.py: coarse, low resolution)
+    assert "## The exact cooling state" in text and "every 0.25 in ε, resolution n16" in text
     assert summary["exact"]["n_eps"] == 5  # eps = 0.5, 0.7, 0.75, 0.9, 1 (the grid and the highlighted eps)
     assert any("0.7, 0.3, 0.1" in note for note in summary["notes"])
     # results.csv is the table of `sonine export --csv`, column for column

@@ -1,4 +1,4 @@
-"""The exact HCS in the report (issue 8): the figures carry the exact curve and the summary's
+"""The exact HCS in the report: the figures carry the exact curve and the summary's
 sections against it are computed from the data (reduced resolution: 32 nodes, no refinement)."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sonine._validate import ParameterError
-from sonine.report import ReportResult, compute, figures, key_numbers, summary
+from sonine.report import ReportResult, claims, compute, exact, figures, key_numbers, render
 from sonine.report import style as st
 from sonine.theory import Resolution, solve_hcs
 from sonine.theory import predictions as th
@@ -44,12 +44,12 @@ class _Report:
     (without drawing: the figures' files are tested through `sonine report`, test_report_cli)."""
 
     def __init__(self, rows, solutions):
-        curves = compute.exact_curves(solutions)
+        curves = exact.exact_curves(solutions)
         theory = compute.theory_curves(curves["eps"], 3)
         self.hierarchy = hierarchy = compute.hierarchy_solutions(curves["eps"], 3, 10)
-        self.numbers = summary.summary_numbers(rows, theory, hierarchy, [])
-        self.numbers["exact"] = summary.exact_numbers(rows, theory, hierarchy, curves, solutions, 3, "test grid")
-        self.text = summary.render_summary(rows, self.numbers, [], [])
+        self.numbers = claims.summary_numbers(rows, theory, hierarchy, [])
+        self.numbers["exact"] = exact.exact_numbers(rows, theory, hierarchy, curves, solutions, 3, "test grid")
+        self.text = render.render_summary(rows, self.numbers, [], [])
         self.key = key_numbers(ReportResult(numbers=self.numbers))
 
 
@@ -73,7 +73,7 @@ def test_hierarchy_meets_the_exact_solution_near_eps_1(report, solutions):
     x = report.numbers["exact"]
     assert x["hierarchy"]["runs"]["agrees"] == [(0.95, 0.99)]
     near = {e: solutions[e] for e in (0.99, 0.95)}
-    h = summary.hierarchy_versus_exact(compute.exact_curves(near), compute.hierarchy_solutions([0.99, 0.95], 3, 10))
+    h = exact.hierarchy_versus_exact(exact.exact_curves(near), compute.hierarchy_solutions([0.99, 0.95], 3, 10))
     assert h["eps"].tolist() == [0.95, 0.99]
     assert np.all(h["distance"][:, h["orders"].index(10)] < 1e-6)
     assert np.all(h["distance"][:, h["orders"].index(3)] > 1e-6)  # the low orders are not there yet
@@ -81,17 +81,17 @@ def test_hierarchy_meets_the_exact_solution_near_eps_1(report, solutions):
 
 def test_theory_ranges_are_measured_on_the_exact_grid(report, solutions):
     grid = np.array(sorted(solutions))
-    exact = np.array([solutions[e].a(2) for e in grid])
+    exact_a2 = np.array([solutions[e].a(2) for e in grid])
     vne = th.a2_van_noije_ernst(grid, 3)
     entry = next(t for t in report.numbers["exact"]["theories"] if t["key"] == "a2_vne")
-    close = np.abs(vne - exact) <= 1e-3
+    close = np.abs(vne - exact_a2) <= 1e-3
     low = None
     for e, ok in zip(grid[::-1], close[::-1]):
         if not ok:
             break
         low = e
     assert entry["abs_from"] == low
-    assert math.isclose(entry["max_abs"], float(np.max(np.abs(vne - exact))), rel_tol=1e-12)
+    assert math.isclose(entry["max_abs"], float(np.max(np.abs(vne - exact_a2))), rel_tol=1e-12)
     assert any(t["key"] == "hierarchy_10" and t["coefficient"] == "a3" for t in report.numbers["exact"]["theories"])
 
 
@@ -114,12 +114,12 @@ def test_exact_tail_and_the_power_hypothesis_come_from_the_solution(report, solu
     slope = np.polyfit(np.log(c), np.log(sol(c)) + t["b_eq"] * c, 1)[0]
     assert t["power_delta"] == pytest.approx(-slope, rel=1e-10)
     v = report.numbers["exact"]["delta_verdict"]
-    assert v["supports"] == (abs(t["power_delta"] - t["delta_spec"]) <= summary.DELTA_TOL
-                             and abs(t["power_delta_low"] - t["power_delta_high"]) <= summary.DELTA_TOL)
+    assert v["supports"] == (abs(t["power_delta"] - t["delta_spec"]) <= exact.DELTA_TOL
+                             and abs(t["power_delta_low"] - t["power_delta_high"]) <= exact.DELTA_TOL)
 
 
 def test_figures_carry_the_exact_curve(rows, solutions, report):
-    curves = compute.exact_curves(solutions)
+    curves = exact.exact_curves(solutions)
     theory = compute.theory_curves(curves["eps"], 3)
     ax = figures.plot_a2(rows, theory, exact=curves).axes[0]
     line = next(ln for ln in ax.get_lines() if ln.get_label() == st.EXACT_LABEL)
@@ -146,17 +146,17 @@ def test_figures_carry_the_exact_curve(rows, solutions, report):
 
 
 def test_exact_settings_grid_and_spline():
-    assert compute.ExactSettings.from_environment(environ={"SONINE_EXACT": "off"}) is None
-    plain = compute.ExactSettings.from_environment(0.01, environ={})
+    assert exact.ExactSettings.from_environment(environ={"SONINE_EXACT": "off"}) is None
+    plain = exact.ExactSettings.from_environment(0.01, environ={})
     assert plain.step == 0.01 and plain.resolution is None and plain.tolerance is None
-    s = compute.ExactSettings.from_environment(environ={"SONINE_EXACT": "step=0.1, nodes=20, tolerance=1e-3"})
+    s = exact.ExactSettings.from_environment(environ={"SONINE_EXACT": "step=0.1, nodes=20, tolerance=1e-3"})
     assert (s.step, s.resolution, s.tolerance) == (0.1, Resolution(nodes=20), 1e-3)
     with pytest.raises(ParameterError, match="SONINE_EXACT"):
-        compute.ExactSettings.from_environment(environ={"SONINE_EXACT": "nodez=3"})
-    grid = compute.exact_grid([{"eps": 0.12}, {"eps": 0.5}], 0.05)
+        exact.ExactSettings.from_environment(environ={"SONINE_EXACT": "nodez=3"})
+    grid = exact.exact_grid([{"eps": 0.12}, {"eps": 0.5}], 0.05)
     assert grid[0] == pytest.approx(0.1) and grid[-1] == 1.0 and grid.size == 19
-    assert compute.exact_grid([{"eps": 0.6}], 0.25).tolist() == [0.5, 0.7, 0.75, 0.9, 1.0]
+    assert exact.exact_grid([{"eps": 0.6}], 0.25).tolist() == [0.5, 0.7, 0.75, 0.9, 1.0]
     curves = {"eps": np.linspace(0.5, 1.0, 11), "a2": np.sin(np.linspace(0.5, 1.0, 11))}
-    assert compute.exact_at(curves, [0.55, 0.73, 0.3], "a2")[:2] == pytest.approx(np.sin([0.55, 0.73]), abs=1e-6)
-    assert np.isnan(compute.exact_at(curves, [0.3], "a2")[0])
-    assert 0 < compute.exact_interpolation_error(curves, "a2") < 1e-5
+    assert exact.exact_at(curves, [0.55, 0.73, 0.3], "a2")[:2] == pytest.approx(np.sin([0.55, 0.73]), abs=1e-6)
+    assert np.isnan(exact.exact_at(curves, [0.3], "a2")[0])
+    assert 0 < exact.exact_interpolation_error(curves, "a2") < 1e-5

@@ -5,16 +5,9 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from sonine.report.summary import (
-    _runs,
-    agreement,
-    hierarchy_convergence,
-    high_order_growth,
-    inconsistent_eps,
-    render_summary,
-    summary_numbers,
-    tail_comparison,
-)
+from sonine.report.claims import high_order_growth, inconsistent_eps, summary_numbers
+from sonine.report.compare import agreement, eps_runs, hierarchy_convergence, tail_comparison
+from sonine.report.render import render_summary
 
 EPS = np.round(np.arange(0.10, 1.0001, 0.05), 2)
 
@@ -22,8 +15,8 @@ EPS = np.round(np.arange(0.10, 1.0001, 0.05), 2)
 def test_runs_of_consecutive_eps():
     eps = np.array([0.3, 0.1, 0.2, 0.5, 0.4])
     mask = np.array([True, True, False, True, True])
-    assert _runs(eps, mask) == [(0.1, 0.1), (0.3, 0.5)]
-    assert _runs(eps, np.zeros(5, bool)) == []
+    assert eps_runs(eps, mask) == [(0.1, 0.1), (0.3, 0.5)]
+    assert eps_runs(eps, np.zeros(5, bool)) == []
 
 
 def test_agreement_finds_the_range_and_the_worst_deviation():
@@ -142,3 +135,17 @@ def test_rendering_survives_an_empty_or_partial_table():
     text = render_summary(rows, numbers, [], [])
     assert "no a4..a6" in text
     assert "agrees with DSMC at every ε" in text  # |0.05 - 0.0525| / 0.001 = 2.5 <= 3
+
+
+def test_old_import_paths_warn_and_give_the_new_objects():
+    import importlib
+
+    from sonine.report import claims, exact
+
+    for old, name, new in (("sonine.report.summary", "summary_numbers", claims.summary_numbers),
+                           ("sonine.report.summary", "tail_delta", exact.tail_delta),
+                           ("sonine.report.compute", "ExactSettings", exact.ExactSettings)):
+        module = importlib.import_module(old)
+        module.__dict__.pop(name, None)
+        with pytest.warns(DeprecationWarning, match=name):
+            assert getattr(module, name) is new

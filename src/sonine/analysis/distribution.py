@@ -1,12 +1,12 @@
 r"""The scaled velocity distribution f~(c) from a DSMC speed histogram.
 
-Conventions (SPEC sections 1-2): reduced speed c = |v| / v_T, v_T = sqrt(2T/m);
+Conventions: reduced speed c = |v| / v_T, v_T = sqrt(2T/m);
 f~ is a probability density on the d-dimensional c-space,
 
     \int d^d c  f~(c) = 1,   \int d^d c  c^2 f~(c) = d/2,                (eq:defScalf)
 
 and the Maxwellian is phi(c) = pi^{-d/2} exp(-c^2) (the paper prints pi^{+d/2}:
-a misprint, SPEC section 2).  A speed histogram counts (particle, snapshot)
+a misprint; pi^{-d/2} normalises it).  A speed histogram counts (particle, snapshot)
 pairs with c in [c_i, c_{i+1}); the shell of that bin has the exact volume
 
     V_i = S_d / d * (c_{i+1}^d - c_i^d),    S_d = 2 pi^{d/2} / Gamma(d/2),
@@ -71,7 +71,7 @@ def maxwell_bin_probabilities(edges, dim: int) -> np.ndarray:
 
 
 def maxwellian(c, dim: int):
-    """phi(c) = pi^{-d/2} exp(-c^2), the normalised Maxwellian in reduced speed (SPEC section 2)."""
+    """phi(c) = pi^{-d/2} exp(-c^2), the normalised Maxwellian in reduced speed (valid for d = 2, 3)."""
     dim = check_dim(dim)
     c = np.asarray(c, dtype=float)
     return np.pi ** (-0.5 * dim) * np.exp(-(c**2))
@@ -271,14 +271,14 @@ def sonine_ratio(c, coefficients, dim: int, order: int | None = None, errors=Non
         (ratio, sigma) with sigma^2 = sum_p sigma_p^2 S_p(c^2)^2 (covariances neglected).
     """
     dim = check_dim(dim)
-    a = _as_coefficient_dict(coefficients)
+    a = _coefficient_dict(coefficients)
     K = max(a) if order is None else int(order)
     if K < 1:
         raise ParameterError(f"Sonine order must be >= 1, got {order}")
     x = np.asarray(c, dtype=float) ** 2
     ratio = np.ones_like(x)
     var = np.zeros_like(x)
-    s = None if errors is None else _as_coefficient_dict(errors)
+    s = None if errors is None else _coefficient_dict(errors)
     for p in range(2, K + 1):
         if p not in a or not np.isfinite(a[p]):
             raise ParameterError(f"Sonine order {K} needs a finite a_{p}")
@@ -289,7 +289,8 @@ def sonine_ratio(c, coefficients, dim: int, order: int | None = None, errors=Non
     return ratio if errors is None else (ratio, np.sqrt(var))
 
 
-def _as_coefficient_dict(coefficients) -> dict[int, float]:
+def _coefficient_dict(coefficients) -> dict[int, float]:
+    """{p: a_p} from a mapping or from the sequence (a_2, a_3, ...)."""
     if isinstance(coefficients, dict):
         return {int(p): float(v) for p, v in coefficients.items()}
     values = np.atleast_1d(np.asarray(coefficients, dtype=float))

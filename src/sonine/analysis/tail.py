@@ -46,10 +46,12 @@ from scipy.stats import chi2 as chi2_dist
 from sonine._validate import ParameterError, check_dim
 from sonine.analysis.distribution import (
     Distribution,
+    _coefficient_dict,
     distribution_from_histogram,
     sonine_ratio,
     sphere_area,
 )
+from sonine.stats.fits import weighted_line
 
 __all__ = [
     "TAIL_RULES",
@@ -191,13 +193,6 @@ def crossover_speed(
     return Crossover(c_star=math.nan, c_hi=c_hi, order=K)
 
 
-def _coefficient_dict(coefficients) -> dict[int, float]:
-    """{p: a_p} from a mapping or from the sequence (a_2, a_3, ...)."""
-    if isinstance(coefficients, dict):
-        return {int(p): float(v) for p, v in coefficients.items()}
-    return {p + 2: float(v) for p, v in enumerate(np.atleast_1d(np.asarray(coefficients, dtype=float)))}
-
-
 def _bin_integrals(lo: np.ndarray, hi: np.ndarray, b: float, c0: float, dim: int):
     """g_i, dg_i/db, d2g_i/db2 of g_i(b) = S_d int_{lo_i}^{hi_i} c^{d-1} exp(-b (c - c0)) dc."""
     half = 0.5 * (hi - lo)
@@ -221,7 +216,7 @@ def _profile_fit(lo, hi, n, dim, c0):
     ok = n > 0
     if ok.sum() >= 2:
         y = np.log(n[ok] / ((hi - lo)[ok] * mid[ok] ** (dim - 1)))
-        slope = np.polyfit(mid[ok], y, 1, w=np.sqrt(n[ok]))[0]
+        slope = weighted_line(mid[ok], y, np.sqrt(n[ok])).slope
         b0 = float(np.clip(-slope, 1e-3, 500.0))
     else:
         b0 = 1.0

@@ -1,12 +1,18 @@
-r"""Figures, results.csv and summary.md of a sweep (issues 3 and 4).
+r"""Figures, results.csv, tail.csv and summary.md of a sweep.
 
     build_report(rows, histograms, dim, out_dir, ...) -> ReportResult   # plain data in
-    make_report(store_path, out_dir) -> dict[str, list[Path]]           # opens the store
+    write_report(store_path, out_dir, ...) -> ReportResult              # opens the store
 
 ``rows`` is the aggregated table (one dict per eps, sorted by eps, as
 ``Store.aggregate()`` returns it); ``histograms`` is {eps: (edges, counts)}
 with counts of shape (replicas, nbins).  Whatever cannot be drawn (an eps
 missing from a small sweep, no histograms) is skipped and named in summary.md.
+
+The numbers come from :mod:`sonine.report.compute` (the table, theory curves, tail table),
+:mod:`sonine.report.compare` and :mod:`sonine.report.claims` (DSMC against theory, the paper's
+claims) and :mod:`sonine.report.exact` (the exact solution); the text from
+:mod:`sonine.report.render`; the figures from :mod:`sonine.report.figures`.  A driven store's
+report is :func:`sonine.report.driven.build_driven_report`.
 """
 
 from __future__ import annotations
@@ -18,7 +24,7 @@ import numpy as np
 
 from sonine._validate import ParameterError, SonineError
 
-__all__ = ["ReportResult", "build_report", "write_report", "make_report", "key_numbers"]
+__all__ = ["ReportResult", "build_report", "write_report", "key_numbers"]
 
 
 @dataclass
@@ -26,7 +32,8 @@ class ReportResult:
     """What :func:`build_report` wrote and found.
 
     paths: {name: [files]} with the figure names (PNG and PDF each), "results_csv",
-    "tail_csv" (the tail table of every eps) and "summary_md"; numbers: the summary's numbers (:func:`sonine.report.summary.summary_numbers`);
+    "tail_csv" (the tail table of every eps) and "summary_md"; numbers: the summary's numbers
+    (:func:`sonine.report.claims.summary_numbers`);
     tails: the tail table; notes: what was skipped and why.
     """
 
@@ -51,29 +58,53 @@ def _check_out_dir(out_dir) -> Path:
     return out
 
 
+def _write_tables(out: Path, rows: list[dict], tails: list[dict]) -> dict[str, list[Path]]:
+    """results.csv (the columns of `sonine export --csv`) and tail.csv into ``out``."""
+    from sonine.sweep.export import write_csv
+
+    paths = {}
+    for key, name, table in (("results_csv", "results.csv", rows), ("tail_csv", "tail.csv", tails)):
+        path = out / name
+        try:
+            write_csv(table, path)
+        except OSError as err:
+            raise SonineError(f"cannot write {path}: {err.strerror}") from None
+        paths[key] = [path]
+    return paths
+
+
+def _write_summary(out: Path, text: str) -> list[Path]:
+    """summary.md (UTF-8) into ``out``."""
+    path = out / "summary.md"
+    path.write_text(text, encoding="utf-8")
+    return [path]
+
+
 def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, params: dict | None = None,
                  hierarchy: bool = True, notes: list[str] | None = None, exact=None) -> ReportResult:
     """Draw the figures, write results.csv, tail.csv and summary.md into ``out_dir``; plain data in.
 
     ``hierarchy=False`` skips the order-k0 solver (Fig. 7 and its summary section).  ``exact``: the
-    exact HCS (issue 8) as {eps: HCSSolution}, or :class:`sonine.report.compute.ExactSettings` to
-    solve it (through the disk cache) on :func:`sonine.report.compute.exact_grid`; None: no exact
-    solution (no Fig. 8, Figs. 1-3, 5, 7 and the summary as without it).
+    exact HCS as {eps: HCSSolution}, or :class:`sonine.report.exact.ExactSettings` to solve it
+    (through the disk cache) on :func:`sonine.report.exact.exact_grid`; None: no exact solution
+    (no Fig. 8, Figs. 1-3, 5, 7 and the summary as without it).
     """
     from sonine.report import compute, figures
-    from sonine.report.summary import exact_numbers, render_summary, summary_numbers
+    from sonine.report import exact as ex
+    from sonine.report.claims import summary_numbers
+    from sonine.report.render import render_summary
 
     out = _check_out_dir(out_dir)
     result = ReportResult(notes=list(notes or []))
     rows = sorted(rows, key=lambda r: float(r["eps"]))
     settings_text = "given"
-    if isinstance(exact, compute.ExactSettings):
+    if isinstance(exact, ex.ExactSettings):
         settings_text = exact.describe()
-        exact, exact_notes = compute.exact_solutions(compute.exact_grid(rows, exact.step), dim, exact)
+        exact, exact_notes = ex.solve_for_table(rows, dim, exact)
         result.notes.extend(exact_notes)
     elif exact:
         exact = {float(e): s for e, s in exact.items()}
-    curves = compute.exact_curves(exact) if exact else None
+    curves = ex.exact_curves(exact) if exact else None
     grid = compute.theory_grid(rows)
     if curves is not None:
         grid = np.unique(np.round(np.concatenate([grid, curves["eps"]]), 12))
@@ -116,25 +147,11 @@ def build_report(rows: list[dict], histograms: dict | None, dim: int, out_dir, p
          None if (curves is not None and has("a2")) else
          ("no exact solution" if curves is None else "no a2 in the table"))
 
-    from sonine.sweep.export import write_csv  # the column names of `sonine export --csv`
-
-    csv_path = out / "results.csv"
-    try:
-        write_csv(rows, csv_path)
-    except OSError as err:
-        raise SonineError(f"cannot write {csv_path}: {err.strerror}") from None
-    result.paths["results_csv"] = [csv_path]
-    tail_path = out / "tail.csv"
-    write_csv(tails, tail_path)
-    result.paths["tail_csv"] = [tail_path]
-
+    result.paths.update(_write_tables(out, rows, tails))
     numbers = summary_numbers(rows, theory, sols, tails)
     if curves is not None:
-        numbers["exact"] = exact_numbers(rows, theory, sols, curves, exact, dim, settings_text)
-    text = render_summary(rows, numbers, tails, result.notes, params)
-    md = out / "summary.md"
-    md.write_text(text, encoding="utf-8")
-    result.paths["summary_md"] = [md]
+        numbers["exact"] = ex.exact_numbers(rows, theory, sols, curves, exact, dim, settings_text)
+    result.paths["summary_md"] = _write_summary(out, render_summary(rows, numbers, tails, result.notes, params))
     numbers.pop("_hierarchy_detail", None)
     if "exact" in numbers:
         numbers["exact"].pop("_hierarchy_detail", None)
@@ -148,10 +165,10 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
     ``cooling_store``: an hcs store of the same d whose DSMC a2, a3 a driven store's summary
     compares with at the same eps (driven stores only).
     ``exact``: "auto" solves the exact HCS every 0.05 in eps at the solver's default resolution
-    (:meth:`sonine.report.compute.ExactSettings.from_environment`: ``$SONINE_EXACT`` may change
+    (:meth:`sonine.report.exact.ExactSettings.from_environment`: ``$SONINE_EXACT`` may change
     that, or turn it "off"); otherwise as :func:`build_report`'s ``exact``.  A driven store gets its
     own state's exact steady state, and the cooling state's at the same eps for comparison
-    ("auto", :class:`sonine.report.compute.ExactSettings` or None only).
+    ("auto", :class:`sonine.report.exact.ExactSettings` or None only).
     """
     from sonine.sweep import StoreError, open_store
 
@@ -173,25 +190,20 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
     if not rows:
         notes.append("the store holds no finished task")
     from sonine.report.driven import build_driven_report, is_driven
+    from sonine.report.exact import ExactSettings
 
     if cooling_store is not None and not is_driven(params):
         raise ParameterError(f"--cooling-store applies only to a driven store; {store_path} is a cooling-state store")
+    if isinstance(exact, str) and exact == "auto":
+        exact = ExactSettings.from_environment()
     if is_driven(params):  # a driven state has its own theories and tail (sonine.report.driven)
         cooling_rows = _cooling_rows(cooling_store, int(params.get("dim", 3))) if cooling_store is not None else None
-        from sonine.report.compute import ExactSettings
-
-        if isinstance(exact, str) and exact == "auto":
-            exact = ExactSettings.from_environment()
         if exact is not None and not isinstance(exact, ExactSettings):
             raise ParameterError("exact: a driven store takes \"auto\", ExactSettings or None (it solves its own state)")
         result = build_driven_report(rows, histograms, params, out_dir, cooling_rows, exact=exact)
         result.notes[:0] = notes
         return result
     dim = int(params.get("dim", 3))
-    if isinstance(exact, str) and exact == "auto":
-        from sonine.report.compute import ExactSettings
-
-        exact = ExactSettings.from_environment()
     return build_report(rows, histograms, dim, out_dir, params=params, hierarchy=hierarchy, notes=notes,
                         exact=exact)
 
@@ -209,11 +221,6 @@ def _cooling_rows(path, dim: int) -> list[dict]:
         if int(params.get("dim", 3)) != dim:
             raise ParameterError(f"--cooling-store must have d = {dim}, {path} has d = {params.get('dim')}")
         return store.aggregate()
-
-
-def make_report(store_path, out_dir) -> dict:
-    """Write the report of the store at ``store_path`` into ``out_dir``; returns {name: [paths]}."""
-    return write_report(store_path, out_dir).paths
 
 
 def key_numbers(result: ReportResult) -> dict:
@@ -244,7 +251,7 @@ def key_numbers(result: ReportResult) -> dict:
         out["driven"] = n["table"]
         out["tail_fits"] = n["tails"]
     x = n.get("exact")
-    if x:  # against the exact solution (issue 8)
+    if x:  # against the exact solution
         out["exact"] = {
             "n_eps": x["n"], "settings": x["settings"], "max_refinement_change": x["max_refinement_change"],
             "within_1pct_for_eps_ge": {f"{t['coefficient']}:{t['key']}": t["rel_from"] for t in x["theories"]},

@@ -15,6 +15,7 @@ import numpy as np
 
 from sonine.analysis.distribution import rebin
 from sonine.analysis.tail import TAIL_RULES, analyse_tail
+from sonine.stats._moved import forward
 
 __all__ = [
     "HIGHLIGHT_EPS",
@@ -29,16 +30,9 @@ __all__ = [
     "hierarchy_solutions",
     "coefficients_of",
     "tail_table",
-    "EXACT_STEP",
-    "ExactSettings",
-    "exact_grid",
-    "exact_solutions",
-    "exact_curves",
-    "exact_at",
-    "exact_interpolation_error",
 ]
 
-#: The restitution values of Figs. 4 and 5 (issue 3, issue 4).
+#: The restitution values of Figs. 4 and 5 and of the summary's tables.
 HIGHLIGHT_EPS = (0.9, 0.7, 0.5, 0.3, 0.1)
 #: The Sonine coefficients every table carries.
 COEFFICIENTS = (2, 3, 4, 5, 6)
@@ -66,7 +60,7 @@ def column(rows: list[dict], key: str) -> np.ndarray:
 
 def reliable(rows: list[dict], key: str) -> np.ndarray:
     """Whether the error of ``key`` (e.g. "a6") is trusted in each row: the ``{key}_reliable``
-    column of the aggregation (issue 12); True where a table has no such column."""
+    column of the aggregation; True where a table has no such column."""
     out = []
     for row in rows:
         flag = row.get(f"{key}_reliable")
@@ -234,144 +228,7 @@ def _match_key(histograms: dict, eps: float):
 RULES = dict(TAIL_RULES, bin_width=TAIL_BIN_WIDTH)
 
 
-# --- the exact cooling state (issue 8) --------------------------------------------------------
-
-#: eps step of the exact solutions a report solves, per scale of ``sonine paper``: quick every
-#: 0.05 (19 solves from 0.1 to 1), full the paper's grid (every 0.01).
-EXACT_STEP = {"quick": 0.05, "full": 0.01}
-
-
-class ExactSettings:
-    """How a report gets the exact HCS (:func:`sonine.theory.solve_hcs` through the disk cache
-    :func:`sonine.sweep.hcs_cache.solve_cached`): eps ``step`` of the grid, solver ``resolution``
-    (None: the solver's default per eps), refinement ``tolerance`` (None: the solver's default,
-    1e-7 in d = 3, 1e-6 in d = 2) and cache ``directory`` (None: the solver's cache directory)."""
-
-    def __init__(self, step: float = EXACT_STEP["quick"], resolution=None, tolerance: float | None = None,
-                 directory=None):
-        from sonine._validate import check_positive
-
-        self.step = float(check_positive(step, "exact step"))
-        self.resolution, self.tolerance, self.directory = resolution, tolerance, directory
-
-    @classmethod
-    def from_environment(cls, step: float = EXACT_STEP["quick"], environ=None) -> "ExactSettings | None":
-        """The settings with ``step``, overridden field by field by ``$SONINE_EXACT``
-        ("step=0.1,nodes=16,radial=6,angular=6,tolerance=0.01", any subset; resolution fields
-        not given keep :class:`sonine.theory.Resolution`'s defaults), or None for "off"."""
-        import os
-
-        from sonine._validate import ParameterError
-        from sonine.theory import Resolution
-
-        text = (os.environ if environ is None else environ).get("SONINE_EXACT", "").strip()
-        if text.lower() in ("off", "none", "0"):
-            return None
-        fields, res = {}, {}
-        for part in filter(None, (x.strip() for x in text.split(","))):
-            name, _, value = part.partition("=")
-            name = name.strip()
-            try:
-                if name in ("step", "tolerance"):
-                    fields[name] = float(value)
-                elif name in ("nodes", "radial", "angular"):
-                    res[name] = int(value)
-                elif name in ("panel", "weight_cut"):
-                    res[name] = float(value)
-                else:
-                    raise ValueError
-            except ValueError:
-                raise ParameterError(f"SONINE_EXACT: cannot read {part!r} (step, tolerance, nodes, radial, angular, "
-                                     "panel, weight_cut = value, or off)") from None
-        return cls(step=fields.get("step", step), resolution=Resolution(**res) if res else None,
-                   tolerance=fields.get("tolerance"))
-
-    def describe(self) -> str:
-        res = "the solver's default resolution" if self.resolution is None else f"resolution {self.resolution.key()}"
-        tol = "the default tolerance" if self.tolerance is None else f"tolerance {self.tolerance:g}"
-        return f"every {self.step:g} in ε, {res}, refinement {tol}"
-
-
-def exact_grid(rows: list[dict], step: float, eps_values=HIGHLIGHT_EPS) -> np.ndarray:
-    """eps = 1, 1 - step, 1 - 2 step, ... down to the smallest table eps (rounded down to the grid, at
-    least ``step``), with the highlighted eps of that range; empty for an empty table."""
-    data = column(rows, "eps")
-    data = data[np.isfinite(data)]
-    if data.size == 0:
-        return np.zeros(0)
-    lo = float(data.min())
-    n = int(math.ceil((1.0 - lo) / step - 1e-9))
-    grid = np.round(1.0 - step * np.arange(n + 1), 10)
-    grid = np.concatenate([grid[grid > 1e-9], [e for e in eps_values if lo - 1e-9 <= e <= 1.0]])
-    return np.unique(np.round(grid, 10))
-
-
-def exact_solutions(eps, dim: int, settings: ExactSettings, state=None) -> tuple[dict, list[str]]:
-    """({eps: HCSSolution} of the converged solutions, [notes on the others]); cached on disk.
-
-    ``state``: a driven state's exact steady state instead (:func:`sonine.theory.hcs.solve_hcs`)."""
-    from sonine.sweep.hcs_cache import solve_cached
-    from sonine.theory.states import as_state
-
-    e = np.asarray(eps, dtype=float)
-    if e.size == 0:
-        return {}, []
-    st = as_state(state)
-    sols = solve_cached(e, dim, resolution=settings.resolution, tolerance=settings.tolerance,
-                        directory=settings.directory, state=st)
-    good, notes = {}, []
-    name = "HCS" if st.is_hcs else f"{st.label()} state"
-    for s in sols:
-        if s.converged:
-            good[float(s.eps)] = s
-        else:
-            notes.append(f"exact {name} at ε = {s.eps:.3g} left out (not converged: {s.message})")
-    return good, notes
-
-
-def exact_curves(solutions: dict) -> dict[str, np.ndarray]:
-    """The exact solutions as arrays on their eps (sorted): eps, a2..a10, mu2, tail_b,
-    tail_prefactor (NaN where no tail), refinement_change."""
-    keys = sorted(solutions)
-    out = {"eps": np.array(keys, dtype=float)}
-    for p in range(2, 11):
-        out[f"a{p}"] = np.array([solutions[e].coefficients[p] for e in keys], dtype=float)
-    for name in ("mu2", "tail_b", "tail_prefactor", "refinement_change"):
-        out[name] = np.array([_float(getattr(solutions[e], name)) for e in keys], dtype=float)
-    return out
-
-
-def exact_at(curves: dict, eps, key: str) -> np.ndarray:
-    """curves[key] at ``eps``: the solved value at a grid point, a cubic spline (not-a-knot) through
-    the grid in between, NaN outside the grid or with fewer than 4 points off the grid."""
-    from scipy.interpolate import CubicSpline
-
-    e = np.atleast_1d(np.asarray(eps, dtype=float))
-    grid = np.asarray(curves["eps"], dtype=float)
-    values = np.asarray(curves[key], dtype=float)
-    out = np.full(e.shape, np.nan)
-    if grid.size == 0:
-        return out
-    spline = CubicSpline(grid, values) if grid.size >= 4 else None
-    for i, x in enumerate(e):
-        j = np.flatnonzero(np.abs(grid - x) <= 1e-9)
-        if j.size:
-            out[i] = values[j[0]]
-        elif spline is not None and grid[0] <= x <= grid[-1]:
-            out[i] = float(spline(x))
-    return out
-
-
-def exact_interpolation_error(curves: dict, key: str) -> float:
-    """Largest leave-one-out error of the spline of :func:`exact_at` at the interior grid points
-    (an upper estimate: the point left out sees twice the spacing); NaN with fewer than 6 points."""
-    from scipy.interpolate import CubicSpline
-
-    grid, values = np.asarray(curves["eps"], dtype=float), np.asarray(curves[key], dtype=float)
-    if grid.size < 6:
-        return math.nan
-    worst = 0.0
-    for i in range(1, grid.size - 1):
-        keep = np.arange(grid.size) != i
-        worst = max(worst, abs(float(CubicSpline(grid[keep], values[keep])(grid[i])) - values[i]))
-    return worst
+# The exact solution's settings, grid and curves live in sonine.report.exact.
+__getattr__ = forward(__name__, {name: "sonine.report.exact" for name in (
+    "EXACT_STEP", "ExactSettings", "exact_grid", "exact_solutions", "exact_curves", "exact_at",
+    "exact_interpolation_error")})

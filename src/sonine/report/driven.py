@@ -1,4 +1,4 @@
-r"""The report of a driven store (white noise, Fokker-Planck bath; SPEC section 8).
+r"""The report of a driven store: white noise or a Fokker-Planck bath keeps the granular gas steady.
 
 Written by :func:`build_driven_report` instead of the cooling state's report when
 the store's parameters name a driven ``state``:
@@ -21,14 +21,15 @@ the store's parameters name a driven ``state``:
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
-from sonine._validate import SonineError
+from sonine.report.compare import z_score
+from sonine.stats.fits import weighted_line
 from sonine.theory.states import as_state
 
-__all__ = ["is_driven", "state_of", "driven_theory", "tail_slope", "build_driven_report", "TAIL_MIN_COUNTS"]
+__all__ = ["is_driven", "state_of", "driven_theory", "tail_slope", "driven_numbers", "build_driven_report",
+           "TAIL_MIN_COUNTS"]
 
 #: Fewest counts a histogram bin needs to enter the tail fit.
 TAIL_MIN_COUNTS = 25
@@ -69,22 +70,17 @@ def driven_theory(eps, dim: int, state) -> dict[str, np.ndarray]:
     return out
 
 
-def _weighted_line(x, y, w):
-    """Weighted least squares y ~ beta_0 + beta_1 x with weights w: (beta, its covariance, residuals)."""
-    design = np.stack([np.ones_like(x), x], axis=1)
-    cov = np.linalg.inv(design.T @ (design * w[:, None]))
-    beta = cov @ (design.T @ (w * y))
-    return beta, cov, y - design @ beta
-
-
 def tail_slope(edges, counts, dim: int, power: float, c_lo: float = TAIL_C_LO,
                min_counts: float = TAIL_MIN_COUNTS) -> dict | None:
-    r"""Weighted straight-line fit of ln f~ against c^power over the tail window.
+    r"""Weighted straight-line fit ln f~ = intercept + slope c^power over the tail window.
 
     The window runs from ``c_lo`` to the last bin with >= ``min_counts`` counts before
-    the first one with fewer; the weights are 1/sigma^2 of ln f~ (replica spread where
-    there are replicas, Poisson otherwise).  Returns dict(slope, slope_err, intercept,
-    c_lo, c_hi, bins, chi2_dof) or None when fewer than 4 bins qualify.
+    the first one with fewer; each bin weighs 1/sigma^2 with sigma the standard error of
+    ln f~ (replica spread where there are replicas, Poisson otherwise;
+    :func:`sonine.stats.fits.weighted_line`).  ``power``: 3/2 for white noise (slope -A),
+    2 for the Fokker-Planck bath (slope -k).  Returns dict(slope, slope_err, intercept,
+    c_lo, c_hi, bins, chi2_dof, and the fitted points x, y, y_err) or None when fewer than
+    4 bins qualify.
     """
     from sonine.analysis.distribution import distribution_from_histogram
 
@@ -101,12 +97,10 @@ def tail_slope(edges, counts, dim: int, power: float, c_lo: float = TAIL_C_LO,
     x = c[sel] ** power
     y = np.log(dist.f[sel])
     sy = dist.f_err[sel] / dist.f[sel]
-    w = 1.0 / sy**2
-    beta, cov, resid = _weighted_line(x, y, w)
-    dof = max(sel.size - 2, 1)
-    return {"slope": float(beta[1]), "slope_err": float(math.sqrt(cov[1, 1])), "intercept": float(beta[0]),
+    line = weighted_line(x, y, 1.0 / sy)
+    return {"slope": line.slope, "slope_err": line.slope_err, "intercept": line.intercept,
             "c_lo": float(dist.edges[sel[0]]), "c_hi": float(dist.edges[sel[-1] + 1]), "bins": int(sel.size),
-            "chi2_dof": float(np.sum(w * resid**2) / dof), "x": x, "y": y, "y_err": sy}
+            "chi2_dof": line.chi2 / max(line.dof, 1), "x": x, "y": y, "y_err": sy}
 
 
 def _maxwell_local_slope(c_lo: float, c_hi: float, power: float) -> float:
@@ -130,8 +124,7 @@ def _exact_window_slope(solution, fit: dict, power: float, dim: int):
     if np.any(f <= 0):
         return math.nan, None
     y = np.log(f)
-    beta, _cov, _resid = _weighted_line(x, y, 1.0 / np.asarray(fit["y_err"], dtype=float) ** 2)
-    return float(beta[1]), (x, y)
+    return weighted_line(x, y, 1.0 / np.asarray(fit["y_err"], dtype=float)).slope, (x, y)
 
 
 def _tails(rows, histograms, dim, state, theory_at, exact=None) -> list[dict]:
@@ -235,12 +228,6 @@ def _plot_tails(tails, state):
     return ax
 
 
-def _z(value, err, model) -> float:
-    if value is None or err is None or not np.isfinite(model) or not err:
-        return math.nan
-    return (float(value) - float(model)) / float(err)
-
-
 def _cooling_row(cooling_rows, eps):
     """The cooling-state DSMC row at ``eps`` (to 1e-9), or None."""
     for c in cooling_rows or ():
@@ -268,16 +255,16 @@ def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=No
             ex = exact_at(eps)
             for k in (2, 3):
                 entry[f"exact_a{k}"] = ex[f"a{k}"]
-                entry[f"z_exact_a{k}"] = _z(r.get(f"a{k}"), r.get(f"a{k}_err"), ex[f"a{k}"])
+                entry[f"z_exact_a{k}"] = z_score(r.get(f"a{k}"), r.get(f"a{k}_err"), ex[f"a{k}"])
                 entry[f"exact_hcs_a{k}"] = ex[f"hcs_a{k}"]
             entry["exact_on_grid"] = ex["on_grid"]
         for name, key2, key3 in (("linear", "a2_linear", None), ("a2a3", "a2a3_linear_a2", "a2a3_linear_a3"),
                                  ("a2a3_nonlinear", "a2a3_nonlinear_a2", "a2a3_nonlinear_a3")):
             entry[f"{name}_a2"] = float(th[key2])
-            entry[f"z_{name}_a2"] = _z(r.get("a2"), r.get("a2_err"), th[key2])
+            entry[f"z_{name}_a2"] = z_score(r.get("a2"), r.get("a2_err"), th[key2])
             if key3:
                 entry[f"{name}_a3"] = float(th[key3])
-                entry[f"z_{name}_a3"] = _z(r.get("a3"), r.get("a3_err"), th[key3])
+                entry[f"z_{name}_a3"] = z_score(r.get("a3"), r.get("a3_err"), th[key3])
         entry["hcs_a2"] = float(th["hcs_a2a3_a2"])
         entry["hcs_a3"] = float(th["hcs_a2a3_a3"])
         c = _cooling_row(cooling_rows, eps)
@@ -291,150 +278,16 @@ def driven_numbers(rows, theory_at, tails, state, cooling_rows=None, exact_at=No
             "tails": [_public(t) for t in tails]}
 
 
-def _f(x, fmt="{:+.5f}") -> str:
-    return "-" if x is None or (isinstance(x, float) and not math.isfinite(x)) else fmt.format(x)
-
-
-def render_driven_summary(numbers: dict, params: dict, notes: list[str]) -> str:
-    st = numbers["state"] + (f" (friction gamma* = {numbers['friction']:g})" if numbers["friction"] is not None else "")
-    lines = [
-        f"# sonine report: the driven state {st}",
-        "",
-        (f"d = {params.get('dim')}, N = {params.get('particles')}, {params.get('collisions_per_particle')} cpp per run, "
-         f"root seed {params.get('seed')}. DSMC with exact noise on a physical clock (SPEC section 8); reduced "
-         "speed c = v/sqrt(2T/m) of the peculiar velocities; errors are one standard error."),
-        "",
-        "## a2 and a3 against the Sonine theories of this state, and the cooling state at the same eps",
-        "",
-        ("| eps | DSMC a2 | linear a2 (z) | a2-a3 theory a2 (z) | DSMC a3 | a2-a3 theory a3 (z) | "
-         "cooling state a2, a3 (a2-a3 theory) |"),
-        "|---|---|---|---|---|---|---|",
-    ]
-    for t in numbers["table"]:
-        err2 = _f(t["a2_err"], "{:.5f}")
-        err3 = _f(t["a3_err"], "{:.5f}")
-        lines.append(
-            f"| {t['eps']:g} | {_f(t['a2'])} +- {err2} | {t['linear_a2']:+.5f} ({_f(t['z_linear_a2'], '{:+.1f}')}) | "
-            f"{t['a2a3_a2']:+.5f} ({_f(t['z_a2a3_a2'], '{:+.1f}')}) | {_f(t['a3'])} +- {err3} | "
-            f"{t['a2a3_a3']:+.5f} ({_f(t['z_a2a3_a3'], '{:+.1f}')}) | {t['hcs_a2']:+.5f}, {t['hcs_a3']:+.5f} |"
-        )
-    lines.append("")
-    ok = [t for t in numbers["table"] if np.isfinite(t["z_a2a3_a2"])]
-    if ok:
-        worst = max(ok, key=lambda t: abs(t["z_a2a3_a2"]))
-        rel = [abs(t["a2"] - t["a2a3_a2"]) / abs(t["a2a3_a2"]) for t in ok if t["a2a3_a2"]]
-        rel_h = [abs(t["a2"] - t["a2a3_a2"]) / abs(t["hcs_a2"]) for t in ok if t["hcs_a2"]]
-        lines.append(
-            f"The a2-a3 theory of this state is within {max(abs(t['z_a2a3_a2']) for t in ok):.1f} sigma of the DSMC a2 "
-            f"at every eps (largest at eps = {worst['eps']:g}); the largest relative deviation is "
-            f"{100 * max(rel):.1f} % of the theory's a2 (at most {100 * max(rel_h):.1f} % of the cooling state's a2 at "
-            "the same eps). "
-            + " ".join(f"At eps = {t['eps']:g} the driven a2 is {t['a2'] / t['hcs_a2']:.2f} times the cooling "
-                       f"state's a2-a3 value and a3 is {t['a3'] / t['hcs_a3']:.2f} times its a3."
-                       for t in ok if t["hcs_a2"] and t["hcs_a3"] and t["a3"] is not None)
-        )
-        lines.append("")
-    lines += _cooling_dsmc_section(numbers)
-    lines += _exact_section(numbers)
-    lines.append("## The tail")
-    lines.append("")
-    if numbers["tails"]:
-        kind = "exp(-A c^(3/2)), A of SPEC section 8" if numbers["state"] == "white-noise" else \
-            "exp(-k c^2), k = gamma*/xi*^2 (the bath's Maxwellian)"
-        lines.append(f"Straight-line fit of ln f~ against c^{numbers['tails'][0]['power']:g} (predicted: {kind}, "
-                     "with the mu2 of the a2-a3 theory):")
-        lines.append("")
-        lines.append("| eps | window in c | bins | fitted slope | predicted | ratio | exact, same window | "
-                     "Maxwellian over the window | chi2/dof |")
-        lines.append("|---|---|---|---|---|---|---|---|---|")
-        for t in numbers["tails"]:
-            lines.append(f"| {t['eps']:g} | {t['c_lo']:.2f} - {t['c_hi']:.2f} | {t['bins']} | {t['slope']:.4f} +- "
-                         f"{t['slope_err']:.4f} | {t['predicted_slope']:.4f} | {t['ratio']:.3f} | "
-                         f"{_f(t.get('exact_window_slope', math.nan), '{:.4f}')} | "
-                         f"{t['maxwell_local_slope']:.4f} | {t['chi2_dof']:.2f} |")
-        lines.append("")
-        lines.append("The predicted slope is asymptotic (c -> infinity); a window that ends at moderate c lies in "
-                     "the crossover from the Gaussian core, whose own mean slope over the same window is listed "
-                     "for scale. The exact steady state's slope, fitted on the same bins (f~ averaged over each shell, as the "
-                     "histogram measures it) with the same weights where the report solved it at that eps, is what "
-                     "the DSMC slope should match within its error.")
-    else:
-        lines.append("No histogram had enough counts beyond c = 2 for a tail fit.")
-    if notes:
-        lines += ["", "## Notes", ""] + [f"- {n}" for n in notes]
-    return "\n".join(lines) + "\n"
-
-
-def _cooling_dsmc_section(numbers: dict) -> list[str]:
-    """summary.md lines: the driven DSMC a2, a3 against the cooling state's DSMC at the same eps."""
-    lines = ["## Against the cooling state's DSMC at the same eps", ""]
-    have = [t for t in numbers["table"] if t["hcs_dsmc_a2"] is not None and t["a2"] is not None]
-    if not have:
-        why = ("the cooling-state store has none of this store's eps" if numbers["cooling_dsmc"] else
-               "a store holds one state; `sonine report --cooling-store` with an hcs store of the same d adds it")
-        return lines + [f"Not available: {why}. The table above compares with the cooling state's a2-a3 theory.", ""]
-    lines += ["| eps | driven a2 | cooling a2 | ratio | driven a3 | cooling a3 | ratio |", "|---|---|---|---|---|---|---|"]
-    for t in have:
-        r2 = t["a2"] / t["hcs_dsmc_a2"] if t["hcs_dsmc_a2"] else math.nan
-        r3 = (t["a3"] / t["hcs_dsmc_a3"] if t["a3"] is not None and t["hcs_dsmc_a3"] else math.nan)
-        lines.append(f"| {t['eps']:g} | {_f(t['a2'])} +- {_f(t['a2_err'], '{:.5f}')} | {_f(t['hcs_dsmc_a2'])} +- "
-                     f"{_f(t['hcs_dsmc_a2_err'], '{:.5f}')} | {_f(r2, '{:.3f}')} | {_f(t['a3'])} +- "
-                     f"{_f(t['a3_err'], '{:.5f}')} | {_f(t['hcs_dsmc_a3'])} +- {_f(t['hcs_dsmc_a3_err'], '{:.5f}')} | "
-                     f"{_f(r3, '{:.3f}')} |")
-    z = [(t["eps"], t["z_a2a3_a2"], _z(t["hcs_dsmc_a2"], t["hcs_dsmc_a2_err"], t["hcs_a2"])) for t in have]
-    lines += ["", "Deviation of DSMC a2 from the a2-a3 theory of its own state, in sigma (driven; cooling): "
-              + "; ".join(f"eps = {e:g}: {_f(a, '{:+.1f}')}; {_f(b, '{:+.1f}')}" for e, a, b in z) + ".", ""]
-    return lines
-
-
-def _exact_section(numbers: dict) -> list[str]:
-    """summary.md lines: DSMC against the exact steady state, and the a2-a3 theory's error in both states."""
-    if not numbers["exact_state"]:
-        return []
-    lines = ["## Against the exact steady state (sonine solve)", ""]
-    have = [t for t in numbers["table"] if np.isfinite(t["exact_a2"])]
-    if not have:
-        return lines + ["No exact solution at the eps of this store (see the notes).", ""]
-    lines += ["DSMC at finite N against the exact solution of the Boltzmann equation of this state (z in sigma), "
-              "and the a2-a3 theory's error without noise: in this state, and in the cooling state at the same "
-              "eps (its a2-a3 theory against its exact HCS).", "",
-              "| eps | exact a2 | DSMC a2 (z) | exact a3 | DSMC a3 (z) | a2-a3 theory - exact, a2; a3 | "
-              "cooling state: a2-a3 theory - exact, a2; a3 |", "|---|---|---|---|---|---|---|"]
-    for t in have:
-        cool = (f"{t['hcs_a2'] - t['exact_hcs_a2']:+.2e}; {t['hcs_a3'] - t['exact_hcs_a3']:+.2e}"
-                if np.isfinite(t["exact_hcs_a2"]) else "-")
-        mark = "" if t["exact_on_grid"] else " *"
-        lines.append(f"| {t['eps']:g}{mark} | {t['exact_a2']:+.6f} | {_f(t['a2'])} ({_f(t['z_exact_a2'], '{:+.1f}')}) | "
-                     f"{t['exact_a3']:+.6f} | {_f(t['a3'])} ({_f(t['z_exact_a3'], '{:+.1f}')}) | "
-                     f"{t['a2a3_a2'] - t['exact_a2']:+.2e}; {t['a2a3_a3'] - t['exact_a3']:+.2e} | {cool} |")
-    if not all(t["exact_on_grid"] for t in have):
-        lines += ["", "\\* between the solved eps: a cubic spline through them (`sonine solve` at that eps gives "
-                  f"the solved value; the spline's leave-one-out error on a2 is {_f(numbers.get('exact_spline_error', math.nan), '{:.1e}')} "
-                  f"here, on a3 {_f(numbers.get('exact_spline_error_a3', math.nan), '{:.1e}')})."]
-    both = [t for t in have if np.isfinite(t["exact_hcs_a2"])]
-    if both:
-        err = [abs(t["a2a3_a2"] - t["exact_a2"]) for t in both]
-        err_h = [abs(t["hcs_a2"] - t["exact_hcs_a2"]) for t in both]
-        i, j = int(np.argmax(err)), int(np.argmax(err_h))
-        smaller = sum(a < b for a, b in zip(err, err_h))
-        lines += ["", f"The a2-a3 theory's error in a2 is at most {err[i]:.2e} in this state (at eps = "
-                  f"{both[i]['eps']:g}) against {err_h[j]:.2e} in the cooling state (at eps = {both[j]['eps']:g}); "
-                  f"it is the smaller of the two at {smaller} of {len(both)} eps."]
-    z = [abs(t["z_exact_a2"]) for t in have if np.isfinite(t["z_exact_a2"])]
-    if z:
-        lines += ["", f"DSMC a2 is within {max(z):.1f} sigma of the exact a2 at every eps with both."]
-    return lines + [""]
-
-
 def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_dir,
                         cooling_rows: list[dict] | None = None, exact=None) -> "ReportResult":
     """The report of a driven store (see the module notes); plain data in.  ``cooling_rows``: the
     aggregated rows of a cooling-state (hcs) store of the same d, compared at the same eps.
-    ``exact``: :class:`sonine.report.compute.ExactSettings` to solve this state's exact steady
-    state and the cooling state's on :func:`sonine.report.compute.exact_grid` (None: neither)."""
-    from sonine.report import ReportResult, _check_out_dir, compute
+    ``exact``: :class:`sonine.report.exact.ExactSettings` to solve this state's exact steady
+    state and the cooling state's on :func:`sonine.report.exact.exact_grid` (None: neither)."""
+    from sonine.report import ReportResult, _check_out_dir, _write_summary, _write_tables
+    from sonine.report import exact as ex
     from sonine.report.figures import save
-    from sonine.sweep.export import write_csv
+    from sonine.report.render import render_driven_summary
 
     out = _check_out_dir(out_dir)
     state = state_of(params)
@@ -443,14 +296,13 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
     rows = sorted(rows, key=lambda r: float(r["eps"]))
     sols = curves = hcs_curves = None
     if exact is not None and rows:
-        grid_e = compute.exact_grid(rows, exact.step)
-        sols, notes = compute.exact_solutions(grid_e, dim, exact, state=state)
-        hcs_sols, hcs_notes = compute.exact_solutions(grid_e, dim, exact)
+        sols, notes = ex.solve_for_table(rows, dim, exact, state=state)
+        hcs_sols, hcs_notes = ex.solve_for_table(rows, dim, exact)
         result.notes.extend(notes + hcs_notes)
-        curves, hcs_curves = compute.exact_curves(sols), compute.exact_curves(hcs_sols)
+        curves, hcs_curves = ex.exact_curves(sols), ex.exact_curves(hcs_sols)
 
     def exact_at(eps):
-        out = {name: float(compute.exact_at(c, eps, f"a{k}")[0])
+        out = {name: float(ex.exact_at(c, eps, f"a{k}")[0])
                for name, c, k in (("a2", curves, 2), ("a3", curves, 3), ("hcs_a2", hcs_curves, 2),
                                   ("hcs_a3", hcs_curves, 3))}
         out["on_grid"] = bool(np.any(np.abs(curves["eps"] - eps) <= 1e-9)
@@ -476,21 +328,14 @@ def build_driven_report(rows: list[dict], histograms: dict, params: dict, out_di
         result.paths["fig6_tail"] = save(_plot_tails(tails, state), out, "fig6_tail")
     else:
         result.notes.append("fig6_tail: not drawn (no histogram with enough counts in the tail)")
-    try:
-        write_csv(rows, out / "results.csv")  # the table of `sonine export --csv`, state and friction first
-        write_csv([_public(t) for t in tails], out / "tail.csv")
-    except OSError as err:
-        raise SonineError(f"cannot write into {out}: {err.strerror}") from None
-    result.paths["results_csv"] = [out / "results.csv"]
-    result.paths["tail_csv"] = [out / "tail.csv"]
+    # the table of `sonine export --csv`, state and friction first
+    result.paths.update(_write_tables(out, rows, [_public(t) for t in tails]))
     numbers = driven_numbers(rows, theory_at, tails, state, cooling_rows, exact_at if curves is not None else None)
-    if curves is not None:  # what the spline between the solved eps is worth (as in the cooling state's report)
+    if curves is not None:  # what the spline between the solved eps is worth, as in the cooling state's report
         for key, k in (("exact_spline_error", "a2"), ("exact_spline_error_a3", "a3")):
-            errs = np.array([compute.exact_interpolation_error(c, k) for c in (curves, hcs_curves)])
+            errs = np.array([ex.exact_interpolation_error(c, k) for c in (curves, hcs_curves)])
             numbers[key] = float(np.max(errs[np.isfinite(errs)])) if np.isfinite(errs).any() else math.nan
-    md = Path(out) / "summary.md"
-    md.write_text(render_driven_summary(numbers, params, result.notes), encoding="utf-8")
-    result.paths["summary_md"] = [md]
+    result.paths["summary_md"] = _write_summary(out, render_driven_summary(numbers, params, result.notes))
     result.numbers = numbers
     result.tails = numbers["tails"]
     return result

@@ -12,8 +12,8 @@ fig6_tail          measured tail exponent b(eps) against (eq:tail), and c*(eps)
 fig7_hierarchy     a2..a6 of the order-k0 hierarchy, k0 = 3..10, against the exact a_k (DSMC without it)
 fig8_offset        DSMC - exact for a2 and a3 versus eps with +-sigma bands (the finite-N offset)
 
-Figs. 1-3, 5 and 7 draw the exact solution of the HCS Boltzmann equation (issue 8) where it is
-given (``exact``: the curves of :func:`sonine.report.compute.exact_curves`; for Fig. 5 the
+Figs. 1-3, 5 and 7 draw the exact solution of the HCS Boltzmann equation where it is
+given (``exact``: the curves of :func:`sonine.report.exact.exact_curves`; for Fig. 5 the
 {eps: HCSSolution} themselves).
 
 Inputs are plain data: the aggregated rows, theory curves (dicts of arrays
@@ -81,7 +81,7 @@ def _dsmc(ax, rows, key, label="DSMC", **kw):
 
 
 def _mark_unreliable(ax, eps, y, good, color=None):
-    """Values whose error is not trusted (issue 12): crosses, no error bar, one legend entry."""
+    """Values whose error is not trusted (``a{k}_reliable`` false): crosses, no error bar, one legend entry."""
     bad = np.isfinite(y) & ~good
     if bad.any():
         ax.plot(eps[bad], y[bad], "x", ms=3.5, mew=0.9, color=color or st.COLORS["grey"],
@@ -97,7 +97,7 @@ def _theory_line(ax, theory, key, name, **kw):
 
 
 def _exact_line(ax, exact, key, label=st.EXACT_LABEL, **kw):
-    """The exact a_k(eps) (issue 8) through its solved points (None: nothing drawn)."""
+    """The exact a_k(eps) through its solved points (None: nothing drawn)."""
     if not exact or key not in exact or len(exact["eps"]) == 0:
         return None
     order = np.argsort(exact["eps"])
@@ -115,32 +115,29 @@ def _frame(ax, ylabel, xlim=(0.08, 1.02)):
 def plot_a2(rows: list[dict], theory: dict | None = None, ax=None, exact: dict | None = None):
     """Fig. 1: a2(eps) from DSMC with the vNE, non-linear and a2-a3 (linear and non-linear) theories,
     and the exact a2 where ``exact`` is given."""
-    rows = _records(rows)
-    theory = _theory(rows, theory)
-    ax = st.new_axes(ax)
-    _exact_line(ax, exact, "a2")
-    _theory_line(ax, theory, "a2_vne", "a2_vne")
-    _theory_line(ax, theory, "a2_nonlinear", "a2_nonlinear")
-    _theory_line(ax, theory, "a2a3_linear_a2", "a2a3_linear")
-    _theory_line(ax, theory, "a2a3_nonlinear_a2", "a2a3_nonlinear")
-    _dsmc(ax, rows, "a2")
-    _frame(ax, r"$a_2$")
-    ax.legend(loc="upper right")
-    return ax.figure
+    lines = (("a2_vne", "a2_vne"), ("a2_nonlinear", "a2_nonlinear"), ("a2a3_linear_a2", "a2a3_linear"),
+             ("a2a3_nonlinear_a2", "a2a3_nonlinear"))
+    return _plot_coefficient(rows, theory, ax, exact, 2, lines, "upper right")
 
 
 def plot_a3(rows: list[dict], theory: dict | None = None, ax=None, exact: dict | None = None):
     """Fig. 2: a3(eps) from DSMC with the a2-a3 theory, linear (eq:a3lin) and non-linear, and the
     exact a3 where ``exact`` is given."""
+    lines = (("a2a3_linear_a3", "a2a3_linear"), ("a2a3_nonlinear_a3", "a2a3_nonlinear"))
+    return _plot_coefficient(rows, theory, ax, exact, 3, lines, "lower right")
+
+
+def _plot_coefficient(rows, theory, ax, exact, k: int, lines, legend_loc: str):
+    """DSMC a_k with the theory curves ``lines`` ((theory key, style name), ...) and the exact a_k."""
     rows = _records(rows)
     theory = _theory(rows, theory)
     ax = st.new_axes(ax)
-    _exact_line(ax, exact, "a3")
-    _theory_line(ax, theory, "a2a3_linear_a3", "a2a3_linear")
-    _theory_line(ax, theory, "a2a3_nonlinear_a3", "a2a3_nonlinear")
-    _dsmc(ax, rows, "a3")
-    _frame(ax, r"$a_3$")
-    ax.legend(loc="lower right")
+    _exact_line(ax, exact, f"a{k}")
+    for key, name in lines:
+        _theory_line(ax, theory, key, name)
+    _dsmc(ax, rows, f"a{k}")
+    _frame(ax, f"$a_{k}$")
+    ax.legend(loc=legend_loc)
     return ax.figure
 
 
@@ -338,7 +335,7 @@ def _log_err(y, err):
 
 def plot_tail(tails: list[dict], theory: dict | None = None, axes=None, exact: dict | None = None, dim: int = 3):
     r"""Fig. 6: (left) measured tail exponent b +- sigma against (eq:tail) with the Maxwellian mu_2,
-    with the mu_2 of the a2-a3 theory and (``exact``: :func:`sonine.report.compute.exact_curves`)
+    with the mu_2 of the a2-a3 theory and (``exact``: :func:`sonine.report.exact.exact_curves`)
     with the exact mu_2, d beta_1 / mu_2; (right) the crossover speed c*(eps), with c* > c_hi
     (end of the data) as lower limits where the tail is not resolved, and b/2 (where the
     Maxwellian's slope 2c equals b) as a guide.  ``tails``: the tail table (list of dicts or a
@@ -414,15 +411,16 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
     no solution).  Panel 6: the
     convergence test of the summary, dev(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^DSMC| / sigma_p,
     versus k0 at the highlighted eps (missing points: no solution), with the 3 sigma line.
-    With ``exact`` (:func:`sonine.report.compute.exact_curves`) the hierarchy is measured against
+    With ``exact`` (:func:`sonine.report.exact.exact_curves`) the hierarchy is measured against
     the exact solution instead: panels 1-5 draw the exact a_p, panel 6 the distance
-    dist(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^exact| (:func:`sonine.report.summary.hierarchy_versus_exact`).
+    dist(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^exact| (:func:`sonine.report.exact.hierarchy_versus_exact`).
     Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
     """
     import matplotlib as mpl
 
     from sonine.report.compute import hierarchy_solutions, theory_grid
-    from sonine.report.summary import hierarchy_convergence, hierarchy_versus_exact
+    from sonine.report.compare import hierarchy_convergence
+    from sonine.report.exact import hierarchy_versus_exact
 
     rows = _records(rows)
     if hierarchy is None:
@@ -500,17 +498,16 @@ def _hierarchy_panel(ax, orders, ylabel):
 
 
 def plot_offset(rows: list[dict], exact: dict, axes=None):
-    r"""Fig. 8: DSMC - exact for a2 and a3 versus eps (issue 8), the finite-N offset made visible.
+    r"""Fig. 8: DSMC - exact for a2 and a3 versus eps, the finite-N offset made visible.
 
     Points: Delta_p = a_p^DSMC - a_p^exact (the exact value at a table eps off the exact grid is
-    the spline of :func:`sonine.report.compute.exact_at`); bands: +-sigma_p (dark) and
+    the spline of :func:`sonine.report.exact.exact_at`); bands: +-sigma_p (dark) and
     +-3 sigma_p (pale) of the DSMC value about zero; a dashed line at the sigma-weighted mean
     offset; a green line (band +-sigma_B/N) at the measured offset B_p(eps)/N of
-    :mod:`sonine.dsmc.finite_n` for the cooling state.  Values whose sigma is not reliable (``a{p}_reliable``) are crosses without band.
+    :mod:`sonine.stats.finite_n` for the cooling state.  Values whose sigma is not reliable (``a{p}_reliable``) are crosses without band.
     Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
     """
-    from sonine.report.compute import exact_at
-    from sonine.report.summary import dsmc_offset
+    from sonine.report.exact import dsmc_offset, exact_at
 
     rows = _records(rows)
     grid = st.new_grid(1, 2, axes=axes, figsize=(10.0, 3.8))
@@ -531,8 +528,8 @@ def plot_offset(rows: list[dict], exact: dict, axes=None):
             ax.plot(eps[o], delta[o], "o", color=st.COLORS["black"], mfc="white", ms=3.2, mew=0.9, zorder=5,
                     label=rf"$a_{p}^{{\rm DSMC}} - a_{p}^{{\rm exact}}$")
             n_part = column(rows, "particles")
-            if rows and rows[0].get("state", "hcs") == "hcs":  # the measured offset B_p(eps)/N of sonine.dsmc.finite_n
-                from sonine.dsmc.finite_n import FINITE_N_OFFSETS, finite_n_offset
+            if rows and rows[0].get("state", "hcs") == "hcs":  # the measured offset B_p(eps)/N of sonine.stats.finite_n
+                from sonine.stats.finite_n import FINITE_N_OFFSETS, finite_n_offset
 
                 dim = int(rows[0].get("dim", 3))
                 span = eps[np.isfinite(delta)]

@@ -91,7 +91,7 @@ THEORY_STYLE = {
     "b_exact": {"label": r"(eq:tail), exact $\mu_2$", "color": COLORS["purple"], "ls": "-"},
 }
 
-#: The exact solution of the HCS Boltzmann equation (issue 8): one look in every figure.
+#: The exact solution of the HCS Boltzmann equation: one look in every figure.
 #: Drawn above the DSMC points (zorder 6 > 5), thin, so it stays visible where DSMC agrees with it.
 EXACT_STYLE = {"color": COLORS["purple"], "ls": "-", "lw": 1.2, "alpha": 0.9, "zorder": 6}
 EXACT_LABEL = "exact (Boltzmann solver)"
