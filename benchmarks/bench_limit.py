@@ -1,4 +1,4 @@
-"""The limit, on paper (issue 10): what one accepted collision must cost on this CPU at best.
+"""The limit, on paper: what one accepted collision must cost on this CPU at best.
 
     /work/main/.venv/bin/python benchmarks/bench_limit.py [--quick] [--json]
 
@@ -10,9 +10,9 @@ One run measures, on this machine and in one process:
   same with the engine's software prefetch 32 rows ahead, a read-modify-write, and a
   pointer chase for the latency); per row of a streaming pass (read, read + write); the
   arithmetic of one proposal screen (|g|^2 and the compare) and of one scattering
-  (``kernels._scatter``: Marsaglia, two sqrt, the updates), rows in L1; the IEEE power
+  (``rules.smooth_scatter``: Marsaglia, two sqrt, the updates), rows in L1; the IEEE power
   sums and the histogram of the per-cpp pass per particle, data in L2;
-* the engine itself: ``kernels.run_intervals`` (``collide_fast`` for N/2 accepted
+* the engine itself: ``kernels.fast_intervals`` (``collide_fast`` for N/2 accepted
   collisions, then ``renormalise_classify`` with sampling, every cpp, as
   ``sonine.simulate`` runs it) and the pass alone, at d = 3, eps = 0.5;
 
@@ -34,7 +34,9 @@ import numpy as np
 from numba import njit
 
 from sonine.dsmc import kernels as K
-from sonine.dsmc.kernels import _INV32, _MASK32, _S32, _geometric, _pair_word, _prefetch_row, _scatter
+from sonine.dsmc.kernels import _geometric, _pair_word, _prefetch_row
+from sonine.dsmc.models import Smooth
+from sonine.dsmc.rules import marsaglia_pair, smooth_scatter
 from sonine.dsmc.rng import next_u64, save_state, seed_words, xoshiro_state
 
 EPS = 0.5
@@ -108,17 +110,11 @@ def k_geometric(n, log_q, state):
 def k_marsaglia(n, state):
     """n points (x, y, q) of Marsaglia's method (4/pi words each).
 
-    The loop is the one inside ``kernels._scatter``, copied here to time it alone."""
+    The loop is ``rules.marsaglia_pair``, the one inside ``rules.smooth_scatter``, timed alone."""
     s0, s1, s2, s3 = state[0], state[1], state[2], state[3]
     acc = 0
     for _ in range(n):
-        while True:
-            w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-            x = 2.0 * (np.float64(w >> _S32) + 0.5) * _INV32 - 1.0
-            y = 2.0 * (np.float64(w & _MASK32) + 0.5) * _INV32 - 1.0
-            q = x * x + y * y
-            if q < 1.0:
-                break
+        x, y, q, s0, s1, s2, s3 = marsaglia_pair(s0, s1, s2, s3)
         acc += (x > 0.0) + (y > 0.0) + (q > 0.5)
     save_state(state, s0, s1, s2, s3)
     return acc
@@ -238,7 +234,7 @@ def k_screen(v, pi, pj, pu, g1, reps):
 
 @njit(cache=False)
 def k_scatter(v, pi, pj, reps, v2_slow, state):
-    """reps x len(pi) scatterings by ``kernels._scatter`` (its Marsaglia words included).
+    """reps x len(pi) scatterings by ``rules.smooth_scatter`` (its Marsaglia words included).
 
     eps = 1 (alpha = 1/2) so that the energy stays put over many passes: the same
     instructions as eps = 0.5, only another constant."""
@@ -249,7 +245,7 @@ def k_scatter(v, pi, pj, reps, v2_slow, state):
             i = pi[k]
             j = pj[k]
             gx, gy, gz, g2 = _relative(v, i, j)
-            a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, 0.5, 1.0, True, s0, s1, s2, s3)
+            a2, b2, s0, s1, s2, s3 = smooth_scatter(v, i, j, g2, gx, gy, gz, (0.5, 1.0), True, s0, s1, s2, s3)
             acc += (a2 > v2_slow) + (b2 > v2_slow)
     save_state(state, s0, s1, s2, s3)
     return acc
@@ -357,14 +353,14 @@ def unit_costs(sizes, target: float) -> dict:
 
 
 def engine(n: int, target: float, seed: int = 3) -> dict:
-    """The engine at N: run_intervals (collide_fast + renormalise_classify with sampling) per cpp, and the pass."""
+    """The engine at N: fast_intervals (collide_fast + renormalise_classify with sampling) per cpp, and the pass."""
     rng = np.random.default_rng(seed)
     v = rng.normal(size=(n, D))
     v -= v.mean(axis=0)
     v *= math.sqrt(D * n / np.sum(v * v))
     st = _state(seed)
     v2_slow = K.KAPPA * K.KAPPA
-    aux = np.array([K.max_speed2(v), INV_DC, v2_slow])
+    aux = np.array([K.max_speed2(v), INV_DC, v2_slow, 0.0])  # slots K.AUX_VMAX2, AUX_INV_DC, AUX_V2_SLOW
     counts = np.zeros(K.N_COUNTS, np.int64)
     flags = np.zeros(n, np.uint8)
     flist = np.zeros(n, np.int64)
@@ -375,8 +371,8 @@ def engine(n: int, target: float, seed: int = 3) -> dict:
     hist = np.zeros((1, NBINS + 1), np.int64)
 
     def run(cpp: int) -> None:
-        K.run_intervals(0, v, np.full(cpp, n // 2, np.int64), EPS, 1.0, st, aux, counts, flags, flist, table,
-                        istate, scratch, np.zeros((cpp, 11)), hist, np.zeros(cpp, np.int64), True)
+        K.fast_intervals(v, np.full(cpp, n // 2, np.int64), Smooth(EPS).params(), 1.0, st, aux, counts, flags, flist,
+                         table, istate, scratch, np.zeros((cpp, 11)), hist, np.zeros(cpp, np.int64), True)
 
     run(max(10, 4_000_000 // n))  # warm-up (and compile): out of the Maxwellian start
     cpp = max(int(2 * target * 1.5e7 / n), 2)

@@ -1,4 +1,4 @@
-"""Sweep scaling (issue 10 goal 2): the per-task overhead of a sweep, and 1 vs 2 local workers.
+"""Sweep scaling: the per-task overhead of a sweep, and 1 vs 2 local workers.
 
 Part 1, overhead, in CPU seconds (``time.process_time`` / ``getrusage`` / ``/proc``),
 against the baseline of one quick-scale task (N = 1e4, 1000 cpp, eps = 0.5, d = 3,

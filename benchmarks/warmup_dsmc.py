@@ -1,4 +1,4 @@
-"""Relaxation from the Maxwellian start: how long must the DSMC warm-up be? (issue 5)
+"""Relaxation from the Maxwellian start: how long must the DSMC warm-up be?
 
 For each eps, R independent runs start from a Maxwellian and sample
 a2..a6 every cpp without warm-up.  The mean over replicas of a_k in windows

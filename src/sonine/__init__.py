@@ -11,6 +11,7 @@ T = sum v^2 / (d N); time in collisions per particle.
 The public API (imported lazily, so ``import sonine`` stays cheap)::
 
     sonine.simulate(restitution=0.5, dim=3, particles=100_000, collisions_per_particle=2000, seed=1)
+    sonine.simulate(model=sonine.models.Smooth(0.5), state=sonine.models.Bath(1.0), ...)
     sonine.run_sweep(...), sonine.open_store(path)
     sonine.load(path)                 # the aggregated table as a pandas DataFrame
     sonine.theory.a2_a3_linear(eps, dim), ...
@@ -29,6 +30,7 @@ _LAZY = {
     "run_sweep": "sonine.sweep",
     "open_store": "sonine.sweep",
     "load": "sonine.sweep.dataframe",
+    "models": "sonine.models",
     "theory": "sonine.theory",
     "analysis": "sonine.analysis",
     "report": "sonine.report",

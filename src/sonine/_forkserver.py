@@ -17,7 +17,7 @@ __all__ = ["PRELOAD", "pool_context", "start", "start_for_command", "usable_core
 #: worker (those of ``numba.core.cpu.CPUContext.load_additional_registries``; the forkserver
 #: skips a name that this Numba lacks).
 PRELOAD = (
-    "sonine.sweep.runner", "sonine.dsmc",
+    "sonine.sweep.runner", "sonine.dsmc.engine",
     "numba.cpython.builtins", "numba.cpython.charseq", "numba.cpython.enumimpl", "numba.cpython.hashing",
     "numba.cpython.heapq", "numba.cpython.iterators", "numba.cpython.listobj", "numba.cpython.numbers",
     "numba.cpython.rangeobj", "numba.cpython.setobj", "numba.cpython.slicing", "numba.cpython.tupleobj",

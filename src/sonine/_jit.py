@@ -23,7 +23,7 @@ from pathlib import Path
 import numba
 from numba.core.caching import CompileResultCacheImpl, FunctionCache
 
-__all__ = ["njit", "source_closure"]
+__all__ = ["cache_is_warm", "njit", "source_closure", "specialise"]
 
 _OPTIONS = {"cache": True, "error_model": "numpy", "nogil": True}
 _ROOT = Path(__file__).resolve().parent  # the sonine package directory
@@ -150,3 +150,40 @@ def njit(*args, **kwargs):
     if args:
         signatures = args[0] if isinstance(args[0], list) else [args[0]]
     return lambda func: _compile(func, dict(options), signatures)
+
+
+def specialise(kernel, **bindings):
+    """A copy of the jitted ``kernel`` with some of its global names bound to other objects.
+
+    ``specialise(collide_fast, scatter=my_rule)`` compiles the same source with
+    ``scatter`` resolved to ``my_rule`` (Numba resolves globals when it compiles, so
+    the rule is inlined as the built-in one is).  The copy is compiled without the
+    on-disk cache: Numba keys a cache entry on the function's file and name, which a
+    copy bound to another object must not share.
+    """
+    import types
+
+    func = kernel.py_func
+    missing = sorted(set(bindings) - set(func.__code__.co_names))
+    if missing:
+        raise ValueError(f"{func.__name__} refers to no global named {', '.join(missing)}")
+    scope = {**func.__globals__, **bindings}
+    copy = types.FunctionType(func.__code__, scope, func.__name__, func.__defaults__, func.__closure__)
+    copy.__qualname__ = func.__qualname__
+    copy.__doc__ = func.__doc__
+    options = {k: v for k, v in _OPTIONS.items() if k != "cache"}
+    return numba.njit(**options)(copy)
+
+
+def cache_is_warm(dispatcher) -> bool:
+    """Whether ``dispatcher`` has compiled code in this process or a fresh on-disk cache index."""
+    if getattr(dispatcher, "overloads", None):
+        return True
+    cache = getattr(dispatcher, "_cache", None)
+    cache_file = getattr(cache, "_cache_file", None)
+    if cache_file is None:
+        return False
+    try:
+        return bool(cache_file._load_index())
+    except Exception:  # an unreadable index is a cold cache
+        return False

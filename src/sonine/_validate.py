@@ -12,6 +12,9 @@ from decimal import Decimal, InvalidOperation
 import numpy as np
 
 __all__ = [
+    "RUN_NAMES",
+    "check_run",
+    "check_sample_interval",
     "SonineError",
     "ParameterError",
     "check_restitution",
@@ -87,6 +90,33 @@ def check_positive(value, name: str, allow_zero: bool = False) -> float:
 
 #: The most values one ``start:stop:step`` range may hold (a grid of step 1e-6 on (0, 1] has 1e6).
 MAX_GRID = 1_000_001
+
+
+def check_sample_interval(value, name: str = "sample_interval_cpp") -> float:
+    """A sampling interval in collisions per particle, in (0, 1]."""
+    x = check_positive(value, name)
+    if x > 1.0:
+        raise ParameterError(f"{name} must lie in (0, 1] collisions per particle, got {value!r}")
+    return x
+
+
+#: The API's names of the run parameters (the CLI passes its flags' names instead).
+RUN_NAMES = {"dim": "dim", "particles": "particles", "collisions": "collisions_per_particle",
+             "warmup": "warmup_cpp", "interval": "sample_interval_cpp"}
+
+
+def check_run(dim, particles, collisions, warmup, interval, names=None, max_particles=None):
+    """(d, N, cpp, warm-up cpp or None, interval cpp) of one DSMC run, each checked, errors naming ``names``.
+
+    d in {2, 3}; N >= 2 (at most ``max_particles(d)`` when given); cpp > 0; warm-up >= 0 or None
+    (the engine's default); interval in (0, 1].
+    """
+    n_ = {**RUN_NAMES, **(names or {})}
+    d = check_dim(dim, n_["dim"])
+    n = check_particles(particles, n_["particles"], maximum=None if max_particles is None else max_particles(d))
+    cpp = check_positive(collisions, n_["collisions"])
+    warm = None if warmup is None else check_positive(warmup, n_["warmup"], allow_zero=True)
+    return d, n, cpp, warm, check_sample_interval(interval, n_["interval"])
 
 
 def _decimal(name: str, text: str) -> Decimal:

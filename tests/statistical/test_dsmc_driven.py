@@ -13,7 +13,7 @@ import pytest
 import sonine
 from sonine._validate import ParameterError
 from sonine.cli import main
-from sonine.dsmc.engine import maxwell_collision_frequency
+from sonine.dsmc.result import maxwell_collision_frequency
 from sonine.theory import a2_a3_linear
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
@@ -66,7 +66,7 @@ def test_white_noise_at_08_agrees_with_the_a2_a3_theory():
     assert abs(res.drive["temperature_mean"] - 1.0) <= 4 * res.drive["temperature_err"] + 1e-3
     # and against the exact steady state (sonine solve --state white-noise: -0.0094655, -0.0034586);
     # 1e-4 allows for the O(1/N) offset at N = 2e4 (|B| <= 2, as in the cooling state)
-    from sonine.theory.hcs import solve_hcs
+    from sonine.theory.boltzmann import solve_hcs
 
     exact = solve_hcs(0.8, 3, state="white-noise", refine=False, max_step=1.0)[0]
     assert exact.newton_converged and abs(exact.a(2) + 0.0094655) < 1e-6 and abs(exact.a(3) + 0.0034586) < 1e-6

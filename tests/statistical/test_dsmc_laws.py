@@ -31,7 +31,7 @@ def _state(dim):
     return v
 
 
-def _trials(backend, dim, width=None):
+def _trials(backend, dim):
     base = _state(dim)
     words = np.random.default_rng(7 + dim).integers(1, 2**62, size=(TRIALS, 4))
     pairs = list(itertools.combinations(range(5), 2))
@@ -42,9 +42,7 @@ def _trials(backend, dim, width=None):
     for t in range(TRIALS):
         v = base.copy()
         # kappa 1.0 (T ~ 1.6 here): particles 0 and 1 are fast, the rest slow
-        # buckets: width 0.5 puts particles 0 and 1 (speeds 3 and 2.5) above the regular buckets,
-        # 0.1 puts them into the open top bucket
-        gas = Gas(v, words[t], backend, kappa=1.0, width=width)
+        gas = Gas(v, words[t], backend, kappa=1.0)
         if backend == "fast":
             assert gas.istate[kernels.NF] == 2
         gas.collide(1, EPS)
@@ -66,11 +64,10 @@ def _trials(backend, dim, width=None):
     return counts, rates / rates.sum(), truncated / truncated.sum(), np.array(law), streams
 
 
-@pytest.mark.parametrize("backend, width", [("fast", None), ("reference", None), ("buckets", 0.5),
-                                            ("buckets", 0.1)])
+@pytest.mark.parametrize("backend", ["fast", "reference"])
 @pytest.mark.parametrize("dim", [3, 2])
-def test_pair_and_scattering_laws(backend, width, dim):
-    counts, p, p_wrong, law, streams = _trials(backend, dim, width)
+def test_pair_and_scattering_laws(backend, dim):
+    counts, p, p_wrong, law, streams = _trials(backend, dim)
     expected = p * TRIALS
     chi2 = np.sum((counts - expected) ** 2 / expected)
     assert stats.chi2.sf(chi2, len(counts) - 1) > 1e-3, (counts, expected)

@@ -61,10 +61,9 @@ def test_elastic_speed_histogram_chi2_against_maxwell():
     assert stats.chi2.sf(chi2, obs.size - 1) > 1e-3, chi2
 
 
-@pytest.mark.parametrize("backend", ["fast", "buckets"])
 @pytest.mark.parametrize("dim", [3, 2])
-def test_fast_and_reference_backends_agree(dim, backend):
-    fast = simulate(0.5, dim, 5_000, 2000, seed=21, warmup_cpp=50, backend=backend, histogram=False)
+def test_fast_and_reference_backends_agree(dim):
+    fast = simulate(0.5, dim, 5_000, 2000, seed=21, warmup_cpp=50, backend="fast", histogram=False)
     ref = simulate(0.5, dim, 5_000, 800, seed=22, warmup_cpp=50, backend="reference", histogram=False)
     for k in (2, 3):
         sigma = math.hypot(fast.coefficient_errors[k], ref.coefficient_errors[k])
@@ -80,14 +79,3 @@ def test_a2_at_eps_09_matches_the_a2_a3_theory():
     assert a2_theory == pytest.approx(-0.0157, abs=1e-4)
     assert abs(r.coefficients[2] - a2_theory) < 4 * r.coefficient_errors[2] + 0.002
     assert r.coefficient_errors[2] < 1e-3
-
-
-@pytest.mark.parametrize("dim", [3, 2])
-def test_elastic_gas_stays_maxwellian_with_the_buckets_backend(dim):
-    r = simulate(1.0, dim, 20_000, 200, seed=14, warmup_cpp=10, backend="buckets")
-    for k in range(2, 7):
-        assert abs(r.coefficients[k]) < 4 * r.coefficient_errors[k], (k, r.coefficients[k])
-    assert r.majorant_exceedances == 0
-    v = final_velocities(1.0, dim, 50_000, 20, seed=15, backend="buckets")
-    ks = stats.kstest(v[:, 0], "norm")  # T = 1, unit mass: each component is N(0, 1)
-    assert ks.pvalue > 1e-3, ks

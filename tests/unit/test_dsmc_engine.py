@@ -10,7 +10,7 @@ from sonine._validate import ParameterError
 from sonine.analysis.distribution import distribution_from_histogram
 from sonine.cli import main
 from sonine.dsmc import SimulationResult, simulate
-from sonine.dsmc.estimators import (
+from sonine.stats.estimators import (
     batch_layout,
     coefficient_errors,
     integrated_autocorrelation_time,

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from sonine.dsmc import kernels, kernels_buckets
+from sonine.dsmc import kernels, rules
+from sonine.models import Smooth
 from sonine.dsmc.rng import draw_u64, xoshiro_state
 
 M64 = (1 << 64) - 1
@@ -62,36 +63,29 @@ def test_one_word_index_draw_matches_big_integer_arithmetic():
 class Gas:
     """Velocities plus every array the kernels need; ``collide(n)`` runs ``n`` accepted collisions."""
 
-    def __init__(self, v, words, backend="fast", kappa=kernels.KAPPA, width=None):
+    def __init__(self, v, words, backend="fast", kappa=kernels.KAPPA):
         self.v = v
         self.backend = backend
         self.rng = xoshiro_state(words)
         n = v.shape[0]
         temperature = np.sum(v * v) / v.size
-        self.aux = np.array([kernels.max_speed2(v), 0.0, kappa**2 * temperature, 0.0])
+        self.aux = np.zeros(kernels.N_AUX)
+        self.aux[kernels.AUX_VMAX2] = kernels.max_speed2(v)
+        self.aux[kernels.AUX_V2_SLOW] = kappa**2 * temperature
         self.counts = np.zeros(kernels.N_COUNTS, dtype=np.int64)
         self.flags = np.zeros(n, dtype=np.uint8)
         self.flist = np.zeros(n, dtype=np.int64)
         self.table = np.zeros(kernels.TABLE_SIZE, dtype=np.int32)
         self.istate = np.zeros(kernels.N_ISTATE, dtype=np.int64)
-        self.istate[kernels.NF] = kernels.classify(v, self.aux[2], self.flags, self.flist)
-        if backend == "buckets":  # bucket width ``width`` (default BUCKET_WIDTH sqrt(T))
-            k = kernels_buckets.N_BUCKETS
-            self.width = kernels_buckets.BUCKET_WIDTH * np.sqrt(temperature) if width is None else width
-            self.buckets = (np.zeros((n, 1), np.uint8), np.zeros(n, np.int32), np.zeros((k, n), np.int32),
-                            np.zeros(k, np.int64), np.zeros(k, np.int64), np.zeros(k, np.int64), np.zeros(k),
-                            np.zeros(kernels_buckets.GUIDE, np.int64), np.zeros(kernels_buckets.N_BSTATE, np.int64))
-            kernels_buckets.build_buckets(np.sum(v * v, axis=1), self.width, *self.buckets)
+        self.istate[kernels.NF] = kernels.classify(v, self.aux[kernels.AUX_V2_SLOW], self.flags, self.flist)
 
     def collide(self, n, eps):
-        if self.backend == "buckets":
-            kernels_buckets.collide_buckets(self.v, n, eps, self.rng, self.aux, self.counts, self.width,
-                                            *self.buckets)
-        elif self.backend == "fast":
-            kernels.collide_fast(self.v, n, eps, self.rng, self.aux, self.counts, self.flags, self.flist,
+        params = Smooth(eps).params()
+        if self.backend == "fast":
+            kernels.collide_fast(self.v, n, params, self.rng, self.aux, self.counts, self.flags, self.flist,
                                  self.table, self.istate)
         else:
-            kernels.collide_reference(self.v, n, eps, self.rng, self.aux, self.counts)
+            kernels.collide_reference(self.v, n, params, self.rng, self.aux, self.counts)
 
 
 def _one_collision(backend, dim, eps, seed):
@@ -130,7 +124,13 @@ def test_each_collision_obeys_the_collision_rule(backend, dim, eps):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_apply_collision_rule(dim):
+def test_smooth_rule_along_a_given_direction(dim):
+    from sonine._jit import njit
+
+    @njit
+    def collide(v, e, ge, params):
+        return rules.smooth_along(v, 0, 1, e, ge, params)
+
     rng = np.random.default_rng(2)
     v = rng.standard_normal((2, dim))
     e = rng.standard_normal(dim)
@@ -138,13 +138,15 @@ def test_apply_collision_rule(dim):
     before = v.copy()
     eps = 0.7
     ge = (v[0] - v[1]) @ e
-    loss = kernels.apply_collision(v, 0, 1, e, eps)
+    vi2, vj2 = collide(v, e, ge, Smooth(eps).params())
     np.testing.assert_allclose(v[0], before[0] - 0.5 * (1 + eps) * ge * e, rtol=1e-14)
     np.testing.assert_allclose(v.sum(axis=0), before.sum(axis=0), atol=1e-15)
+    np.testing.assert_allclose([vi2, vj2], np.sum(v * v, axis=1), rtol=1e-14)
+    loss = 0.5 * (np.sum(before**2) - np.sum(v**2))
     np.testing.assert_allclose(loss, 0.25 * (1 - eps**2) * ge**2, rtol=1e-12)
 
 
-@pytest.mark.parametrize("backend", ["fast", "reference", "buckets"])
+@pytest.mark.parametrize("backend", ["fast", "reference"])
 def test_total_momentum_stays_at_round_off_over_many_collisions(backend):
     rng = np.random.default_rng(3)
     v = rng.standard_normal((500, 3))
@@ -154,11 +156,11 @@ def test_total_momentum_stays_at_round_off_over_many_collisions(backend):
     assert np.abs(v.sum(axis=0)).max() < 1e-12
     assert gas.counts[kernels.EXCEEDED] == 0
     # the running bound is a true bound of max |v|^2
-    assert gas.aux[0] >= kernels.max_speed2(v)
+    assert gas.aux[kernels.AUX_VMAX2] >= kernels.max_speed2(v)
     if backend == "fast":
         # every unflagged particle is slower than the threshold, every flagged one is listed
         speed2 = np.sum(v * v, axis=1)
-        assert np.all(speed2[gas.flags == 0] <= gas.aux[2])
+        assert np.all(speed2[gas.flags == 0] <= gas.aux[kernels.AUX_V2_SLOW])
         nf = gas.istate[kernels.NF]
         assert sorted(gas.flist[:nf]) == list(np.flatnonzero(gas.flags))
 
@@ -171,20 +173,6 @@ def test_renormalise_removes_momentum_and_sets_temperature():
     np.testing.assert_allclose(np.sum(v * v) / v.size, 1.0, rtol=1e-14)
     np.testing.assert_allclose(vmax2, np.max(np.sum(v * v, axis=1)), rtol=1e-15)
     assert 8.0 < t_old < 10.0
-
-
-@pytest.mark.parametrize("dim", [2, 3])
-def test_sample_moments_and_histogram(dim):
-    rng = np.random.default_rng(6)
-    v = rng.standard_normal((2000, dim)) * 1.3
-    moments = np.zeros(11)
-    hist = np.zeros(601, dtype=np.int64)
-    kernels.sample_moments(v, 10, moments, hist, 50.0)
-    c2 = np.sum(v * v, axis=1) / (2 * np.sum(v * v) / (dim * len(v)))
-    np.testing.assert_allclose(moments, [np.mean(c2**k) for k in range(11)], rtol=1e-12)
-    np.testing.assert_allclose(moments[1], dim / 2, rtol=1e-13)
-    expected = np.bincount(np.minimum((np.sqrt(c2) * 50.0).astype(int), 600), minlength=601)
-    np.testing.assert_array_equal(hist, expected)
 
 
 @pytest.mark.parametrize("dim", [2, 3])

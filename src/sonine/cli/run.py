@@ -1,18 +1,14 @@
-"""``sonine run`` (one DSMC run: a table or the JSON object of issue 5) and ``sonine bench``."""
+"""``sonine run`` (one DSMC run: a table or one JSON object) and ``sonine bench``."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 
 import click
 
-from sonine._validate import (
-    ParameterError,
-    check_particles,
-    check_positive,
-    check_restitution,
-)
+from sonine._validate import check_restitution, check_run
 from sonine.cli._common import json_option, print_json, quiet_option, state_options
 
 __all__ = ["bench", "format_run", "reliability", "run"]
@@ -22,8 +18,8 @@ _BAR_DELAY = 2.0
 
 
 def reliability(result) -> dict:
-    """{"a2_reliable": ..., "a6_reliable": ...} of one run (:func:`sonine.dsmc.uncertainty.reliable_single_run`)."""
-    from sonine.dsmc.uncertainty import reliable_single_run
+    """{"a2_reliable": ..., "a6_reliable": ...} of one run (:func:`sonine.stats.uncertainty.reliable_single_run`)."""
+    from sonine.stats.uncertainty import reliable_single_run
 
     return {f"a{k}_reliable": reliable_single_run(k, result.particles, result.collisions_per_particle,
                                                   result.batches) for k in range(2, 7)}
@@ -31,10 +27,10 @@ def reliability(result) -> dict:
 
 def infinite_n(result) -> dict:
     """{"a2_inf": ..., "a2_inf_err": ...} of a cooling-state run: a_k - B_k/N with sigma_B/N carried
-    (:func:`sonine.dsmc.finite_n.infinite_n_estimate`); None where B_k is not measured; {} for a driven run."""
+    (:func:`sonine.stats.finite_n.infinite_n_estimate`); None where B_k is not measured; {} for a driven run."""
     if result.state != "hcs":
         return {}
-    from sonine.dsmc.finite_n import OFFSET_K, infinite_n_estimate
+    from sonine.stats.finite_n import OFFSET_K, infinite_n_estimate
 
     out = {}
     for k in OFFSET_K:
@@ -61,7 +57,7 @@ def format_run(result) -> str:
         "",
         f"{'k':>3}  {'a_k':>12}  {'error':>10}  {'tau_int':>8}  {'<c^2k>':>14}",
     ]
-    from sonine.dsmc.uncertainty import MIN_BATCHES, RELIABLE_RUN_SIZE
+    from sonine.stats.uncertainty import MIN_BATCHES, RELIABLE_RUN_SIZE
 
     flags = reliability(r)
     inf = infinite_n(r)
@@ -78,12 +74,12 @@ def format_run(result) -> str:
         )
     if show_inf:
         lines.append("a_k(N=inf) = a_k - B_k(eps)/N, the measured finite-N offset removed, its error carried "
-                     "(sonine.dsmc.finite_n)")
+                     "(sonine.stats.finite_n)")
     if r.batches < MIN_BATCHES:
-        lines.append(f"* {r.batches} batches < {MIN_BATCHES}: too few for a trusted batch-means error (README, errors)")
+        lines.append(f"* {r.batches} batches < {MIN_BATCHES}: too few for a trusted batch-means error (documentation: Error bars)")
     elif not all(flags.values()):
         lines.append(f"* one run of N x cpp = {r.particles * r.collisions_per_particle:.3g} < {RELIABLE_RUN_SIZE:.3g}: "
-                     "its batch-means error of a4..a6 is too small too often (README, errors)")
+                     "its batch-means error of a4..a6 is too small too often (documentation: Error bars)")
     lines += [
         "",
         (f"accepted collisions = {r.accepted_collisions}   rejected pairs = {r.rejected_pairs}   "
@@ -92,7 +88,7 @@ def format_run(result) -> str:
          f"(JIT compile/cache load {r.compile_seconds:.2f} s)   sonine {r.version}"),
     ]
     if math.isfinite(r.collision_frequency):
-        from sonine.dsmc.engine import maxwell_collision_frequency
+        from sonine.dsmc.result import maxwell_collision_frequency
 
         nu_m = maxwell_collision_frequency(r.dim)
         line = (f"collision frequency nu_c/nu0 = {r.collision_frequency:.5f} +- {r.collision_frequency_err:.5f} "
@@ -106,6 +102,10 @@ def format_run(result) -> str:
     return "\n".join(lines)
 
 
+#: The run parameters' names in this command's flags.
+_FLAG_NAMES = {"collisions": "collisions", "warmup": "warmup", "interval": "interval"}
+
+
 @click.command("run")
 @click.option("--eps", "eps", default="0.5", show_default=True, help="Coefficient of restitution in (0, 1].")
 @click.option("--dim", default="3", show_default=True, help="Spatial dimension: 2 (disks) or 3 (spheres).")
@@ -117,9 +117,9 @@ def format_run(result) -> str:
 @click.option("--interval", default="1.0", show_default=True,
               help="Collisions per particle between snapshots, in (0, 1].")
 @click.option("--batches", default=None, type=int, help="Number of batch-means blocks (default: automatic).")
-@click.option("--backend", type=click.Choice(["fast", "reference", "buckets"]), default="fast", show_default=True,
-              help="fast: exact |g.e| law; reference: plain random pairs with the 2 max|v| majorant; "
-                   "buckets: the fast law with the |v_i| + |v_j| majorant over speed buckets.")
+@click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
+              help="fast: the exact law of the collision direction; reference: plain random pairs with the "
+                   "2 max speed majorant.")
 @state_options
 @json_option
 @quiet_option
@@ -133,19 +133,15 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
     error is trusted: False with fewer than 20 batches, and for a4..a6 below
     N x cpp = 1.6e8).
     --state white-noise / fokker-planck --friction G runs a driven state with exact
-    noise (SPEC section 8); its JSON adds state, friction and the collision frequency.
+    noise on a physical clock; its JSON adds state, friction and the collision frequency.
+    The first run on a machine compiles the kernels it needs (said on stderr, about
+    15 s); later runs load them from the cache.
     """
-    from sonine._validate import check_dim
     from sonine.dsmc import max_particles, simulate
 
     eps_v = check_restitution(eps, "eps")
-    dim_v = check_dim(dim, "dim")
-    n = check_particles(particles, "particles", maximum=max_particles(dim_v))
-    cpp = check_positive(collisions, "collisions")
-    warm = None if warmup is None else check_positive(warmup, "warmup", allow_zero=True)
-    step = check_positive(interval, "interval")
-    if step > 1.0:
-        raise ParameterError(f"interval must lie in (0, 1] collisions per particle, got {interval!r}")
+    dim_v, n, cpp, warm, step = check_run(dim, particles, collisions, warmup, interval, names=_FLAG_NAMES,
+                                          max_particles=max_particles)
     from sonine.theory.states import as_state
 
     st = as_state(state, friction)
@@ -162,12 +158,20 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
             bar.total = total
             bar.update(done - bar.n)
 
+    from sonine.dsmc.compile import prepare_kernels
+    from sonine.models import Smooth, as_drive
+
+    drive = as_drive(st)
+    compile_seconds = prepare_kernels(
+        Smooth(eps_v), drive, backend, measure_nu=not drive.is_cooling,
+        announce=None if quiet else lambda message: click.echo(f"sonine: {message} ...", err=True))
     try:
         result = simulate(eps_v, dim_v, n, cpp, seed=seed, warmup_cpp=warm, sample_interval_cpp=step,
                           batches=batches, backend=backend, histogram=False, progress=progress, state=st)
     finally:
         if bar is not None:
             bar.close()
+    result = dataclasses.replace(result, compile_seconds=result.compile_seconds + compile_seconds)
     if as_json:
         print_json({**result.summary(), "backend": result.backend, **reliability(result), **infinite_n(result)})
     else:
@@ -181,7 +185,7 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
 def bench(as_json, quick, no_compile):
     """Accepted collisions per second: fast vs reference backend vs a plain numpy DSMC.
 
-    Grid: d = 2, 3; N = 1e3, 1e4, 1e5, 1e6; eps = 0.5, 0.9 (issue 5); each
+    Grid: d = 2, 3; N = 1e3, 1e4, 1e5, 1e6; eps = 0.5, 0.9; each
     rate the best of several timings in this process, so the ratios compare
     like with like.  The numpy baseline is a biased disjoint-pair scheme,
     timed only as a speed reference.

@@ -1,7 +1,10 @@
-"""The DSMC engine for the homogeneous cooling state (issue 5).
+"""DSMC of homogeneous granular gases: ``simulate(...)`` -> :class:`SimulationResult`.
 
-``simulate(...)`` -> :class:`SimulationResult`; kernels in :mod:`sonine.dsmc.kernels`,
-estimators in :mod:`sonine.dsmc.estimators`, random streams in :mod:`sonine.dsmc.rng`.
+Layers, bottom up: collision rules (:mod:`sonine.dsmc.rules`) and kernels
+(:mod:`sonine.dsmc.kernels`, :mod:`sonine.dsmc.kernels_noise`); models and drives
+(:mod:`sonine.dsmc.models`), the run state (:mod:`sonine.dsmc.state`), backends, drive hooks
+and the one step loop (:mod:`sonine.dsmc.step`), protocols, and the entry points
+(:mod:`sonine.dsmc.engine`).
 """
 
 from sonine.dsmc.engine import (

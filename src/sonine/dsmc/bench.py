@@ -1,16 +1,15 @@
-"""Speed benchmark of the DSMC engine (issue 5): accepted collisions per second on one core.
+"""Speed benchmark of the DSMC engine: accepted collisions per second on one core.
 
 For each (d, N, eps) it times, in the same process and interleaved,
 
-* the ``fast`` backend (the old engine), the ``buckets`` backend (the new one) and the
-  ``reference`` backend through :func:`simulate`
+* the ``fast`` and the ``reference`` backends through :func:`simulate`
   (warm-up, sampling and histogram included: the rate of a real run), and
 * the plain vectorised-numpy DSMC of ``benchmarks/numpy_baseline.py`` (a biased
   disjoint-pair scheme, a speed baseline only),
 
 each the best of ``repeats`` timings, and prints the ratios.  It also times the
-driven states (white noise, the Fokker-Planck bath at gamma* = 1; exact noise,
-SPEC section 8) against the cooling state's fast backend, interleaved, at the
+driven states (white noise, the Fokker-Planck bath at gamma* = 1; exact noise)
+against the cooling state's fast backend, interleaved, at the
 sizes of :data:`DRIVEN` (:func:`run_driven_benchmark`).  Rates are per
 CPU second of this process (robust against other processes on a shared
 machine), the wall-clock rates are kept as ``*_wall``.  The JIT compile
@@ -30,20 +29,20 @@ from pathlib import Path
 
 __all__ = ["DRIVEN", "ENGINE", "FULL", "QUICK", "compile_times", "format_benchmark", "run_benchmark", "run_driven_benchmark"]
 
-#: The full grid of issue 5.
+#: The full grid.
 FULL = {"dims": (2, 3), "sizes": (1_000, 10_000, 100_000, 1_000_000), "eps": (0.5, 0.9),
         "seconds": 1.0, "repeats": 3}
 #: A grid that runs in about a minute.
 QUICK = {"dims": (2, 3), "sizes": (1_000, 100_000), "eps": (0.5,), "seconds": 0.5, "repeats": 2}
 
-#: Issue 10's engine cases: the old (fast) against the new (buckets) engine.
+#: The engine's cases: d = 3, eps = 0.5, N = 1e4, 1e5, 1e6.
 ENGINE = {"dims": (3,), "sizes": (10_000, 100_000, 1_000_000), "eps": (0.5,), "seconds": 1.0, "repeats": 3}
 
-#: Where the driven states are timed against the cooling state (issue 9: d = 3, N = 1e5, eps = 0.5).
+#: Where the driven states are timed against the cooling state (N = 1e5, eps = 0.5).
 DRIVEN = {"cases": ((3, 100_000, 0.5), (2, 100_000, 0.5)), "seconds": 1.0, "repeats": 3}
 
 # Rough rates used only to size each timed run to about ``seconds``.
-_GUESS = {"fast": 1.0e7, "buckets": 6.0e6, "reference": 2.5e6, "white-noise": 1.5e6, "fokker-planck": 1.5e6}
+_GUESS = {"fast": 1.0e7, "reference": 2.5e6, "white-noise": 1.5e6, "fokker-planck": 1.5e6}
 
 
 def _load_numpy_baseline():
@@ -79,7 +78,7 @@ def _best(runs: list[dict]) -> dict:
 
 def compile_times() -> dict:
     """Seconds to compile every kernel with an empty on-disk cache, and to load them from it."""
-    code = "from sonine.dsmc.engine import _ensure_compiled; print(_ensure_compiled())"
+    code = "from sonine.dsmc.compile import prepare_all; print(prepare_all())"
     out = {}
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache)
@@ -97,9 +96,9 @@ def run_driven_benchmark(cases=DRIVEN["cases"], seconds=DRIVEN["seconds"], repea
     The three are interleaved in this process; each rate is the best of ``repeats``; the
     ratios ``white_noise_over_hcs`` and ``fokker_planck_over_hcs`` compare like with like.
     """
-    from sonine.dsmc.engine import _ensure_compiled
+    from sonine.dsmc.compile import prepare_all
 
-    _ensure_compiled()
+    prepare_all()
     rows = []
     for d, n, e in cases:
         runs = {"hcs": [], "white-noise": [], "fokker-planck": []}
@@ -124,34 +123,31 @@ def run_driven_benchmark(cases=DRIVEN["cases"], seconds=DRIVEN["seconds"], repea
 
 def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], seconds=FULL["seconds"],
                   repeats=FULL["repeats"], numpy_baseline: bool = True, reference: bool = True,
-                  compile: bool = True, progress=None, driven: bool = True, buckets: bool = True) -> dict:
+                  compile: bool = True, progress=None, driven: bool = True) -> dict:
     """Time the backends on the grid; returns {"rows": [...], "driven": [...], "compile": {...}, "machine": {...}}.
 
-    Each row has the ``fast`` backend (the old engine), ``buckets`` (the new one,
-    :mod:`sonine.dsmc.kernels_buckets`), ``reference`` and the numpy baseline, timed
-    interleaved, and ``buckets_over_fast`` = new / old.
+    Each row has the ``fast`` backend, ``reference`` and the numpy baseline, timed
+    interleaved, and their ratios.
     """
     from sonine._version import __version__
-    from sonine.dsmc.engine import _ensure_compiled
+    from sonine.dsmc.compile import prepare_all
 
-    _ensure_compiled()
+    prepare_all()
     baseline = _load_numpy_baseline() if numpy_baseline else None
     rows = []
     for d in dims:
         for n in sizes:
             for e in eps:
-                runs = {"fast": [], "buckets": [], "reference": [], "numpy": []}
+                runs = {"fast": [], "reference": [], "numpy": []}
                 # interleaved, so that all of them see the same machine load
                 for rep in range(repeats):
                     runs["fast"].append(_time_engine("fast", d, n, e, seconds, rep + 1))
-                    if buckets:
-                        runs["buckets"].append(_time_engine("buckets", d, n, e, seconds, rep + 1))
                     if reference:
                         runs["reference"].append(_time_engine("reference", d, n, e, seconds, rep + 1))
                     if baseline is not None:
                         runs["numpy"].append(baseline.time_numpy_baseline(d, n, e, seconds, seed=rep))
                 row = {"dim": d, "particles": n, "eps": e}
-                for name in ("fast", "buckets", "reference", "numpy"):
+                for name in ("fast", "reference", "numpy"):
                     if runs[name]:
                         best = _best(runs[name])
                         row[name] = best["collisions_per_cpu_second"]
@@ -160,8 +156,6 @@ def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], secon
                     else:
                         row[name] = row[f"{name}_wall"] = row[f"{name}_acceptance"] = None
                 row["fast_exceedances"] = max(x["majorant_exceedances"] for x in runs["fast"])
-                row["buckets_exceedances"] = max((x["majorant_exceedances"] for x in runs["buckets"]), default=None)
-                row["buckets_over_fast"] = row["buckets"] / row["fast"] if row["buckets"] else None
                 row["fast_over_reference"] = row["fast"] / row["reference"] if row["reference"] else None
                 row["fast_over_numpy"] = row["fast"] / row["numpy"] if row["numpy"] else None
                 rows.append(row)
@@ -175,7 +169,7 @@ def run_benchmark(dims=FULL["dims"], sizes=FULL["sizes"], eps=FULL["eps"], secon
                     "python": sys.version.split()[0], "version": __version__,
                     "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")},
         "notes": (f"accepted collisions per CPU second of this process (one core), best of {repeats} "
-                  "interleaved runs (*_wall: per wall-clock second); fast (old), buckets (new), reference via "
+                  "interleaved runs (*_wall: per wall-clock second); fast and reference via "
                  "sonine.simulate "
                   "(renormalisation, sampling and histogram included); numpy = benchmarks/numpy_baseline.py, "
                   "a biased disjoint-pair scheme, speed baseline only"),
@@ -193,17 +187,15 @@ def format_benchmark(result: dict) -> str:
     """A readable table of :func:`run_benchmark` output (rates in 1e6 accepted collisions/s)."""
     lines = ["# sonine bench (rates in 1e6/s): " + result["notes"],
              f"# load average at the end: {', '.join(f'{x:.2f}' for x in result['machine']['load_average'])}"]
-    head = f"{'d':>2} {'N':>9} {'eps':>5} {'fast':>8} {'buckets':>8} {'new/old':>8} {'ref':>8} {'numpy':>8} " \
-           f"{'fast/ref':>9} {'fast/np':>8} {'acc_fast':>9} {'acc_bkt':>8} {'acc_ref':>8} {'fast_wall':>10}"
+    head = f"{'d':>2} {'N':>9} {'eps':>5} {'fast':>8} {'ref':>8} {'numpy':>8} " \
+           f"{'fast/ref':>9} {'fast/np':>8} {'acc_fast':>9} {'acc_ref':>8} {'fast_wall':>10}"
     lines.append(head)
     for r in result["rows"]:
-        new = r.get("buckets")
         lines.append(
             f"{r['dim']:>2} {r['particles']:>9} {r['eps']:>5.2f} {r['fast'] / 1e6:>8.2f} "
-            f"{_fmt(new and new / 1e6, '>8.2f')} {_fmt(r.get('buckets_over_fast'), '>8.2f')} "
             f"{_fmt(r['reference'] and r['reference'] / 1e6, '>8.2f')} {_fmt(r['numpy'] and r['numpy'] / 1e6, '>8.3f')} "
             f"{_fmt(r['fast_over_reference'], '>9.2f')} {_fmt(r['fast_over_numpy'], '>8.1f')} "
-            f"{r['fast_acceptance']:>9.3f} {_fmt(r.get('buckets_acceptance'), '>8.3f')} "
+            f"{r['fast_acceptance']:>9.3f} "
             f"{_fmt(r['reference_acceptance'], '>8.3f')} "
             f"{r['fast_wall'] / 1e6:>10.2f}"
         )

@@ -3,8 +3,8 @@ r"""Compiled DSMC kernels: collide, renormalise, sample.
 All kernels are pure ``@njit`` functions over arrays and scalars; they advance
 the arrays they are given in place and hold no globals.
 
-The process (SPEC section 1)
-----------------------------
+The process
+-----------
 N unit-mass particles with velocities v (shape (N, d), d = 2 or 3) evolve by
 binary collisions of the spatially homogeneous Boltzmann equation for hard
 spheres/disks: the pair (i, j) collides along the unit vector e at rate
@@ -36,15 +36,8 @@ Backends
 * ``fast`` - the same jump chain, sampled with three exact devices:
 
   1. e from its exact conditional law p(e) ~ Theta(g.e) |g.e|, so a pair is
-     accepted with probability ~ |g| and only |g| is tested:
-     - d = 3: the elastic post-collision direction sigma = g'/|g| is then
-       uniform on the sphere (isotropic hard-sphere scattering), so
-       v_i' = v_i + (1+eps)/4 (|g| sigma - g); sigma by Marsaglia's method
-       (no trigonometry, no division);
-     - d = 2: hard-disk scattering is *not* isotropic; with
-       e = cos(t) g^ + sin(t) g^perp and density ~ cos(t) on (-pi/2, pi/2),
-       s = sin(t) is uniform on (-1, 1), so
-       (g.e) e = (1-s^2) g + s sqrt(1-s^2) g^perp.
+     accepted with probability ~ |g| and only |g| is tested; the collision
+     model's rule draws e and applies it (``scatter`` of :mod:`sonine.dsmc.rules`).
   2. Two speed classes.  At every renormalisation the particles with
      |v| > V = KAPPA sqrt(T) are flagged "fast" and listed; a particle that
      leaves a collision faster than V is flagged and appended (flags are never
@@ -99,27 +92,34 @@ from numba.extending import intrinsic
 
 from sonine._jit import njit
 from sonine.dsmc.rng import mul_index, next_u64, save_state, to_unit
+from sonine.dsmc.rules import marsaglia_pair
+from sonine.dsmc.rules import smooth_along as along
+from sonine.dsmc.rules import smooth_scatter as scatter
 
 __all__ = [
-    "run_intervals",
     "KAPPA",
     "SAFETY",
-    "apply_collision",
     "classify",
     "collide_fast",
     "collide_reference",
+    "fast_intervals",
     "max_speed2",
+    "normalise_power_sums",
+    "reference_intervals",
     "renormalise",
-    "sample_moments",
 ]
 
 #: Relative safety margin of the majorant against round-off in |g| <= |v_i| + |v_j|.
 SAFETY = 1.0 + 1e-12
 
-_S32 = np.uint64(32)
-_MASK32 = np.uint64(0xFFFFFFFF)
-_INV32 = 1.0 / 4294967296.0  # 2^-32
 _ONE = np.uint64(1)
+
+# Slots of the float array ``aux`` of a run: a bound of max |v|^2, 1/dc of the speed histogram,
+# the fast backend's slow threshold V^2.
+AUX_VMAX2 = 0
+AUX_INV_DC = 1
+AUX_V2_SLOW = 2
+N_AUX = 4
 
 # Counter slots (int64 array ``counts``).
 ACCEPTED = 0
@@ -326,6 +326,20 @@ def _histogram(q, inv2t, inv_dc, hist):
 
 
 @njit
+def normalise_power_sums(q, d, moments):
+    """moments[m] = <c^(2m)>, m = 0..10, from q_k = |v_k|^2, with c^2 = v^2 / (2T) and
+    T = sum q / (d N) measured on these velocities (eq:ckT), so that <c^2> = d/2 exactly."""
+    n = q.shape[0]
+    _power_sums(q, 1.0, moments)
+    inv2t = d * n / (2.0 * moments[1])
+    f = 1.0 / n
+    for m in range(1, 11):
+        f *= inv2t
+        moments[m] *= f
+    moments[0] = 1.0
+
+
+@njit
 def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hist, inv_dc, scratch):
     r"""Renormalise and, in the same pass, classify and sample.
 
@@ -335,7 +349,7 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
     ``flags`` it does :func:`classify` (threshold ``v2_threshold``), and
     with non-empty ``moments`` (length 11) it writes <c^{2k}>, k = 0..10,
     c^2 = v^2/(2T) of the renormalised state (eq:ckT), T measured on it, and
-    adds the speeds to ``hist`` as :func:`sample_moments` does.  Returns
+    adds the speeds to ``hist`` (bin b counts b <= c/dc < b+1, the last slot c >= nbins dc).  Returns
     (T before rescaling, max |v|^2 after, number flagged).
     """
     n, d = v.shape
@@ -390,37 +404,8 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
     if do_moments and nb >= 0:
         _histogram(scratch[:n], inv2t, inv_dc, hist)
     if do_moments:
-        _power_sums(scratch[:n], 1.0, moments)
-        # c^2 = v^2 / (2T) with T = sum v^2 / (d N) of this state: <c^2> = d/2 exactly
-        inv2t = d * n / (2.0 * moments[1])
-        f = 1.0 / n
-        for m in range(1, 11):
-            f *= inv2t
-            moments[m] *= f
-        moments[0] = 1.0
+        normalise_power_sums(scratch[:n], d, moments)
     return t_old, max(best0, best1), nf
-
-
-@njit
-def apply_collision(v, i, j, e, eps):
-    """Collide i and j along the unit vector e by (eq:eps); returns the energy lost.
-
-    Energy lost = (1 - eps^2)/4 (g.e)^2 for unit masses.  Used by the tests and
-    by no hot loop.
-    """
-    d = v.shape[1]
-    ge = 0.0
-    for a in range(d):
-        ge += (v[i, a] - v[j, a]) * e[a]
-    e_before = 0.0
-    e_after = 0.0
-    for a in range(d):
-        e_before += v[i, a] * v[i, a] + v[j, a] * v[j, a]
-        dv = 0.5 * (1.0 + eps) * ge * e[a]
-        v[i, a] -= dv
-        v[j, a] += dv
-        e_after += v[i, a] * v[i, a] + v[j, a] * v[j, a]
-    return 0.5 * (e_before - e_after)
 
 
 # --------------------------------------------------------------------------------------
@@ -488,54 +473,6 @@ def _flag_fast(flags, flist, nf, k, speed2, v2_slow):
 
 
 @njit(inline="always")
-def _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3):
-    """Collide i and j with e from its exact conditional law; returns (|v_i'|^2, |v_j'|^2, rng)."""
-    if three:
-        # sigma uniform on the unit sphere (Marsaglia 1972): v_i' = v_i + (1+eps)/4 (|g| sigma - g)
-        while True:
-            w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-            x = 2.0 * (np.float64(w >> _S32) + 0.5) * _INV32 - 1.0
-            y = 2.0 * (np.float64(w & _MASK32) + 0.5) * _INV32 - 1.0
-            q = x * x + y * y
-            if q < 1.0:
-                break
-        g = math.sqrt(g2)
-        f = 2.0 * math.sqrt(1.0 - q) * g
-        dx = alpha * (f * x - gx)
-        dy = alpha * (f * y - gy)
-        dz = alpha * (g * (1.0 - 2.0 * q) - gz)
-        ax = v[i, 0] + dx
-        ay = v[i, 1] + dy
-        az = v[i, 2] + dz
-        bx = v[j, 0] - dx
-        by = v[j, 1] - dy
-        bz = v[j, 2] - dz
-        v[i, 0] = ax
-        v[i, 1] = ay
-        v[i, 2] = az
-        v[j, 0] = bx
-        v[j, 1] = by
-        v[j, 2] = bz
-        return ax * ax + ay * ay + az * az, bx * bx + by * by + bz * bz, s0, s1, s2, s3
-    # d = 2: s = sin(angle(e, g^)) uniform on (-1, 1); (g.e) e = (1-s^2) g + s sqrt(1-s^2) g_perp
-    w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-    s = 2.0 * to_unit(w) - 1.0
-    c2 = 1.0 - s * s
-    cs = s * math.sqrt(c2)
-    dx = beta * (c2 * gx - cs * gy)
-    dy = beta * (c2 * gy + cs * gx)
-    ax = v[i, 0] - dx
-    ay = v[i, 1] - dy
-    bx = v[j, 0] + dx
-    by = v[j, 1] + dy
-    v[i, 0] = ax
-    v[i, 1] = ay
-    v[j, 0] = bx
-    v[j, 1] = by
-    return ax * ax + ay * ay, bx * bx + by * by, s0, s1, s2, s3
-
-
-@njit(inline="always")
 def _stream2_log_q(g1, gx_cap, fcap, n):
     """log(1 - p2), p2 = L2 / (L1 + L2): L1 = g1 N(N-1)/2, L2 = gx_cap fcap (N-1)."""
     lam1 = g1 * 0.5 * n * (n - 1.0)
@@ -545,11 +482,30 @@ def _stream2_log_q(g1, gx_cap, fcap, n):
     return math.log1p(-lam2 / (lam1 + lam2))
 
 
+@njit(inline="always")
+def _stream2_caps(nf, vmax2, vcap, g1, n, s0, s1, s2, s3):
+    """New caps of stream 2 and a fresh count-down: (fcap, vcap, gx_cap, log_q, countdown, rng).
+
+    F_cap = nf + max(16, nf/4); v_cap is raised to 1.05 max|v| when max|v| passed it (a
+    ``vcap`` of 0 sets it); the count-down is redrawn, which memorylessness allows at any time.
+    """
+    fcap = nf + max(16, nf // 4)
+    if vmax2 > vcap * vcap:
+        vcap = math.sqrt(vmax2) * 1.05
+    gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
+    log_q = _stream2_log_q(g1, gx_cap, fcap, n)
+    w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
+    return fcap, vcap, gx_cap, log_q, _geometric(w, log_q), s0, s1, s2, s3
+
+
 @njit
-def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, istate):
+def collide_fast(v, n_target, params, rng_state, aux, counts, flags, flist, table, istate):
     """Perform ``n_target`` accepted collisions with the fast backend (in place).
 
-    ``aux[0]`` = a valid bound of max |v|^2 (updated), ``aux[2]`` = V^2, the
+    ``params``: the collision model's parameters, passed to its rule ``scatter``
+    (:mod:`sonine.dsmc.rules`).
+
+    ``aux[AUX_VMAX2]`` = a valid bound of max |v|^2 (updated), ``aux[AUX_V2_SLOW]`` = V^2, the
     slow-class threshold that :func:`classify` used for ``flags``/``flist``
     (``istate[NF]`` flagged particles); ``table`` is scratch of
     :data:`TABLE_SIZE` int32.  See the module notes for the algorithm.
@@ -559,20 +515,13 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
     nu = np.uint64(n)
     nm1 = np.uint64(n - 1)
     s0, s1, s2, s3 = rng_state[0], rng_state[1], rng_state[2], rng_state[3]
-    vmax2 = aux[0]
-    v2_slow = aux[2]
+    vmax2 = aux[AUX_VMAX2]
+    v2_slow = aux[AUX_V2_SLOW]
     g1 = 2.0 * math.sqrt(v2_slow) * SAFETY
     g1sq = g1 * g1
-    alpha = 0.25 * (1.0 + eps)
-    beta = 0.5 * (1.0 + eps)
     nf = istate[NF]
     # stream 2 runs at the capped rate gx_cap * fcap * (N - 1), constant until a cap is exceeded
-    fcap = nf + max(16, nf // 4)
-    vcap = math.sqrt(vmax2) * 1.05
-    gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
-    log_q = _stream2_log_q(g1, gx_cap, fcap, n)
-    w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-    countdown = _geometric(w, log_q)
+    fcap, vcap, gx_cap, log_q, countdown, s0, s1, s2, s3 = _stream2_caps(nf, vmax2, 0.0, g1, n, s0, s1, s2, s3)
     # look-ahead ring of stream-1 proposals (i, j, u): drawn LOOKAHEAD proposals before they are
     # screened, so that v[i], v[j] can be prefetched; until then nothing depends on them
     prefetch = n >= PREFETCH_MIN
@@ -665,13 +614,13 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
             gx = v[i, 0] - v[j, 0]
             gy = v[i, 1] - v[j, 1]
             gz = v[i, 2] - v[j, 2] if three else 0.0
-            a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
+            vi2, vj2, s0, s1, s2, s3 = scatter(v, i, j, g2, gx, gy, gz, params, three, s0, s1, s2, s3)
             acc += 1
-            if a2 > v2_slow or b2 > v2_slow:
-                nf = _flag_fast(flags, flist, nf, i, a2, v2_slow)
-                nf = _flag_fast(flags, flist, nf, j, b2, v2_slow)
-                if a2 > vmax2 or b2 > vmax2:
-                    vmax2 = max(a2, b2)
+            if vi2 > v2_slow or vj2 > v2_slow:
+                nf = _flag_fast(flags, flist, nf, i, vi2, v2_slow)
+                nf = _flag_fast(flags, flist, nf, j, vj2, v2_slow)
+                if vi2 > vmax2 or vj2 > vmax2:
+                    vmax2 = max(vi2, vj2)
                 if nf > fcap or vmax2 > vcap * vcap:
                     redraw = True
             if acc == n_target or redraw:
@@ -681,13 +630,8 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
         if redraw:
             # a cap was exceeded: new stream-2 rate; proposals after this one are dropped unexamined-equivalent
             redraws += 1
-            fcap = nf + max(16, nf // 4)
-            if vmax2 > vcap * vcap:
-                vcap = math.sqrt(vmax2) * 1.05
-            gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
-            log_q = _stream2_log_q(g1, gx_cap, fcap, n)
-            w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-            countdown = _geometric(w, log_q)
+            fcap, vcap, gx_cap, log_q, countdown, s0, s1, s2, s3 = _stream2_caps(nf, vmax2, vcap, g1, n,
+                                                                                  s0, s1, s2, s3)
             pending = False
             continue
         if not stream2 or acc >= n_target:
@@ -720,23 +664,18 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
             continue
         if excess > gx_cap * mult:
             exc += 1  # impossible: |g| <= 2 vmax <= 2 vcap
-        a2, b2, s0, s1, s2, s3 = _scatter(v, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
+        vi2, vj2, s0, s1, s2, s3 = scatter(v, i, j, g2, gx, gy, gz, params, three, s0, s1, s2, s3)
         acc += 1
-        nf = _flag_fast(flags, flist, nf, i, a2, v2_slow)
-        nf = _flag_fast(flags, flist, nf, j, b2, v2_slow)
-        if a2 > vmax2 or b2 > vmax2:
-            vmax2 = max(a2, b2)
+        nf = _flag_fast(flags, flist, nf, i, vi2, v2_slow)
+        nf = _flag_fast(flags, flist, nf, j, vj2, v2_slow)
+        if vi2 > vmax2 or vj2 > vmax2:
+            vmax2 = max(vi2, vj2)
         if nf > fcap or vmax2 > vcap * vcap:
             redraws += 1
-            fcap = nf + max(16, nf // 4)
-            if vmax2 > vcap * vcap:
-                vcap = math.sqrt(vmax2) * 1.05
-            gx_cap = max(2.0 * vcap * SAFETY - g1, 0.0)
-            log_q = _stream2_log_q(g1, gx_cap, fcap, n)
-            w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-            countdown = _geometric(w, log_q)
+            fcap, vcap, gx_cap, log_q, countdown, s0, s1, s2, s3 = _stream2_caps(nf, vmax2, vcap, g1, n,
+                                                                                  s0, s1, s2, s3)
     save_state(rng_state, s0, s1, s2, s3)
-    aux[0] = vmax2
+    aux[AUX_VMAX2] = vmax2
     istate[NF] = nf
     istate[STREAM2] += n2
     istate[APPENDS] += nf - nf_start  # the fast list only grows within a call
@@ -750,18 +689,18 @@ def collide_fast(v, n_target, eps, rng_state, aux, counts, flags, flist, table, 
 
 
 @njit
-def collide_reference(v, n_target, eps, rng_state, aux, counts):
+def collide_reference(v, n_target, params, rng_state, aux, counts):
     """Plain sequential random-pair DSMC with the strict 2 max|v| majorant (in place).
 
     Each proposal draws i, j (uniform, distinct), a unit vector e uniform on
     the sphere (d = 3, Marsaglia) or circle (d = 2, an angle), and a uniform
-    u, one random word each; accepted if u g_max < |g.e|, then (eq:eps).
+    u, one random word each; accepted if u g_max < |g.e|, then the collision
+    model's rule ``along`` (:mod:`sonine.dsmc.rules`) with ``params``.
     """
     n, d = v.shape
     s0, s1, s2, s3 = rng_state[0], rng_state[1], rng_state[2], rng_state[3]
-    vmax2 = aux[0]
+    vmax2 = aux[AUX_VMAX2]
     gmax = 2.0 * math.sqrt(vmax2) * SAFETY
-    beta = 0.5 * (1.0 + eps)
     nu = np.uint64(n)
     nm1 = np.uint64(n - 1)
     e = np.zeros(3)
@@ -777,13 +716,7 @@ def collide_reference(v, n_target, eps, rng_state, aux, counts):
             jj += _ONE
         j = jj
         if d == 3:
-            while True:
-                w, s0, s1, s2, s3 = next_u64(s0, s1, s2, s3)
-                x = 2.0 * (np.float64(w >> _S32) + 0.5) * _INV32 - 1.0
-                y = 2.0 * (np.float64(w & _MASK32) + 0.5) * _INV32 - 1.0
-                q = x * x + y * y
-                if q < 1.0:
-                    break
+            x, y, q, s0, s1, s2, s3 = marsaglia_pair(s0, s1, s2, s3)
             f = 2.0 * math.sqrt(1.0 - q)
             e[0] = f * x
             e[1] = f * y
@@ -806,20 +739,13 @@ def collide_reference(v, n_target, eps, rng_state, aux, counts):
             vmax2 = max_speed2(v)
             gmax = 2.0 * math.sqrt(vmax2) * SAFETY
             continue
-        a2 = 0.0
-        b2 = 0.0
-        for a in range(d):
-            dv = beta * ge * e[a]
-            v[i, a] -= dv
-            v[j, a] += dv
-            a2 += v[i, a] * v[i, a]
-            b2 += v[j, a] * v[j, a]
-        if a2 > vmax2 or b2 > vmax2:
-            vmax2 = max(a2, b2)
+        vi2, vj2 = along(v, i, j, e, ge, params)
+        if vi2 > vmax2 or vj2 > vmax2:
+            vmax2 = max(vi2, vj2)
             gmax = 2.0 * math.sqrt(vmax2) * SAFETY
         acc += 1
     save_state(rng_state, s0, s1, s2, s3)
-    aux[0] = vmax2
+    aux[AUX_VMAX2] = vmax2
     tally(counts, acc, rej, exc)
 
 
@@ -829,90 +755,42 @@ def collide_reference(v, n_target, eps, rng_state, aux, counts):
 
 
 @njit
-def sample_moments(v, kmax, moments, hist, inv_dc):
-    r"""Write <c^{2k}>, k = 0..10, into ``moments`` and add the speeds to ``hist``.
+def fast_intervals(v, per_interval, params, temperature, rng_state, aux, counts, flags, flist, table, istate,
+                   scratch, moments_out, hist_out, hist_row, sample):
+    """The fast backend over ``len(per_interval)`` intervals of accepted collisions; after each,
+    renormalise to ``temperature``, rebuild the speed classes and, with ``sample``, take snapshot k
+    into ``moments_out[k]`` and ``hist_out[hist_row[k]]``.
 
-    c^2 = v^2 / (2T), T = sum v^2 / (d N) measured on this snapshot (eq:ckT).
-    ``kmax`` must be 10.  ``hist`` has nbins + 1 int64 slots: bin b counts
-    b <= c / dc < b + 1 (``inv_dc`` = 1/dc), the last slot counts
-    c >= nbins dc (overflow).  ``hist`` of length 0 skips the histogram.
+    After renormalisation the slow threshold is V^2 = KAPPA^2 T.  ``aux``: see :data:`AUX_VMAX2`.
     """
-    n, d = v.shape
-    _, _, _, s2 = _sums(v)
-    inv2t = d * n / (2.0 * s2)
-    nb = hist.shape[0] - 1
-    p1 = p2 = p3 = p4 = p5 = p6 = p7 = p8 = p9 = p10 = 0.0
-    for k in range(n):
-        x = _speed2(v, k, d) * inv2t
-        x2 = x * x
-        x3 = x2 * x
-        x4 = x2 * x2
-        x5 = x4 * x
-        x6 = x3 * x3
-        x7 = x6 * x
-        x8 = x4 * x4
-        x9 = x8 * x
-        x10 = x5 * x5
-        p1 += x
-        p2 += x2
-        p3 += x3
-        p4 += x4
-        p5 += x5
-        p6 += x6
-        p7 += x7
-        p8 += x8
-        p9 += x9
-        p10 += x10
-        if nb >= 0:
-            b = int(math.sqrt(x) * inv_dc)
-            b = min(b, nb)
-            hist[b] += 1
-    moments[0] = 1.0
-    moments[1] = p1 / n
-    moments[2] = p2 / n
-    moments[3] = p3 / n
-    moments[4] = p4 / n
-    moments[5] = p5 / n
-    moments[6] = p6 / n
-    moments[7] = p7 / n
-    moments[8] = p8 / n
-    moments[9] = p9 / n
-    moments[10] = p10 / n
+    v2_slow = KAPPA * KAPPA * temperature
+    no_moments = np.zeros(0)
+    for k in range(per_interval.shape[0]):
+        aux[AUX_V2_SLOW] = v2_slow
+        collide_fast(v, per_interval[k], params, rng_state, aux, counts, flags, flist, table, istate)
+        moments = moments_out[k] if sample else no_moments
+        row = hist_out[hist_row[k]] if sample else hist_out[0]
+        _, vmax2, nf = renormalise_classify(v, temperature, v2_slow, flags, flist, moments, row,
+                                            aux[AUX_INV_DC], scratch)
+        aux[AUX_VMAX2] = vmax2
+        istate[NF] = nf
 
 
 @njit
-def run_intervals(backend, v, per_interval, eps, temperature, rng_state, aux, counts, flags, flist, table, istate,
-                  scratch, moments_out, hist_out, hist_row, sample):
-    """Advance ``len(per_interval)`` intervals; after each, renormalise (and sample).
-
-    After renormalisation (T = 1) the fast backend's slow threshold is
-    V^2 = KAPPA^2 T and the classes are rebuilt in the same pass.  It lives in this
-    module on purpose (it was how staleness was avoided before sonine._jit keyed every
-    kernel's disk cache on the sources its module imports, rng.py included).
-    """
-    v2_slow = KAPPA * KAPPA * temperature
+def reference_intervals(v, per_interval, params, temperature, rng_state, aux, counts, scratch, moments_out,
+                        hist_out, hist_row, sample):
+    """The reference backend over ``len(per_interval)`` intervals, renormalising (and sampling) after each
+    as :func:`fast_intervals` does."""
     no_flags = np.zeros(0, np.uint8)
     no_list = np.zeros(0, np.int64)
     no_moments = np.zeros(0)
     for k in range(per_interval.shape[0]):
-        if backend == 0:
-            aux[2] = v2_slow
-            collide_fast(v, per_interval[k], eps, rng_state, aux, counts, flags, flist, table, istate)
-            fl = flags
-            li = flist
-        else:
-            collide_reference(v, per_interval[k], eps, rng_state, aux, counts)
-            fl = no_flags
-            li = no_list
-        if sample:
-            _, vmax2, nf = renormalise_classify(v, temperature, v2_slow, fl, li, moments_out[k],
-                                                        hist_out[hist_row[k]], aux[1], scratch)
-        else:
-            _, vmax2, nf = renormalise_classify(v, temperature, v2_slow, fl, li, no_moments,
-                                                        hist_out[0], aux[1], scratch)
-        aux[0] = vmax2
-        if backend == 0:
-            istate[NF] = nf
+        collide_reference(v, per_interval[k], params, rng_state, aux, counts)
+        moments = moments_out[k] if sample else no_moments
+        row = hist_out[hist_row[k]] if sample else hist_out[0]
+        _, vmax2, _ = renormalise_classify(v, temperature, 0.0, no_flags, no_list, moments, row,
+                                           aux[AUX_INV_DC], scratch)
+        aux[AUX_VMAX2] = vmax2
 
 
 # --------------------------------------------------------------------------------------

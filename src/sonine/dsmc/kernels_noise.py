@@ -1,4 +1,4 @@
-r"""Compiled DSMC kernels of the driven states: exact noise on a physical clock (SPEC section 8).
+r"""Compiled DSMC kernels of the driven states: exact noise on a physical clock.
 
 All kernels are pure ``@njit`` functions over arrays and scalars, in place, no globals.
 
@@ -51,13 +51,15 @@ from sonine.dsmc.kernels import (
     LOOKAHEAD,
     PREFETCH_MIN,
     SAFETY,
+    AUX_INV_DC,
+    AUX_VMAX2,
     _histogram,
     _pair_word,
-    _power_sums,
     _prefetch_row,
-    _scatter,
+    normalise_power_sums,
     tally,
 )
+from sonine.dsmc.rules import smooth_scatter as scatter
 from sonine.dsmc.rng import next_u64, save_state, to_unit
 
 __all__ = [
@@ -209,12 +211,13 @@ def _candidate(s0, s1, s2, s3, nu, nm1):
 
 
 @njit
-def collide_noise(w, d, t_end, eps, clock, rng_state, aux, counts, zig):
+def collide_noise(w, d, t_end, params, clock, rng_state, aux, counts, zig):
     """Candidate pairs on the physical clock up to ``t_end``, with exact noise (in place).
 
     ``w`` (N, 4): row k holds v_k (columns 0..d-1) and, in column 3, the time particle k was
     last advanced (one cache line per particle); ``clock``: [t, gamma, xi2, beta_d];
-    ``aux[0]``: max |v|^2 over the realised velocities (updated); ``zig``:
+    ``aux[AUX_VMAX2]``: max |v|^2 over the realised velocities (updated); ``params``: the collision
+    model's parameters for its rule ``scatter`` (:mod:`sonine.dsmc.rules`); ``zig``:
     :func:`ziggurat_tables`.  The candidate that would fall beyond ``t_end`` is dropped
     (memorylessness: the next call redraws it).  See the module notes.
     """
@@ -225,11 +228,9 @@ def collide_noise(w, d, t_end, eps, clock, rng_state, aux, counts, zig):
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
     rate = clock[CLOCK_BETA] * 0.5 * (n - 1.0)  # LAMBDA / g_max
-    vmax2 = aux[0]
+    vmax2 = aux[AUX_VMAX2]
     gmax = 2.0 * math.sqrt(vmax2) * SAFETY
     inv_lam = 1.0 / (rate * gmax)
-    alpha = 0.25 * (1.0 + eps)
-    beta = 0.5 * (1.0 + eps)
     nu = np.uint64(n)
     nm1 = np.uint64(n - 1)
     prefetch = n >= PREFETCH_MIN
@@ -269,31 +270,28 @@ def collide_noise(w, d, t_end, eps, clock, rng_state, aux, counts, zig):
         if pos + 6 > ZBUF:
             s0, s1, s2, s3 = fill_normals(zbuf, zig, slow_k, slow_w, s0, s1, s2, s3)
             pos = 0
-        a2 = _advance_particle(w, i, t, gamma, xi2, three, zbuf, pos)
-        b2 = _advance_particle(w, j, t, gamma, xi2, three, zbuf, pos + d)
+        vi2 = _advance_particle(w, i, t, gamma, xi2, three, zbuf, pos)
+        vj2 = _advance_particle(w, j, t, gamma, xi2, three, zbuf, pos + d)
         pos += 2 * d
         gx = w[i, 0] - w[j, 0]
         gy = w[i, 1] - w[j, 1]
-        g2 = gx * gx + gy * gy
-        gz = 0.0
-        if three:
-            gz = w[i, 2] - w[j, 2]
-            g2 += gz * gz
+        gz = w[i, 2] - w[j, 2] if three else 0.0
+        g2 = gx * gx + gy * gy + gz * gz  # + 0 in d = 2: the same bits as the sum of two squares
         if u * u * gmax * gmax >= g2:
             rej += 1
         else:
             if g2 > gmax * gmax:
                 exc += 1  # a realised |g| above the majorant: counted (expected 0)
-            a2, b2, s0, s1, s2, s3 = _scatter(w, i, j, g2, gx, gy, gz, alpha, beta, three, s0, s1, s2, s3)
+            vi2, vj2, s0, s1, s2, s3 = scatter(w, i, j, g2, gx, gy, gz, params, three, s0, s1, s2, s3)
             acc += 1
-        if a2 > vmax2 or b2 > vmax2:
+        if vi2 > vmax2 or vj2 > vmax2:
             # the majorant follows every update, noise and collision
-            vmax2 = max(a2, b2)
+            vmax2 = max(vi2, vj2)
             gmax = 2.0 * math.sqrt(vmax2) * SAFETY
             inv_lam = 1.0 / (rate * gmax)
     clock[CLOCK_T] = t
     save_state(rng_state, s0, s1, s2, s3)
-    aux[0] = vmax2
+    aux[AUX_VMAX2] = vmax2
     tally(counts, acc, rej, exc)
 
 
@@ -369,32 +367,26 @@ def shift_and_sample(w, d, moments, hist, inv_dc, scratch):
     if moments.shape[0] == 11:
         if hist.shape[0] > 0:
             _histogram(scratch[:n], 0.5 / t_now, inv_dc, hist)
-        _power_sums(scratch[:n], 1.0, moments)
-        inv2t = d * n / (2.0 * moments[1])
-        f = 1.0 / n
-        for m in range(1, 11):
-            f *= inv2t
-            moments[m] *= f
-        moments[0] = 1.0
+        normalise_power_sums(scratch[:n], d, moments)
     return t_now, best
 
 
 @njit
-def run_noise_intervals(w, d, t_ends, eps, clock, rng_state, aux, counts, scratch, moments_out, hist_out,
+def run_noise_intervals(w, d, t_ends, params, clock, rng_state, aux, counts, scratch, moments_out, hist_out,
                         hist_row, temps, sample, zig):
     """Advance to each time of ``t_ends`` in turn: candidates with exact noise, sync every particle,
     remove the momentum and (with ``sample``) take a snapshot; ``temps[k]`` gets T at time k.
 
-    The driven counterpart of :func:`sonine.dsmc.kernels.run_intervals`.
+    The driven counterpart of :func:`sonine.dsmc.kernels.fast_intervals`.
     """
     no_moments = np.zeros(0)
     no_hist = np.zeros(0, np.int64)
     for k in range(t_ends.shape[0]):
-        collide_noise(w, d, t_ends[k], eps, clock, rng_state, aux, counts, zig)
+        collide_noise(w, d, t_ends[k], params, clock, rng_state, aux, counts, zig)
         sync_noise(w, d, t_ends[k], clock, rng_state, zig)
         if sample:
-            t_now, vmax2 = shift_and_sample(w, d, moments_out[k], hist_out[hist_row[k]], aux[1], scratch)
+            t_now, vmax2 = shift_and_sample(w, d, moments_out[k], hist_out[hist_row[k]], aux[AUX_INV_DC], scratch)
         else:
-            t_now, vmax2 = shift_and_sample(w, d, no_moments, no_hist, aux[1], scratch)
+            t_now, vmax2 = shift_and_sample(w, d, no_moments, no_hist, aux[AUX_INV_DC], scratch)
         temps[k] = t_now
-        aux[0] = vmax2
+        aux[AUX_VMAX2] = vmax2

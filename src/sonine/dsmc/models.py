@@ -1,0 +1,177 @@
+r"""Collision models and drives: what collides and what drives the gas, as frozen objects.
+
+A **collision model** says how a pair of particles leaves a collision.  It carries its
+parameters, checks them when it is made, and names its rule: the pair of ``@njit``
+functions of :mod:`sonine.dsmc.rules` that compute the post-collision velocities.
+
+* :meth:`CollisionModel.params` is the tuple of floats the rule receives (by value: it stays
+  in registers in the hot loop);
+* :meth:`CollisionModel.key` is its identity in seeds and stores (a JSON-able dict).
+
+A **drive** says what happens between collisions in a spatially homogeneous gas:
+
+* :class:`Cooling`: nothing (free cooling; the DSMC renormalises to the scaled state);
+* :class:`WhiteNoise`: random kicks, dv = xi dW;
+* :class:`Bath`: a thermostat of reduced friction gamma* = gamma / nu0 >= 0,
+  dv = -gamma v dt + xi dW (Ornstein-Uhlenbeck); gamma* = 0 is white noise.
+
+Units: particle mass m = 1 and diameter sigma = 1; restitution dimensionless; rates
+in units of nu0 = n sigma^(d-1) v_T, v_T = sqrt(2 T / m).
+
+Adding a collision model is a subclass with its parameters, ``params()``, ``key()``
+and the two faces of its rule (``scatter`` and ``along``, see :mod:`sonine.dsmc.rules`);
+the DSMC kernels compile against it (docs: development, "Adding a collision rule").
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from sonine._validate import ParameterError, check_positive, check_restitution
+from sonine.dsmc import rules
+from sonine.theory.states import DrivenState, as_state
+
+__all__ = [
+    "Bath",
+    "CollisionModel",
+    "Cooling",
+    "Drive",
+    "Smooth",
+    "WhiteNoise",
+    "as_drive",
+    "as_model",
+]
+
+
+@dataclass(frozen=True)
+class CollisionModel:
+    """Base of the collision models (see the module notes)."""
+
+    #: The model's name in keys and messages.
+    name: ClassVar[str] = ""
+    #: The rule's two faces, ``@njit`` functions (:mod:`sonine.dsmc.rules`).
+    scatter: ClassVar = None
+    along: ClassVar = None
+
+    def params(self) -> tuple:  # pragma: no cover - every model defines it
+        raise NotImplementedError
+
+    def key(self) -> dict:  # pragma: no cover - every model defines it
+        raise NotImplementedError
+
+    @property
+    def restitution(self) -> float:
+        """The normal restitution that labels results (the constant eps of :class:`Smooth`)."""
+        raise NotImplementedError  # pragma: no cover
+
+
+@dataclass(frozen=True)
+class Smooth(CollisionModel):
+    r"""Smooth hard spheres (d = 3) or disks (d = 2) with a constant restitution eps in (0, 1] (eq:eps).
+
+    v_i' = v_i - (1+eps)/2 (g.e) e, v_j' = v_j + (1+eps)/2 (g.e) e; eps = 1 is elastic.
+    """
+
+    eps: float = 1.0
+    name: ClassVar[str] = "smooth"
+    scatter: ClassVar = rules.smooth_scatter
+    along: ClassVar = rules.smooth_along
+
+    def __post_init__(self):
+        object.__setattr__(self, "eps", check_restitution(self.eps, "restitution"))
+
+    @property
+    def restitution(self) -> float:
+        return self.eps
+
+    @property
+    def normal_factor(self) -> float:
+        """k = (1 + eps)/2: the fraction of the normal relative velocity reversed, g.e -> (1 - 2k) g.e."""
+        return 0.5 * (1.0 + self.eps)
+
+    def params(self) -> tuple:
+        """((1+eps)/4, (1+eps)/2), the factors of :func:`sonine.dsmc.rules.smooth_scatter`."""
+        return (0.25 * (1.0 + self.eps), 0.5 * (1.0 + self.eps))
+
+    def key(self) -> dict:
+        return {"model": self.name, "restitution": self.eps}
+
+
+def as_model(model=None, restitution=None) -> CollisionModel:
+    """A :class:`CollisionModel` from a model, or from a restitution eps (:class:`Smooth`)."""
+    if isinstance(model, CollisionModel):
+        if restitution is not None and restitution != model.restitution:
+            raise ParameterError("restitution: give it either in the model or as restitution, not both")
+        return model
+    if model is not None:
+        raise ParameterError(f"model must be a sonine.models.CollisionModel, got {model!r}")
+    return Smooth(restitution)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Base of the drives: the homogeneous state they lead to is :attr:`state`."""
+
+    #: The state's name ('hcs', 'white-noise', 'fokker-planck').
+    name: ClassVar[str] = ""
+
+    @property
+    def state(self) -> DrivenState:
+        return as_state(self.name)
+
+    @property
+    def is_cooling(self) -> bool:
+        return self.name == "hcs"
+
+    def key(self) -> dict:
+        st = self.state
+        return {"state": st.name, "friction": st.friction}
+
+
+@dataclass(frozen=True)
+class Cooling(Drive):
+    """Free cooling: the homogeneous cooling state in scaled variables."""
+
+    name: ClassVar[str] = "hcs"
+
+
+@dataclass(frozen=True)
+class WhiteNoise(Drive):
+    """White-noise driving: dv = xi dW between collisions (gamma* = 0)."""
+
+    name: ClassVar[str] = "white-noise"
+
+
+@dataclass(frozen=True)
+class Bath(Drive):
+    """A bath of reduced friction gamma* = gamma / nu0 >= 0: dv = -gamma v dt + xi dW."""
+
+    friction: float = 0.0
+    name: ClassVar[str] = "fokker-planck"
+
+    def __post_init__(self):
+        g = check_positive(self.friction, "friction", allow_zero=True)
+        if not math.isfinite(g):
+            raise ParameterError(f"friction must be finite, got {self.friction!r}")
+        object.__setattr__(self, "friction", g)
+
+    @property
+    def state(self) -> DrivenState:
+        return as_state("fokker-planck", self.friction)
+
+
+def as_drive(state=None, friction=None) -> Drive:
+    """A :class:`Drive` from a drive, a state name ('hcs', 'white-noise', 'fokker-planck' with a
+    friction) or a :class:`~sonine.theory.states.DrivenState`; bad input raises ParameterError."""
+    if isinstance(state, Drive):
+        if friction is not None:
+            raise ParameterError("friction: give it either in the drive or as friction, not both")
+        return state
+    st = as_state(state, friction)
+    if st.is_hcs:
+        return Cooling()
+    if st.name == "white-noise":
+        return WhiteNoise()
+    return Bath(st.friction)

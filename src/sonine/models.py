@@ -1,0 +1,18 @@
+"""Collision models and drives, the public face of :mod:`sonine.dsmc.models`.
+
+``Smooth(restitution)``: smooth hard spheres or disks of constant restitution;
+``Cooling()``, ``WhiteNoise()``, ``Bath(friction)``: the drives.
+"""
+
+from sonine.dsmc.models import (
+    Bath,
+    CollisionModel,
+    Cooling,
+    Drive,
+    Smooth,
+    WhiteNoise,
+    as_drive,
+    as_model,
+)
+
+__all__ = ["Bath", "CollisionModel", "Cooling", "Drive", "Smooth", "WhiteNoise", "as_drive", "as_model"]
