@@ -5,10 +5,11 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-test
+DOCS_STAMP := $(VENV)/.installed-docs
 SCALE  ?= quick
 OUT    ?= paper-output
 
-.PHONY: all test paper bench validate clean venv docs
+.PHONY: all test paper bench validate clean venv docs docs-serve
 
 all: test
 
@@ -32,11 +33,21 @@ paper: $(STAMP)
 	$(BIN)/sonine paper --scale $(SCALE) --out $(OUT)
 
 # The documentation site into site/, warnings as errors (the test suite builds it too).
-docs: $(STAMP)
+# It installs only the docs extra, under a stamp of its own (the test extra includes the docs extra).
+$(DOCS_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[docs]'
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
+# The site over http://127.0.0.1:8000, with its search (a file:// page cannot run it).
+docs-serve: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve
+
+# BASE=REV also times the engine against the commit REV (a git worktree), side by side.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_dsmc.py
+	$(BIN)/python benchmarks/bench_dsmc.py $(if $(BASE),--base $(BASE))
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache site

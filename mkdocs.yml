@@ -4,7 +4,11 @@ repo_name: sonine
 docs_dir: docs
 site_dir: site
 strict: true
-# The site must build and read offline: no web fonts, no CDN scripts (math is Unicode text).
+# The site must build and read offline, also opened from the file system (file://):
+# page links end in .html, no web fonts, no CDN scripts. MathJax is served from the site itself
+# (docs_ext/mkdocs_hooks.py). The search needs a Web Worker, which a file:// page cannot start:
+# there the search box is hidden (docs/javascripts/file-protocol.js); `make docs-serve` has it.
+use_directory_urls: false
 theme:
   name: material
   font: false
@@ -22,21 +26,43 @@ theme:
 extra_css:
   - stylesheets/extra.css
 
+extra_javascript:
+  - javascripts/file-protocol.js
+  - javascripts/mathjax-config.js
+  - javascripts/mathjax/tex-svg-full.js
+
 nav:
   - Home: index.md
   - Getting started: getting-started.md
   - Tutorial: tutorial.md
   - Tutorial notebook: notebooks/tutorial.md
   - Physics: physics.md
+  - Error bars: errors.md
   - Reproducing the paper: paper.md
+  - Gallery: gallery.md
   - How-to guides:
       - Resume a sweep: how-to/resume.md
       - Run on a Dask or SLURM cluster: how-to/cluster.md
       - Read a store into pandas: how-to/pandas.md
       - Choose N, cpp and replicas: how-to/precision.md
-      - Cite the paper: how-to/cite.md
+      - Cite sonine and the paper: how-to/cite.md
   - Reference:
-      - Python API: reference/api.md
+      - Python API:
+          - Overview: reference/api.md
+          - "DSMC: simulate": reference/api/simulate.md
+          - Collision models and drives: reference/api/models.md
+          - DSMC internals: reference/api/dsmc.md
+          - "Theory: predictions": reference/api/theory-predictions.md
+          - "Theory: the Sonine hierarchy": reference/api/theory-hierarchy.md
+          - "Theory: Sonine polynomials": reference/api/theory-polynomials.md
+          - "Theory: collisional moments": reference/api/theory-collision.md
+          - "Theory: homogeneous states": reference/api/theory-states.md
+          - "Theory: the exact Boltzmann solver": reference/api/theory-boltzmann.md
+          - Sweeps and the results store: reference/api/sweep.md
+          - Analysis of the velocity distribution: reference/api/analysis.md
+          - Statistics: reference/api/stats.md
+          - Report and figures: reference/api/report.md
+          - Solution cache: reference/api/cache.md
       - Command line: reference/cli.md
       - Speed: reference/speed.md
       - Development: development.md
@@ -56,10 +82,15 @@ markdown_extensions:
         - name: console
           lang: text
   - pymdownx.details
+  - pymdownx.tabbed:
+      alternate_style: true
+  - pymdownx.arithmatex:
+      generic: true
   - mkdocs-click
 
 hooks:
   - docs_ext/mkdocs_hooks.py
+  - docs_ext/cli_reference.py
 
 plugins:
   - search

@@ -109,15 +109,10 @@ def test_page_examples(page, tmp_path, monkeypatch):
     assert ran > 0
 
 
-def test_site_builds_strict(tmp_path):
-    """`make docs` in a temporary directory: a broken reference or a renamed function fails here."""
-    site = tmp_path / "site"
-    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
-                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    cli_page = (site / "reference" / "cli" / "index.html").read_text(encoding="utf-8")
+def test_site_builds_strict(site):
+    """`make docs`: the site builds with warnings as errors, with the generated references in it."""
+    cli_page = (site / "reference" / "cli.html").read_text(encoding="utf-8")
     for command in ("theory", "run", "sweep", "export", "report", "paper", "bench"):
         assert f"sonine {command}" in cli_page  # generated from the click group, not retyped
-    api_page = (site / "reference" / "api" / "index.html").read_text(encoding="utf-8")
-    assert "simulate" in api_page and "collisions_per_particle" in api_page
+    api_page = (site / "reference" / "api" / "simulate.html").read_text(encoding="utf-8")
+    assert "simulate" in api_page and "collisions_per_particle" in api_page  # one page per module

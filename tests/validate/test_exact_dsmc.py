@@ -26,7 +26,7 @@ import sonine
 from sonine.paper import SCALES
 from sonine.report.compute import reliable
 from sonine.sweep import open_store, run_sweep
-from sonine.sweep.hcs_cache import solve_cached
+from sonine.cache import solve_cached
 
 EPS = (0.2, 0.5, 0.8)
 #: each eps with the neighbours its quick-scale error is pooled over (|eps' - eps| <= 0.05, step 0.01)
