@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import math
 import sys
 from pathlib import Path
 
 import click
 import numpy as np
 
+from sonine._json import jsonable
 from sonine._validate import ParameterError, parse_eps
 
 __all__ = ["EpsGrid", "json_option", "quiet_option", "dim_option", "state_options", "store_option", "print_json", "to_jsonable"]
@@ -57,20 +57,7 @@ def store_option(help_text: str):
 
 def to_jsonable(value):
     """Convert numpy scalars/arrays and non-finite floats (-> null) for JSON output."""
-    if isinstance(value, dict):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return to_jsonable(value.tolist())
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        x = float(value)
-        return x if math.isfinite(x) else None
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
+    return jsonable(value, nonfinite_to_none=True)
 
 
 def print_json(obj) -> None:

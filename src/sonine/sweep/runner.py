@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from sonine import _forkserver
+from sonine._json import jsonable
 from sonine._validate import ParameterError, SonineError
 from sonine._version import __version__
 from sonine.stats._moved import forward
@@ -73,22 +74,6 @@ def default_workers() -> int:
 # ---------------------------------------------------------------- one task
 
 
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating,)):
-        return float(value)
-    return value
-
-
 def outcome_from_result(task: Task, result) -> dict:
     """What a worker sends back for one task: the canonical result text and its timings.
 
@@ -98,7 +83,7 @@ def outcome_from_result(task: Task, result) -> dict:
     SeedSequence entropy [root, eps_key, replica]; float64 values round-trip
     exactly through ``repr``, so equal texts mean bit-identical results.
     """
-    data = _jsonable(result.to_dict())
+    data = jsonable(result.to_dict())
     timings = {key: data.pop(key, None) for key in list(data) if key in _TIMING_KEYS or "seconds" in key}
     for key in _DROPPED_KEYS:
         data.pop(key, None)
