@@ -146,6 +146,14 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
 
     st = as_state(state, friction)
 
+    from sonine.dsmc.compile import prepare_kernels
+    from sonine.models import Smooth, as_drive
+
+    drive = as_drive(st)
+    compile_seconds = prepare_kernels(
+        Smooth(eps_v), drive, backend, measure_nu=not drive.is_cooling,
+        announce=None if quiet else lambda message: click.echo(f"sonine: {message} ...", err=True))
+
     bar = None
     progress = None
     if not (quiet or as_json):
@@ -158,13 +166,6 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
             bar.total = total
             bar.update(done - bar.n)
 
-    from sonine.dsmc.compile import prepare_kernels
-    from sonine.models import Smooth, as_drive
-
-    drive = as_drive(st)
-    compile_seconds = prepare_kernels(
-        Smooth(eps_v), drive, backend, measure_nu=not drive.is_cooling,
-        announce=None if quiet else lambda message: click.echo(f"sonine: {message} ...", err=True))
     try:
         result = simulate(eps_v, dim_v, n, cpp, seed=seed, warmup_cpp=warm, sample_interval_cpp=step,
                           batches=batches, backend=backend, histogram=False, progress=progress, state=st)
