@@ -27,10 +27,8 @@ import numpy as np
 
 from sonine._validate import (
     ParameterError,
-    check_dim,
-    check_particles,
-    check_positive,
     check_restitution,
+    check_run,
     parse_eps,
 )
 from sonine.theory.states import as_state
@@ -196,18 +194,12 @@ class SweepParams:
             object.__setattr__(self, "noise_stream", None)
         elif self.noise_stream is None:
             object.__setattr__(self, "noise_stream", NOISE_STREAM)
-        object.__setattr__(self, "dim", check_dim(self.dim))
-        object.__setattr__(self, "particles", check_particles(self.particles))
-        object.__setattr__(
-            self, "collisions_per_particle", check_positive(self.collisions_per_particle, "collisions_per_particle")
-        )
+        checked = check_run(self.dim, self.particles, self.collisions_per_particle, self.warmup_cpp,
+                            self.sample_interval_cpp)
+        for name, value in zip(("dim", "particles", "collisions_per_particle", "warmup_cpp", "sample_interval_cpp"),
+                               checked):
+            object.__setattr__(self, name, value)
         object.__setattr__(self, "seed", root_seed(self.seed))
-        if self.warmup_cpp is not None:
-            object.__setattr__(self, "warmup_cpp", check_positive(self.warmup_cpp, "warmup_cpp", allow_zero=True))
-        interval = check_positive(self.sample_interval_cpp, "sample_interval_cpp")
-        if interval > 1.0:
-            raise ParameterError(f"sample_interval_cpp must lie in (0, 1], got {self.sample_interval_cpp!r}")
-        object.__setattr__(self, "sample_interval_cpp", interval)
         if self.backend not in RETIRED_BACKENDS and self.backend not in runnable_backends():
             raise ParameterError(f"backend must be one of {', '.join(runnable_backends())}, got {self.backend!r}")
 
