@@ -7,7 +7,7 @@ from pathlib import Path
 
 import click
 
-from sonine._validate import ParameterError, SonineError, check_positive
+from sonine._validate import ParameterError, SonineError, check_run
 from sonine.cli._common import (
     EpsGrid, dim_option, json_option, print_json, quiet_option, state_options, store_option,
 )
@@ -89,9 +89,9 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
 
     if workers is not None and scheduler is not None:
         raise ParameterError("--workers and --scheduler exclude each other")
-    collisions = check_positive(collisions, "collisions")  # named as the flag; the API checks the rest
-    if warmup is not None:
-        warmup = check_positive(warmup, "warmup", allow_zero=True)
+    # the run parameters, errors named as the flags; the API checks them again with its own names
+    _, _, collisions, warmup, _ = check_run(dim, particles, collisions, warmup, 1.0,
+                                            names={"collisions": "collisions", "warmup": "warmup"})
     summary = run_sweep(
         eps, dim, particles, collisions, replicas, seed, store,
         workers=workers, scheduler=scheduler, warmup_cpp=warmup, quiet=quiet or as_json,
