@@ -192,24 +192,17 @@ def grid_offsets(path: Path, kmax: int = 6) -> dict:
     return out
 
 
-def _module_text(report: dict, command: str) -> str:
-    lines = ['"""B_k(eps, d) of sonine.stats.finite_n, measured (generated; do not edit by hand).', "",
-             f"Produced by ``{command}``", "from the grid files:"]
-    for name, t in report.items():
-        lines.append(f"  {name}: d = {t['dim']}, N = {t['particles']}, {min(t['replicas'])}-{max(t['replicas'])} "
-                     f"replicas per eps, {t['cpu_seconds']:.0f} CPU s")
-    lines += ['"""', "", "FINITE_N_OFFSETS = {"]
-    for t in report.values():
-        lines.append(f"    {t['dim']}: {{")
-        lines.append(f"        \"particles\": {t['particles']},")
-        lines.append(f"        \"eps\": {[round(e, 6) for e in t['eps']]},")
-        for key, digits in (("B", 4), ("B_err", 4)):
-            lines.append(f"        \"{key}\": [")
-            lines += [f"            {[round(x, digits) for x in row]}," for row in t[key]]
-            lines.append("        ],")
-        lines.append("    },")
-    lines.append("}")
-    return "\n".join(lines) + "\n"
+def _table_json(report: dict, command: str) -> str:
+    """The package's data/finite_n_offsets.json: what it holds, how it was made, and B_k per d."""
+    grids = [f"{name}: d = {t['dim']}, N = {t['particles']}, {min(t['replicas'])}-{max(t['replicas'])} "
+             f"replicas per eps, {t['cpu_seconds']:.0f} CPU s" for name, t in report.items()]
+    offsets = {str(t["dim"]): {"particles": t["particles"], "eps": [round(e, 6) for e in t["eps"]],
+                               "B": [[round(x, 4) for x in row] for row in t["B"]],
+                               "B_err": [[round(x, 4) for x in row] for row in t["B_err"]]}
+               for t in report.values()}
+    data = {"what": "B_k(eps, d), k = 2..6, of sonine.stats.finite_n: the measured finite-N offsets "
+                    "a_k(N) - a_k(inf) = B_k / N", "command": command, "grids": grids, "offsets": offsets}
+    return json.dumps(data, indent=1) + "\n"
 
 
 def cmd_table(args) -> None:
@@ -217,7 +210,7 @@ def cmd_table(args) -> None:
     json.dump(report, sys.stdout, indent=1)
     print()
     if args.write is not None:
-        args.write.write_text(_module_text(report, f"benchmarks/finite_n_study.py table --data DIR --write {args.write}"))
+        args.write.write_text(_table_json(report, f"benchmarks/finite_n_study.py table --data DIR --write {args.write}"))
     for name, t in report.items():
         print(f"# {name}: d = {t['dim']}, N = {t['particles']}, {t['cpu_seconds']:.0f} CPU s", file=sys.stderr)
         for e, b, s in zip(t["eps"], t["B"], t["B_err"]):
@@ -248,7 +241,7 @@ def main(argv=None) -> None:
     grid.set_defaults(func=cmd_grid)
     table = sub.add_parser("table", help="B_k(eps) with errors from the grid files, as JSON")
     table.add_argument("--data", type=Path, required=True)
-    table.add_argument("--write", type=Path, default=None, help="write the table as a Python module (the package's)")
+    table.add_argument("--write", type=Path, default=None, help="write the table as the package's JSON data file (src/sonine/data/finite_n_offsets.json)")
     table.set_defaults(func=cmd_table)
     args = parser.parse_args(argv)
     if args.cmd in ("run", "grid"):

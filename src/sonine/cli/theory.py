@@ -15,14 +15,12 @@ _HEADER = (
     "a2-a3 theory; tail_b: b of (eq:tail) with the Maxwellian mu2"
 )
 
+#: (row key, column title, format) of the table's columns.
 _COLUMNS = [
     ("eps", "eps", "{:.4g}"),
-    ("a2_vne", "a2_vne", "{:+.6f}"),
-    ("a2_nonlinear", "a2_nonlin", "{:+.6f}"),
-    ("a2_bp06", "a2_bp06", "{:+.6f}"),
-    ("a3_bp06", "a3_bp06", "{:+.6f}"),
-    ("a2_bp06_nonlinear", "a2_bp06nl", "{:+.6f}"),
-    ("a3_bp06_nonlinear", "a3_bp06nl", "{:+.6f}"),
+    *((key, title, "{:+.6f}") for key, title in (
+        ("a2_vne", "a2_vne"), ("a2_nonlinear", "a2_nonlin"), ("a2_bp06", "a2_bp06"), ("a3_bp06", "a3_bp06"),
+        ("a2_bp06_nonlinear", "a2_bp06nl"), ("a3_bp06_nonlinear", "a3_bp06nl"))),
     ("mu2", "mu2", "{:.6f}"),
     ("tail_b", "tail_b", "{:.4f}"),
 ]
