@@ -25,6 +25,7 @@ theme:
 
 extra_css:
   - stylesheets/extra.css
+  - notebooks/notebook.css
 
 extra_javascript:
   - javascripts/file-protocol.js
@@ -91,6 +92,8 @@ markdown_extensions:
 hooks:
   - docs_ext/mkdocs_hooks.py
   - docs_ext/cli_reference.py
+  # docs/notebooks/*.md run at build time: outputs on the page, the executed .ipynb beside it
+  - docs_ext/notebooks.py
 
 plugins:
   - search
