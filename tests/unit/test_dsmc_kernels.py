@@ -197,3 +197,21 @@ def test_renormalise_classify_samples_the_renormalised_state(dim):
     assert vmax2 == speed2.max()
     expected = np.bincount(np.minimum((np.sqrt(c2) * 50.0).astype(int), 600), minlength=601)
     np.testing.assert_array_equal(hist, expected)
+
+
+def test_the_renormalisations_keep_the_free_cooling_temperature():
+    """ln T of the unscaled gas = the sum of ln(T_before / T) over the renormalisations; its energy loss
+    per collision is (1-eps^2)/4 (g.e)^2 > 0, so T falls, and an elastic gas keeps T to round-off."""
+    from sonine.dsmc.state import maxwellian_state
+
+    for eps, falls in ((0.5, True), (1.0, False)):
+        state = maxwellian_state(np.random.SeedSequence(3), 2000, 3).with_classes()
+        steps = np.full(20, 1000, dtype=np.int64)  # 20 cpp
+        kernels.fast_intervals(state.v, steps, Smooth(eps).params(), 1.0, state.rng, state.aux, state.counts,
+                               state.flags, state.flist, state.table, state.istate, state.scratch,
+                               np.zeros((1, 11)), np.zeros((1, 0), dtype=np.int64), np.zeros(1, dtype=np.int64),
+                               False)
+        if falls:
+            assert state.log_temperature < -1.0  # Haff: T falls by orders over 20 cpp at eps = 0.5
+        else:
+            assert abs(state.log_temperature) < 1e-10

@@ -115,10 +115,13 @@ SAFETY = 1.0 + 1e-12
 _ONE = np.uint64(1)
 
 # Slots of the float array ``aux`` of a run: a bound of max |v|^2, 1/dc of the speed histogram,
-# the fast backend's slow threshold V^2.
+# the fast backend's slow threshold V^2, and ln(T_free / T_0): the log of the temperature the gas
+# would have without the renormalisations (their factors t_old / T multiplied up), so that the
+# cooling of the unscaled gas is not lost.
 AUX_VMAX2 = 0
 AUX_INV_DC = 1
 AUX_V2_SLOW = 2
+AUX_LOG_T = 3
 N_AUX = 4
 
 # Counter slots (int64 array ``counts``).
@@ -761,7 +764,8 @@ def fast_intervals(v, per_interval, params, temperature, rng_state, aux, counts,
     renormalise to ``temperature``, rebuild the speed classes and, with ``sample``, take snapshot k
     into ``moments_out[k]`` and ``hist_out[hist_row[k]]``.
 
-    After renormalisation the slow threshold is V^2 = KAPPA^2 T.  ``aux``: see :data:`AUX_VMAX2`.
+    After renormalisation the slow threshold is V^2 = KAPPA^2 T; ``aux[AUX_LOG_T]`` accumulates
+    ln(T before / T) of every renormalisation.  ``aux``: see :data:`AUX_VMAX2`.
     """
     v2_slow = KAPPA * KAPPA * temperature
     no_moments = np.zeros(0)
@@ -770,9 +774,10 @@ def fast_intervals(v, per_interval, params, temperature, rng_state, aux, counts,
         collide_fast(v, per_interval[k], params, rng_state, aux, counts, flags, flist, table, istate)
         moments = moments_out[k] if sample else no_moments
         row = hist_out[hist_row[k]] if sample else hist_out[0]
-        _, vmax2, nf = renormalise_classify(v, temperature, v2_slow, flags, flist, moments, row,
-                                            aux[AUX_INV_DC], scratch)
+        t_old, vmax2, nf = renormalise_classify(v, temperature, v2_slow, flags, flist, moments, row,
+                                                aux[AUX_INV_DC], scratch)
         aux[AUX_VMAX2] = vmax2
+        aux[AUX_LOG_T] += math.log(t_old / temperature)
         istate[NF] = nf
 
 
@@ -788,9 +793,10 @@ def reference_intervals(v, per_interval, params, temperature, rng_state, aux, co
         collide_reference(v, per_interval[k], params, rng_state, aux, counts)
         moments = moments_out[k] if sample else no_moments
         row = hist_out[hist_row[k]] if sample else hist_out[0]
-        _, vmax2, _ = renormalise_classify(v, temperature, 0.0, no_flags, no_list, moments, row,
-                                           aux[AUX_INV_DC], scratch)
+        t_old, vmax2, _ = renormalise_classify(v, temperature, 0.0, no_flags, no_list, moments, row,
+                                               aux[AUX_INV_DC], scratch)
         aux[AUX_VMAX2] = vmax2
+        aux[AUX_LOG_T] += math.log(t_old / temperature)
 
 
 # --------------------------------------------------------------------------------------

@@ -56,6 +56,12 @@ class RunState:
     def accepted(self) -> int:
         return int(self.counts[kernels.ACCEPTED])
 
+    @property
+    def log_temperature(self) -> float:
+        """ln(T / T_0) of the free-cooling gas since the start, T_0 = 1: the product of the factors
+        that the renormalisations removed (0 for a driven run, whose temperature the noise fixes)."""
+        return float(self.aux[kernels.AUX_LOG_T])
+
     def with_classes(self) -> RunState:
         """Build the fast backend's speed classes (|v| > KAPPA sqrt(T) flagged) for the current velocities."""
         n = self.particles
