@@ -33,8 +33,8 @@ VALUE_TYPES = {
     "--target-power": "FLOAT",
     "--max-replicas": "INT",
 }
-#: Text options that really are text: an address, a state's name.
-TEXT_OPTIONS = {"--scheduler", "--state"}
+#: Text options that really are text: an address, a state's name, a list of times, an initial state.
+TEXT_OPTIONS = {"--scheduler", "--state", "--times", "--initial"}
 
 _PIPE = "&#x7C;"  # a "|" that does not end a Markdown table cell
 

@@ -12,6 +12,7 @@ The public API (imported lazily, so ``import sonine`` stays cheap)::
 
     sonine.simulate(restitution=0.5, dim=3, particles=100_000, collisions_per_particle=2000, seed=1)
     sonine.simulate(model=sonine.models.Smooth(0.5), state=sonine.models.Bath(1.0), ...)
+    sonine.evolve(restitution=0.5, dim=3, particles=10_000, times=[0, 1, 10], replicas=4)  # free cooling in time
     sonine.run_sweep(...), sonine.open_store(path)
     sonine.load(path)                 # the aggregated table as a pandas DataFrame
     sonine.theory.a2_a3_linear(eps, dim), ...
@@ -26,6 +27,7 @@ from sonine._version import __version__
 
 _LAZY = {
     "simulate": "sonine.dsmc",
+    "evolve": "sonine.dsmc.transient",
     "SimulationResult": "sonine.dsmc",
     "run_sweep": "sonine.sweep",
     "open_store": "sonine.sweep",

@@ -19,6 +19,7 @@ _COMMANDS = {
     "theory": ("sonine.cli.theory", "theory"),
     "solve": ("sonine.cli.solve", "solve"),
     "run": ("sonine.cli.run", "run"),
+    "evolve": ("sonine.cli.evolve", "evolve"),
     "bench": ("sonine.cli.run", "bench"),
     "sweep": ("sonine.cli.sweep", "sweep"),
     "export": ("sonine.cli.sweep", "export"),
