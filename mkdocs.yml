@@ -42,6 +42,7 @@ nav:
   - Reproducing the paper: paper.md
   - Gallery: gallery.md
   - How-to guides:
+      - Follow a gas in time: how-to/evolve.md
       - Resume a sweep: how-to/resume.md
       - Run on a Dask or SLURM cluster: how-to/cluster.md
       - Read a store into pandas: how-to/pandas.md
