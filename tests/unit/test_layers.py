@@ -1,0 +1,60 @@
+"""The layers of docs/development.md point one way: every sonine import, at any depth of a module,
+is of its own layer or a lower one (kernels < core < public API < sweep/report/paper/CLI)."""
+
+import ast
+from pathlib import Path
+
+SRC = Path(__file__).resolve().parents[2] / "src" / "sonine"
+
+#: The modules of each layer, bottom up: a name matches itself and its submodules.
+LAYERS = [
+    ("kernels", ["sonine._jit", "sonine._validate", "sonine._version", "sonine._json", "sonine._forkserver",
+                 "sonine.dsmc.rng", "sonine.dsmc.rules", "sonine.dsmc.kernels", "sonine.dsmc.kernels_noise",
+                 "sonine.theory.boltzmann._kernels"]),
+    ("core", ["sonine.theory", "sonine.stats", "sonine.dsmc"]),
+    ("public API", ["sonine.models", "sonine.analysis", "sonine.cache", "sonine"]),
+    ("top", ["sonine.sweep", "sonine.report", "sonine.paper", "sonine.cli"]),
+]
+
+
+def layer_of(module: str) -> int:
+    best, level = -1, None
+    for i, (_, names) in enumerate(LAYERS):
+        for name in names:
+            if (module == name or module.startswith(name + ".")) and len(name) > best:
+                best, level = len(name), i
+    assert level is not None, module
+    return level
+
+
+def module_name(path: Path) -> str:
+    parts = ["sonine", *path.relative_to(SRC).with_suffix("").parts]
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports(path: Path) -> set[str]:
+    name = module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names if a.name.startswith("sonine")}
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                module = ".".join(base + ([node.module] if node.module else []))
+            else:
+                module = node.module or ""
+            if module.startswith("sonine"):
+                out.add(module)
+    return out
+
+
+def test_no_module_imports_from_a_higher_layer():
+    upward = []
+    for path in sorted(SRC.rglob("*.py")):
+        here = module_name(path)
+        for target in imports(path):
+            if layer_of(target) > layer_of(here):
+                upward.append(f"{here} ({LAYERS[layer_of(here)][0]}) imports {target} ({LAYERS[layer_of(target)][0]})")
+    assert not upward, "\n".join(upward)
