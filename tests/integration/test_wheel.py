@@ -60,6 +60,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
         names = whl.namelist()
         metadata = whl.read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     assert "sonine/dsmc/kernels.py" in names and not any(n.startswith(("tests/", "docs/")) for n in names)
+    assert {"sonine/data/exact_hcs.json", "sonine/data/finite_n_offsets.json"} <= set(names)  # package data
     assert "License-Expression: MIT" in metadata  # the SPDX string, not the deprecated table
     declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
     required = {line.split(":", 1)[1].strip().replace(" ", "") for line in metadata.splitlines()

@@ -1,8 +1,10 @@
 r"""The exact solution in the report: how it is solved, its curves, and what is measured against it.
 
 The exact HCS (or driven steady state) is the deterministic solution of the scaled Boltzmann
-equation (:func:`sonine.theory.solve_hcs`, cached on disk), solved on an eps grid
-(:func:`exact_grid`) and read off between the solved eps by a cubic spline (:func:`exact_at`).
+equation (:func:`sonine.theory.solve_hcs`, cached on disk), on an eps grid (:func:`exact_grid`)
+and read off between the grid's eps by a cubic spline (:func:`exact_at`).  At the solver's
+default resolution the cooling state at eps = 0.10, 0.11, ..., 1.00 is read from the package's
+table of these solutions (:mod:`sonine.theory.boltzmann.table`), and only other eps are solved.
 Against it: where each Sonine theory is within 1 % or 1e-3 (:func:`theory_versus_exact`),
 whether the order-k0 hierarchy converges to it (:func:`hierarchy_versus_exact`), the DSMC
 finite-N offset (:func:`dsmc_offset`), and its tail against (eq:tail) with the sub-leading
@@ -50,20 +52,29 @@ class ExactSettings:
     """How a report gets the exact HCS (:func:`sonine.theory.solve_hcs` through the disk cache
     :func:`sonine.cache.solve_cached`): eps ``step`` of the grid, solver ``resolution``
     (None: the solver's default per eps), refinement ``tolerance`` (None: the solver's default,
-    1e-7 in d = 3, 1e-6 in d = 2) and cache ``directory`` (None: the solver's cache directory)."""
+    1e-7 in d = 3, 1e-6 in d = 2) and cache ``directory`` (None: the solver's cache directory).
+    ``table``: at the solver's default resolution, read the cooling state at eps = 0.10, 0.11,
+    ..., 1.00 from the package's table (:mod:`sonine.theory.boltzmann.table`) instead of solving it."""
 
     def __init__(self, step: float = EXACT_STEP["quick"], resolution=None, tolerance: float | None = None,
-                 directory=None):
+                 directory=None, table: bool = True):
         from sonine._validate import check_positive
 
         self.step = float(check_positive(step, "exact step"))
         self.resolution, self.tolerance, self.directory = resolution, tolerance, directory
+        self.table = bool(table)
+
+    @property
+    def uses_table(self) -> bool:
+        """Whether the cooling state's solutions on the table's grid come from the table."""
+        return self.table and self.resolution is None
 
     @classmethod
     def from_environment(cls, step: float = EXACT_STEP["quick"], environ=None) -> "ExactSettings | None":
         """The settings with ``step``, overridden field by field by ``$SONINE_EXACT``
-        ("step=0.1,nodes=16,radial=6,angular=6,tolerance=0.01", any subset; resolution fields
-        not given keep :class:`sonine.theory.Resolution`'s defaults), or None for "off"."""
+        ("step=0.1,nodes=16,radial=6,angular=6,tolerance=0.01,table=off", any subset; resolution
+        fields not given keep :class:`sonine.theory.Resolution`'s defaults; table=off solves the
+        tabulated eps too), or None for "off"."""
         import os
 
         from sonine._validate import ParameterError
@@ -79,6 +90,8 @@ class ExactSettings:
             try:
                 if name in ("step", "tolerance"):
                     fields[name] = float(value)
+                elif name == "table" and value.strip().lower() in ("on", "off"):
+                    fields[name] = value.strip().lower() == "on"
                 elif name in ("nodes", "radial", "angular"):
                     res[name] = int(value)
                 elif name in ("panel", "weight_cut"):
@@ -87,14 +100,15 @@ class ExactSettings:
                     raise ValueError
             except ValueError:
                 raise ParameterError(f"SONINE_EXACT: cannot read {part!r} (step, tolerance, nodes, radial, angular, "
-                                     "panel, weight_cut = value, or off)") from None
+                                     "panel, weight_cut = value, table = on/off, or off)") from None
         return cls(step=fields.get("step", step), resolution=Resolution(**res) if res else None,
-                   tolerance=fields.get("tolerance"))
+                   tolerance=fields.get("tolerance"), table=fields.get("table", True))
 
     def describe(self) -> str:
         res = "the solver's default resolution" if self.resolution is None else f"resolution {self.resolution.key()}"
         tol = "the default tolerance" if self.tolerance is None else f"tolerance {self.tolerance:g}"
-        return f"every {self.step:g} in ε, {res}, refinement {tol}"
+        src = "; ε = 0.10, 0.11, …, 1.00 read from the package's table of these solutions" if self.uses_table else ""
+        return f"every {self.step:g} in ε, {res}, refinement {tol}{src}"
 
 
 def exact_grid(rows: list[dict], step: float, eps_values=HIGHLIGHT_EPS) -> np.ndarray:
@@ -112,26 +126,50 @@ def exact_grid(rows: list[dict], step: float, eps_values=HIGHLIGHT_EPS) -> np.nd
 
 
 def exact_solutions(eps, dim: int, settings: ExactSettings, state=None) -> tuple[dict, list[str]]:
-    """({eps: HCSSolution} of the converged solutions, [notes on the others]); cached on disk.
+    """({eps: HCSSolution} of the converged solutions, [notes on the others]); cached on disk,
+    the cooling state on the table's grid read from the table where ``settings`` allow it
+    (:attr:`ExactSettings.uses_table`).
 
     ``state``: a driven state's exact steady state instead (:func:`sonine.theory.boltzmann.solve_hcs`)."""
     from sonine.cache import solve_cached
     from sonine.theory.states import as_state
 
-    e = np.asarray(eps, dtype=float)
-    if e.size == 0:
+    e = [float(x) for x in np.atleast_1d(np.asarray(eps, dtype=float))]
+    if not e:
         return {}, []
     st = as_state(state)
-    sols = solve_cached(e, dim, resolution=settings.resolution, tolerance=settings.tolerance,
-                        directory=settings.directory, state=st)
+    found = _tabulated(e, dim, settings) if st.is_hcs else {}
+    rest = [x for x in e if x not in found]
+    if rest:
+        sols = solve_cached(rest, dim, resolution=settings.resolution, tolerance=settings.tolerance,
+                            directory=settings.directory, state=st)
+        found.update(zip(rest, sols))
     good, notes = {}, []
     name = "HCS" if st.is_hcs else f"{st.label()} state"
-    for s in sols:
+    for x in sorted(set(e)):
+        s = found[x]
         if s.converged:
-            good[float(s.eps)] = s
+            good[x] = s
         else:
             notes.append(f"exact {name} at ε = {s.eps:.3g} left out (not converged: {s.message})")
     return good, notes
+
+
+def _tabulated(eps: list[float], dim: int, settings: ExactSettings) -> dict:
+    """{eps: HCSSolution} of the cooling state from the package's table, judged against the
+    settings' tolerance (empty unless :attr:`ExactSettings.uses_table`)."""
+    from sonine.theory.boltzmann import DEFAULT_TOLERANCE
+    from sonine.theory.boltzmann.table import tabulated
+
+    if not settings.uses_table:
+        return {}
+    tol = DEFAULT_TOLERANCE[int(dim)] if settings.tolerance is None else float(settings.tolerance)
+    out = {}
+    for x in set(eps):
+        sol = tabulated(x, dim)
+        if sol is not None:
+            out[x] = sol.with_tolerance(tol)
+    return out
 
 
 def solve_for_table(rows: list[dict], dim: int, settings: ExactSettings, state=None) -> tuple[dict, list[str]]:
