@@ -125,3 +125,25 @@ def test_figures_take_the_dataframe_of_sonine_load(data):
     assert figures.plot_a456(pd.DataFrame(rows)).axes[0].containers[0].get_label() == "$a_4$"
     no_theory = figures.plot_a3(rows, {}).axes[0]
     assert [line for line in no_theory.get_lines() if not line.get_label().startswith("_")] == []  # {}: no theory
+
+
+@pytest.mark.parametrize("name", ["fig5_distribution", "fig6_tail"])
+def test_multi_panel_figures_read_at_9_pt_on_the_site(data, name, tmp_path):
+    """The site shows every figure at the width of its text column (PAGE_WIDTH inches at a 1300 px
+    window), so each font shows at fontsize * PAGE_WIDTH / saved width: at least 9 pt, and at
+    least MIN_FONT pt in print."""
+    from matplotlib.image import imread
+    from matplotlib.text import Text
+
+    from sonine.report import style
+
+    _, theory, tails, analyses = data
+    fig = figures.plot_distribution(analyses) if name == "fig5_distribution" else figures.plot_tail(tails, theory)
+    png = figures.save(fig, tmp_path, name)[0]  # drawn: the tick labels exist
+    width_in = imread(png).shape[1] / style.RC["savefig.dpi"]
+    assert width_in <= style.PAGE_WIDTH
+    texts = [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+    assert len(texts) > 20  # tick labels, axis labels, titles, legend entries
+    smallest = min(t.get_fontsize() for t in texts)
+    assert smallest >= style.MIN_FONT == 9.0
+    assert smallest * style.PAGE_WIDTH / width_in >= 9.0

@@ -112,6 +112,7 @@ def _frame(ax, ylabel, xlim=(0.08, 1.02)):
     ax.axhline(0.0, color=st.COLORS["grey"], lw=0.6, zorder=0)
 
 
+@st.styled
 def plot_a2(rows: list[dict], theory: dict | None = None, ax=None, exact: dict | None = None):
     """Fig. 1: a2(eps) from DSMC with the vNE, non-linear and a2-a3 (linear and non-linear) theories,
     and the exact a2 where ``exact`` is given."""
@@ -120,6 +121,7 @@ def plot_a2(rows: list[dict], theory: dict | None = None, ax=None, exact: dict |
     return _plot_coefficient(rows, theory, ax, exact, 2, lines, "upper right")
 
 
+@st.styled
 def plot_a3(rows: list[dict], theory: dict | None = None, ax=None, exact: dict | None = None):
     """Fig. 2: a3(eps) from DSMC with the a2-a3 theory, linear (eq:a3lin) and non-linear, and the
     exact a3 where ``exact`` is given."""
@@ -150,6 +152,7 @@ _P_STYLE = {
 }
 
 
+@st.styled
 def plot_a456(rows: list[dict], ax=None, exact: dict | None = None):
     """Fig. 3: the high-order coefficients a4, a5, a6 (eps) from DSMC (lines guide the eye); with
     ``exact`` the exact a4, a5, a6 as thick pale lines in the coefficient's colour."""
@@ -173,6 +176,7 @@ def plot_a456(rows: list[dict], ax=None, exact: dict | None = None):
     return ax.figure
 
 
+@st.styled
 def plot_breakdown(rows: list[dict], eps_values=HIGHLIGHT_EPS, ax=None):
     """Fig. 4: |a_p| versus p = 2..6 at the highlighted eps (log scale).
 
@@ -227,6 +231,7 @@ def _get(row, key) -> float:
         return math.nan
 
 
+@st.styled
 def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonine_orders=(2, 3, 6),
                       exact: dict | None = None):
     r"""Fig. 5: f~(c)/phi(c) on a log scale with the Sonine forms and the fitted exponential tails.
@@ -237,9 +242,10 @@ def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonin
     to the end of the data c_hi; Sonine forms 1 + sum_{p<=K} a_p S_p(c^2) (not
     drawn where <= 0); the tail B exp(-b c)/phi(c) solid over the fit window and
     dashed beyond; a dotted line at c*; with ``exact`` ({eps: HCSSolution}) the exact f~/phi of the
-    Boltzmann solver.  Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
+    Boltzmann solver.  Draws on ``axes`` (6 Axes in reading order, e.g. a (3, 2) array) if given;
+    returns the Figure.
     """
-    grid = st.new_grid(2, 3, axes=axes, figsize=st.WIDE)
+    grid = st.new_grid(3, 2, axes=axes, figsize=st.WIDE)
     flat = grid.ravel()
     present = [eps for eps in eps_values if _lookup(analyses, eps) is not None]
     order_style = {2: ("--", st.COLORS["sky"]), 3: ("-", st.COLORS["vermillion"]), 4: ("-.", st.COLORS["green"]),
@@ -298,11 +304,11 @@ def plot_distribution(analyses: dict, eps_values=HIGHLIGHT_EPS, axes=None, sonin
     legend_ax.set_axis_off()
     if handles:
         legend_ax.legend([h for h, _ in handles.values()], [label for _, label in handles.values()],
-                         loc="center", fontsize=9)
+                         loc="center")
     absent = [eps for eps in eps_values if eps not in present]
     if absent:
         legend_ax.text(0.5, 0.08, "no histogram at " + ", ".join(rf"$\varepsilon = {e:.1f}$" for e in absent),
-                       ha="center", va="center", fontsize=8, transform=legend_ax.transAxes)
+                       ha="center", va="center", transform=legend_ax.transAxes)
     return legend_ax.figure
 
 
@@ -333,17 +339,19 @@ def _log_err(y, err):
     return np.vstack([lower, err])
 
 
+@st.styled
 def plot_tail(tails: list[dict], theory: dict | None = None, axes=None, exact: dict | None = None, dim: int = 3):
-    r"""Fig. 6: (left) measured tail exponent b +- sigma against (eq:tail) with the Maxwellian mu_2,
+    r"""Fig. 6: (top) measured tail exponent b +- sigma against (eq:tail) with the Maxwellian mu_2,
     with the mu_2 of the a2-a3 theory and (``exact``: :func:`sonine.report.exact.exact_curves`)
-    with the exact mu_2, d beta_1 / mu_2; (right) the crossover speed c*(eps), with c* > c_hi
+    with the exact mu_2, d beta_1 / mu_2; (bottom) the crossover speed c*(eps), with c* > c_hi
     (end of the data) as lower limits where the tail is not resolved, and b/2 (where the
     Maxwellian's slope 2c equals b) as a guide.  ``tails``: the tail table (list of dicts or a
-    DataFrame of ``tail.csv``).  Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
+    DataFrame of ``tail.csv``).  Draws on ``axes`` (2 Axes, e.g. a (2, 1) array) if given;
+    returns the Figure.
     """
     tails = _records(tails)
-    grid = st.new_grid(1, 2, axes=axes, figsize=(10.0, 3.8))
-    ax_b, ax_c = grid[0]
+    grid = st.new_grid(2, 1, axes=axes, figsize=(st.WIDE[0], 5.6))
+    ax_b, ax_c = grid[:, 0]
     eps = np.array([t["eps"] for t in tails], dtype=float)
     b = np.array([t["b"] for t in tails], dtype=float)
     berr = np.array([t["b_err"] for t in tails], dtype=float)
@@ -402,6 +410,7 @@ def plot_tail(tails: list[dict], theory: dict | None = None, axes=None, exact: d
     return ax_c.figure
 
 
+@st.styled
 def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERARCHY_ORDERS, axes=None,
                    eps_values=HIGHLIGHT_EPS, exact: dict | None = None):
     r"""Fig. 7: a2..a6 of the non-linear order-k0 hierarchy (k0 = 3..10) against DSMC versus eps.
@@ -414,7 +423,7 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
     With ``exact`` (:func:`sonine.report.exact.exact_curves`) the hierarchy is measured against
     the exact solution instead: panels 1-5 draw the exact a_p, panel 6 the distance
     dist(k0) = max_{p <= min(k0, 6)} |a_p^(k0) - a_p^exact| (:func:`sonine.report.exact.hierarchy_versus_exact`).
-    Draws on ``axes`` (a (2, 3) array) if given; returns the Figure.
+    Draws on ``axes`` (6 Axes in reading order, e.g. a (3, 2) array) if given; returns the Figure.
     """
     import matplotlib as mpl
 
@@ -426,7 +435,7 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
     if hierarchy is None:
         hierarchy = hierarchy_solutions(theory_grid(rows), _dim(rows), max(orders))
 
-    grid = st.new_grid(2, 3, axes=axes, figsize=(10.0, 7.0))
+    grid = st.new_grid(3, 2, axes=axes, figsize=(st.WIDE[0], 9.0))
     flat = grid.ravel()
     cmap = mpl.colormaps[st.ORDER_CMAP]
     orders = [k for k in orders if k in hierarchy]
@@ -471,7 +480,7 @@ def plot_hierarchy(rows: list[dict], hierarchy: dict | None = None, orders=HIERA
         _hierarchy_panel(ax, orders, r"$\max_p\,|a_p^{(k_0)} - a_p^{\rm DSMC}|\,/\,\sigma_p$")
     handles, labels = flat[0].get_legend_handles_labels()
     if handles:
-        flat[0].figure.legend(handles, labels, loc="outside lower center", ncol=len(handles), fontsize=8)
+        flat[0].figure.legend(handles, labels, loc="outside lower center", ncol=5)
     return flat[0].figure
 
 
@@ -494,9 +503,10 @@ def _hierarchy_panel(ax, orders, ylabel):
     ax.set_ylabel(ylabel)
     ax.set_xticks(orders)
     ax.xaxis.set_minor_locator(_null_locator())
-    ax.legend(loc="upper center", ncol=3, fontsize=7)
+    ax.legend(loc="upper center", ncol=3)
 
 
+@st.styled
 def plot_offset(rows: list[dict], exact: dict, axes=None):
     r"""Fig. 8: DSMC - exact for a2 and a3 versus eps, the finite-N offset made visible.
 
@@ -505,15 +515,15 @@ def plot_offset(rows: list[dict], exact: dict, axes=None):
     +-3 sigma_p (pale) of the DSMC value about zero; a dashed line at the sigma-weighted mean
     offset; a green line (band +-sigma_B/N) at the measured offset B_p(eps)/N of
     :mod:`sonine.stats.finite_n` for the cooling state.  Values whose sigma is not reliable (``a{p}_reliable``) are crosses without band.
-    Draws on ``axes`` (a (1, 2) array) if given; returns the Figure.
+    Draws on ``axes`` (2 Axes, e.g. a (2, 1) array) if given; returns the Figure.
     """
     from sonine.report.exact import dsmc_offset, exact_at
 
     rows = _records(rows)
-    grid = st.new_grid(1, 2, axes=axes, figsize=(10.0, 3.8))
+    grid = st.new_grid(2, 1, axes=axes, figsize=(st.WIDE[0], 5.6))
     eps = column(rows, "eps")
     order = np.argsort(eps)
-    for ax, p in zip(grid[0], (2, 3)):
+    for ax, p in zip(grid[:, 0], (2, 3)):
         key = f"a{p}"
         delta = column(rows, key) - exact_at(exact, eps, key)
         err = column(rows, f"{key}_err")
@@ -547,7 +557,7 @@ def plot_offset(rows: list[dict], exact: dict, axes=None):
                            label=rf"weighted mean ${off['mean']:.2e}$")
         _mark_unreliable(ax, eps, delta, good)
         _frame(ax, rf"$a_{p}^{{\rm DSMC}} - a_{p}^{{\rm exact}}$")
-        ax.legend(loc="best", fontsize=7)
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the panel: the points fill it
     return grid[0][0].figure
 
 

@@ -9,6 +9,8 @@ same curve looks the same in every figure.
 from __future__ import annotations
 
 import contextlib
+import functools
+import inspect
 from pathlib import Path
 
 import matplotlib as mpl
@@ -25,7 +27,10 @@ __all__ = [
     "ORDER_CMAP",
     "SINGLE",
     "WIDE",
+    "PAGE_WIDTH",
+    "MIN_FONT",
     "style",
+    "styled",
     "new_axes",
     "new_grid",
     "eps_color",
@@ -44,9 +49,18 @@ COLORS = {
     "grey": "#7f7f7f",
 }
 
-#: Figure sizes in inches: one panel, and a multi-panel row/grid.
+#: Width in inches of the documentation site's text column at a 1300 px browser window
+#: (753 CSS px beside the scroll bar, at 96 CSS px per inch).  The page scales a figure to
+#: this width, so a figure at most this wide shows every font at least at its point size there.
+PAGE_WIDTH = 7.8
+
+#: The smallest font size in points of any text in a figure.
+MIN_FONT = 9.0
+
+#: Figure sizes in inches: one panel, and a multi-panel grid (3 rows of 2, narrower than
+#: PAGE_WIDTH, so that its 9-11 pt text is read at 100 % on the site).
 SINGLE = (5.0, 3.6)
-WIDE = (10.0, 6.4)
+WIDE = (7.5, 8.4)
 
 RC = {
     "figure.dpi": 100,
@@ -56,8 +70,8 @@ RC = {
     "font.size": 10,
     "axes.labelsize": 11,
     "axes.titlesize": 10,
-    "legend.fontsize": 8,
-    "legend.frameon": False,
+    "legend.fontsize": MIN_FONT,
+    "legend.frameon": True,  # framed: the legends of Figs. 1, 3, 6 and 7 lie over curves
     "xtick.labelsize": 9,
     "ytick.labelsize": 9,
     "xtick.direction": "in",
@@ -122,6 +136,23 @@ def style():
     """Context in which new figures get sonine's rcParams."""
     with mpl.rc_context(RC):
         yield
+
+
+def styled(draw):
+    """Decorator: ``draw`` runs inside :func:`style` when it makes its own Figure (its ``ax`` or
+    ``axes`` argument None or absent), so that the labels, titles and legends it adds get these
+    fonts too, not only the Axes; drawing on Axes the caller gives keeps the caller's rcParams."""
+    signature = inspect.signature(draw)
+
+    @functools.wraps(draw)
+    def wrapper(*args, **kwargs):
+        given = signature.bind_partial(*args, **kwargs).arguments
+        if given.get("ax") is None and given.get("axes") is None:
+            with style():
+                return draw(*args, **kwargs)
+        return draw(*args, **kwargs)
+
+    return wrapper
 
 
 def new_axes(ax=None, figsize=SINGLE):
