@@ -86,8 +86,12 @@ def _load(path: Path) -> HCSSolution | None:
 
 
 def solve_cached(eps, dim: int, *, resolution: Resolution | None = None, tolerance: float | None = None,
-                 directory: Path | None = None, progress=None, state=None, friction=None) -> list[HCSSolution]:
+                 directory: Path | None = None, progress=None, state=None, friction=None,
+                 announce=None) -> list[HCSSolution]:
     """:func:`sonine.theory.boltzmann.solve_hcs` through the disk cache; results in the order of ``eps``.
+
+    ``announce(n)`` is called with the number of values to solve before solving them (not at all
+    when every value is in the cache).
 
     ``state``, ``friction``: a driven state's solutions (:func:`sonine.theory.states.as_state`).
 
@@ -110,6 +114,9 @@ def solve_cached(eps, dim: int, *, resolution: Resolution | None = None, toleran
             found[e] = sol
     missing = sorted({e for e in values if e not in found}, reverse=True)
     if missing:
+        if announce is not None:
+            announce(len(missing))
+
         def done(sol):
             _save(sol, cache_path(sol.eps, dim, res_for(sol.eps), directory, st))
             if progress is not None:

@@ -66,6 +66,16 @@ def format_table(rows: list[dict], dim: int, tolerance: float) -> str:
     return "\n".join(lines)
 
 
+def _compile_notice(missing: int) -> None:
+    """Say on stderr, before a first solve on this machine, that the solver's kernels compile first."""
+    from sonine._jit import cache_is_warm
+    from sonine.theory.boltzmann import _kernels
+
+    if not cache_is_warm(_kernels.gain_points):
+        click.echo("sonine: compiling the exact solver's kernels for this machine (once; about 5 s on 2 cores, "
+                   f"then cached), then solving {missing} value(s) of eps ...", err=True)
+
+
 @click.command("solve")
 @click.option("--eps", "eps", type=EpsGrid(), default="0.1:1.0:0.01", show_default=True,
               help="Restitution: a value, a comma list or an inclusive start:stop:step range in (0, 1].")
@@ -101,7 +111,8 @@ def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
         bar = tqdm(total=len(set(map(float, eps))), unit="eps", file=sys.stderr, delay=2.0, leave=False,
                    desc="sonine solve")
     sols = solve_cached(eps, dim, resolution=res, tolerance=tol, state=st,
-                        progress=(lambda s: bar.update(1)) if bar is not None else None)
+                        progress=(lambda s: bar.update(1)) if bar is not None else None,
+                        announce=None if quiet else _compile_notice)
     if bar is not None:
         bar.close()
     rows = [s.as_dict() for s in sols]
