@@ -1,4 +1,4 @@
-"""``sonine theory``: the analytic predictions on an eps grid, as a table or JSON."""
+"""``sonine theory``: the analytic predictions on an eps grid (table or JSON), and with ``--evolve`` in time."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import click
 
 from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, state_options
 
-__all__ = ["theory", "format_table"]
+__all__ = ["theory", "format_table", "format_evolution"]
 
 _HEADER = (
     "# sonine theory, d = {dim}: reduced speed c = v/sqrt(2T/m); linear a2-a3 theory = BP06 (eq:a3lin)\n"
@@ -66,6 +66,72 @@ def format_table(rows: list[dict], dim: int, order: int | None = None) -> str:
     return "\n".join(lines)
 
 
+class _Order(click.ParamType):
+    """``--order``: an integer k0 in [2, 10], or (with --evolve) "a2" or "a2a3"."""
+
+    name = "order"
+    _range = click.IntRange(2, 10)
+
+    def convert(self, value, param, ctx):
+        if value in ("a2", "a2a3"):
+            return value
+        return self._range.convert(value, param, ctx)
+
+
+_EVOLVE_HEADER = (
+    "# sonine theory --evolve: free cooling by the Sonine theory of order k0 = {order} ({kind} mu_p), "
+    "eps = {eps:g}, d = {dim}, from a2 = {a2:g}, a3 = {a3:g}, T = T0\n"
+    "# s: collisions per particle; t: time in units of the initial Maxwellian mean free time 1/omega_M(T0); "
+    "cooling_rate: -d lnT/ds; collision_frequency: omega/omega_M(T0)"
+)
+
+
+def _series_keys(result: dict) -> list[str]:
+    coeffs = [f"a{k}" for k in range(2, max(result["order"], 3) + 1)]
+    return ["s", "t", "tau", "lnT", *coeffs, "cooling_rate", "collision_frequency"]
+
+
+def format_evolution(result: dict, a2: float = 0.0, a3: float = 0.0) -> str:
+    """The aligned text table of a :func:`sonine.theory.transient.evolve_sonine` result."""
+    keys = _series_keys(result)
+    kind = "linearised" if result["linearised"] else "full quadratic"
+    lines = [_EVOLVE_HEADER.format(order=result["order"], kind=kind, eps=result["eps"], dim=result["dim"],
+                                   a2=a2, a3=a3)]
+    cells = [keys] + [["{:.6g}".format(result[k][i]) if k == "s" else "{:+.8e}".format(result[k][i])
+                       for k in keys] for i in range(result["s"].size)]
+    widths = [max(len(line[i]) for line in cells) for i in range(len(keys))]
+    lines += ["  ".join(text.rjust(width) for text, width in zip(line, widths)) for line in cells]
+    return "\n".join(lines)
+
+
+def _evolve(eps, dim, order, times, a2, a3, linearised, state, friction, as_json):
+    """``--evolve``: one eps, the cooling state, the series of :func:`sonine.theory.transient.evolve_sonine`."""
+    from sonine._validate import ParameterError
+    from sonine.dsmc.transient import parse_times
+    from sonine.theory.states import as_state
+    from sonine.theory.transient import evolve_sonine
+
+    if eps.size != 1:
+        raise click.BadParameter("--evolve takes a single restitution value", param_hint="--eps")
+    if not as_state(state, friction).is_hcs:
+        raise click.BadParameter("--evolve integrates the cooling state only (hcs)", param_hint="--state")
+    order = "a2" if order is None else order
+    if order in ("a2", 2) and a3 != 0.0:
+        raise click.BadParameter("order a2 has a3 = 0: use --order a2a3 (or k0 >= 3)", param_hint="--a3-initial")
+    try:
+        s = parse_times(times)
+    except ParameterError as err:
+        raise click.BadParameter(str(err), param_hint="--times") from None
+    result = evolve_sonine(float(eps[0]), dim, s, a2_0=a2, a3_0=a3, order=order, linearised=linearised)
+    if not as_json:
+        click.echo(format_evolution(result, a2, a3))
+        return
+    keys = _series_keys(result)
+    series = [{k: float(result[k][i]) for k in keys} for i in range(result["s"].size)]
+    print_json({"eps": result["eps"], "dim": result["dim"], "order": result["order"],
+                "linearised": result["linearised"], "a2_initial": a2, "a3_initial": a3, "series": series})
+
+
 @click.command("theory")
 @click.option(
     "--eps", "eps", type=EpsGrid(), default="0.1:1.0:0.01", show_default=True,
@@ -73,12 +139,24 @@ def format_table(rows: list[dict], dim: int, order: int | None = None) -> str:
 )
 @dim_option
 @click.option(
-    "--order", type=click.IntRange(2, 10), default=None,
-    help="Also solve the non-linear Sonine hierarchy truncated at k0 = ORDER (2..10).",
+    "--order", type=_Order(), default=None,
+    help="Also solve the non-linear Sonine hierarchy truncated at k0 = ORDER (2..10); "
+    "with --evolve also a2 (k0 = 2, the default there) or a2a3 (k0 = 3).",
 )
 @state_options
+@click.option("--evolve", is_flag=True,
+              help="Free cooling in time by the Sonine theory of --order from T = T0 (one --eps, the cooling state).")
+@click.option("--times", default=None, metavar="LIST",
+              help="With --evolve: times s in collisions per particle, a comma list or log:a:b:n "
+              "[default: 0,0.5,1,2,5,10].")
+@click.option("--a2-initial", "a2_initial", type=float, default=0.0, show_default=True,
+              help="With --evolve: a2 at s = 0.")
+@click.option("--a3-initial", "a3_initial", type=float, default=0.0, show_default=True,
+              help="With --evolve: a3 at s = 0 (order a2a3 or k0 >= 3).")
+@click.option("--linearised", is_flag=True,
+              help="With --evolve: every product of Sonine coefficients dropped in mu_p, mu2 <c^p> and omega.")
 @json_option
-def theory(eps, dim, order, state, friction, as_json):
+def theory(eps, dim, order, state, friction, evolve, times, a2_initial, a3_initial, linearised, as_json):
     """Print the paper's theories for a2, a3, mu2 and the tail exponent b(eps).
 
     Reduced speed c = v/sqrt(2T/m).  The linear a2-a3 theory is Brilliantov &
@@ -86,7 +164,18 @@ def theory(eps, dim, order, state, friction, as_json):
     collisional moments; --order K adds the order-K Sonine hierarchy.  --state
     white-noise or fokker-planck --friction G: the same theories with that
     driven state's closure, plus its tail constant.
+
+    --evolve --eps E --times LIST: the time-dependent Sonine theory instead (order a2, a2a3 or
+    k0), s in collisions per particle and t in initial Maxwellian mean free times; --json
+    prints one object with a "series" list.
     """
+    if evolve:
+        _evolve(eps, dim, order, "0,0.5,1,2,5,10" if times is None else times, a2_initial, a3_initial,
+                linearised, state, friction, as_json)
+        return
+    if order in ("a2", "a2a3") or times is not None or linearised or a2_initial or a3_initial:
+        raise click.UsageError("--times, --a2-initial, --a3-initial, --linearised and --order a2|a2a3 "
+                               "need --evolve")
     from sonine.theory.predictions import theory_table
     from sonine.theory.states import as_state
 

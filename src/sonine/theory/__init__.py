@@ -41,6 +41,12 @@ from sonine.theory.predictions import (
     theory_table,
 )
 from sonine.theory.states import STATES, DrivenState, as_state, closure, moment_closure, thermostat_moment
+from sonine.theory.transient import (
+    collision_frequency_matrix,
+    evolve_sonine,
+    initial_slopes,
+    relaxation_rate,
+)
 
 __all__ = [
     "coefficients_from_moments",
@@ -84,4 +90,8 @@ __all__ = [
     "closure",
     "moment_closure",
     "thermostat_moment",
+    "collision_frequency_matrix",
+    "evolve_sonine",
+    "initial_slopes",
+    "relaxation_rate",
 ]
