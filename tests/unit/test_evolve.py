@@ -87,3 +87,21 @@ def test_bad_initial_files_exit_2_with_one_line(tmp_path, make, message):
                           capture_output=True, text=True, env=dict(os.environ), timeout=120)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and message in proc.stderr
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_late_cooling_rate_per_collision_is_that_of_the_exact_steady_state(dim):
+    """-d lnT/ds in the cooling state = mu2 / (d K_d omega/omega_M), mu2 and the a_k of the exact solution."""
+    from sonine.theory.boltzmann.table import tabulated
+    from sonine.theory.collision import collision_prefactor
+    from sonine.theory.transient import collision_frequency_matrix
+
+    sol = tabulated(0.5, dim)
+    a = np.array([1.0, 0.0] + [sol.coefficients[k] for k in range(2, 11)])
+    omega = a @ collision_frequency_matrix(10, dim) @ a
+    exact = sol.mu2 / (dim * collision_prefactor(dim) * omega)
+    r = evolve(0.5, dim, 10_000, times=[10.0, 20.0], replicas=6, seed=10)
+    slope = -(r.values["lnT"][:, 1] - r.values["lnT"][:, 0]) / 10.0
+    sigma = slope.std(ddof=1) / math.sqrt(slope.size)
+    assert abs(slope.mean() - exact) < 3 * sigma, (slope.mean(), exact, sigma)
+    assert sigma < 2e-3 * exact  # precise enough to see the a2 correction (+0.9 % in d = 3)
