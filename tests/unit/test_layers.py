@@ -1,8 +1,9 @@
 """The layers of docs/development.md point one way: every sonine import, at any depth of a module,
 is of its own layer or a lower one (kernels < core < public API < sweep/report/paper/CLI)."""
 
-import ast
 from pathlib import Path
+
+from sonine import _jit
 
 SRC = Path(__file__).resolve().parents[2] / "src" / "sonine"
 
@@ -28,26 +29,12 @@ def layer_of(module: str) -> int:
 
 
 def module_name(path: Path) -> str:
-    parts = ["sonine", *path.relative_to(SRC).with_suffix("").parts]
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+    return _jit._module_name(path.resolve())
 
 
 def imports(path: Path) -> set[str]:
-    name = module_name(path)
-    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    out = set()
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
-        if isinstance(node, ast.Import):
-            out |= {a.name for a in node.names if a.name.startswith("sonine")}
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")[: len(package.split(".")) - node.level + 1]
-                module = ".".join(base + ([node.module] if node.module else []))
-            else:
-                module = node.module or ""
-            if module.startswith("sonine"):
-                out.add(module)
-    return out
+    """The sonine modules ``path`` imports from, at any depth (the resolution the JIT cache keys use)."""
+    return {module_name(f) for f in _jit._imported_files(path.resolve())}
 
 
 def test_no_module_imports_from_a_higher_layer():
