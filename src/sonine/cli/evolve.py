@@ -47,7 +47,7 @@ def write_csv(result, path: Path) -> None:
 @click.command("evolve")
 @click.option("--eps", "eps", default="0.5", show_default=True, help="Coefficient of restitution in (0, 1].")
 @click.option("--dim", type=click.IntRange(2, 3), default=3, show_default=True, help="2 (disks) or 3 (spheres).")
-@click.option("--particles", default="1e4", show_default=True, help="Number of particles N >= 2.")
+@click.option("--particles", default=None, help="Number of particles N >= 2 (default 1e4, or the N of an --initial file).")
 @click.option("--replicas", type=click.IntRange(min=1), default=4, show_default=True,
               help="Independent runs; the errors are the standard errors over them.")
 @click.option("--times", default="0,0.5,1,2,5,10", show_default=True,
@@ -75,9 +75,9 @@ def evolve(eps, dim, particles, replicas, times, initial, seed, backend, csv_pat
     from sonine.dsmc.transient import parse_times
 
     eps_v = check_restitution(eps, "eps")
-    n = check_particles(particles, "particles")
-    s = parse_times(times)
     init = as_initial(initial)
+    n = None if particles is None else check_particles(particles, "particles")
+    s = parse_times(times)
     if hasattr(init, "check"):
         init.check(dim)
     if csv_path is not None and not csv_path.parent.is_dir():

@@ -178,7 +178,7 @@ def _one_replica(model, backend, kern, n: int, d: int, s_targets: np.ndarray, in
     return s_done, log_t, t_phys, omega, moments
 
 
-def evolve(restitution: float = 0.5, dim: int = 3, particles: int = 10_000, times=(0.0, 1.0, 2.0, 5.0, 10.0),
+def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None, times=(0.0, 1.0, 2.0, 5.0, 10.0),
            replicas: int = 4, seed=1, initial=None, backend: str = "fast", model=None, progress=None,
            announce=None) -> EvolveResult:
     r"""Free cooling by DSMC from ``initial`` (default: a Maxwellian), sampled at the times ``times``.
@@ -186,7 +186,7 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int = 10_000, time
     Parameters
     ----------
     restitution : eps in (0, 1] (eq:eps); or ``model`` (:mod:`sonine.models`).
-    dim : 2 or 3.  particles : N >= 2.
+    dim : 2 or 3.  particles : N >= 2 (default 10 000, or the N of given initial velocities).
     times : s values in collisions per particle, >= 0, strictly increasing (s = 0 is the start);
         each is rounded to a whole number of collisions.
     replicas : independent runs R >= 1; errors are the standard errors over them.
@@ -199,13 +199,18 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int = 10_000, time
     -------
     EvolveResult
     """
+    from sonine.dsmc.engine import max_particles
+    from sonine.dsmc.initial import FromVelocities
+
     mdl = as_model(model, None if model is not None else restitution)
+    init = as_initial(initial)
+    if isinstance(init, FromVelocities) and particles is None:
+        particles = np.asarray(init.v).shape[0]  # the file's N
     d = check_dim(dim)
-    n = check_particles(particles)
+    n = check_particles(10_000 if particles is None else particles, maximum=max_particles(d))
     s = check_times(times)
     if isinstance(replicas, bool) or not isinstance(replicas, (int, np.integer)) or replicas < 1:
         raise ParameterError(f"replicas must be an integer >= 1, got {replicas!r}")
-    init = as_initial(initial)
     if hasattr(init, "check"):
         init.check(d)
     if backend not in ("fast", "reference"):
