@@ -34,6 +34,7 @@ from sonine.theory.boltzmann.rule import restitution_factor
 from sonine.theory.boltzmann.scaling import hcs_scaling_term, laplacian_term, scaling_terms
 from sonine.theory.boltzmann.solution import DEFAULT_TOLERANCE, HCSSolution
 from sonine.theory.boltzmann.steady import solve_hcs
+from sonine.theory.boltzmann.transient import solve_transient
 from sonine.theory.boltzmann.weak import solve_hcs_weak, weak_resolution
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     "CollisionOperator",
     "solve_hcs",
     "solve_hcs_weak",
+    "solve_transient",
     "hcs_scaling_term",
     "laplacian_term",
     "scaling_terms",
