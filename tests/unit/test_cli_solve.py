@@ -49,3 +49,22 @@ def test_bad_input_one_line_exit_2(capsys, cache, args, word):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and word in err
     assert not cache.exists()
+
+
+def test_solve_evolve_gives_the_exact_transient_as_json():
+    import json
+
+    from click.testing import CliRunner
+
+    from sonine.cli import cli
+
+    out = CliRunner().invoke(cli, ["solve", "--evolve", "--eps", "0.5", "--times", "0,1e-4,2", "--json"])
+    assert out.exit_code == 0, out.output
+    data = json.loads(out.output)
+    s = [row["s"] for row in data["series"]]
+    assert s == [0.0, 1e-4, 2.0]
+    slope = data["series"][1]["lnT"] / 1e-4
+    assert abs(slope + (1 - 0.25) / 3) < 1e-5 * 0.25  # -d lnT/ds at s = 0 from a Maxwellian: (1 - eps^2)/d
+    assert data["series"][2]["step_change"] < 1e-8
+    bad = CliRunner().invoke(cli, ["solve", "--evolve", "--eps", "0.5,0.6"])
+    assert bad.exit_code != 0

@@ -6,7 +6,7 @@ import sys
 
 import click
 
-from sonine._validate import check_positive
+from sonine._validate import ParameterError, check_positive
 from sonine.cli._common import EpsGrid, dim_option, json_option, print_json, quiet_option, state_options
 
 __all__ = ["solve", "format_table"]
@@ -84,10 +84,14 @@ def _compile_notice(missing: int) -> None:
               help="Largest accepted refinement change of a2..a6 (default 1e-7 in d = 3, 1e-6 in d = 2).")
 @click.option("--nodes", type=click.IntRange(16, 400), default=None,
               help="Chebyshev nodes in c^2 (default: 60 in d = 3 for eps >= 0.5, 90 below; 84 / 112 / 140 in d = 2, below 0.3).")
+@click.option("--evolve", is_flag=True,
+              help="The exact free cooling in time from a Maxwellian instead (one eps; see --times).")
+@click.option("--times", default="0,0.5,1,2,5,10,20", show_default=True,
+              help="With --evolve: collisions per particle s, a comma list (increasing, >= 0) or log:a:b:n.")
 @state_options
 @json_option
 @quiet_option
-def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
+def solve(eps, dim, tolerance, nodes, evolve, times, state, friction, as_json, quiet):
     """Solve the scaled stationary Boltzmann equation of the HCS exactly for each eps.
 
     Reduced speed c = v/sqrt(2T/m).  Results are cached on disk by (state, eps, d, resolution)
@@ -101,6 +105,9 @@ def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
     from sonine.cache import solve_cached
 
     st = as_state(state, friction)  # bad input: one line, before any work
+    if evolve:
+        _evolve(eps, dim, nodes, times, st, as_json)
+        return
 
     tol = DEFAULT_TOLERANCE[dim] if tolerance is None else check_positive(tolerance, "tolerance")
     res = None if nodes is None else Resolution(nodes=nodes)
@@ -120,3 +127,33 @@ def solve(eps, dim, tolerance, nodes, state, friction, as_json, quiet):
         print_json(rows)
     else:
         click.echo(format_table(rows, dim, tol))
+
+
+def _evolve(eps, dim: int, nodes, times: str, st, as_json: bool) -> None:
+    """``sonine solve --evolve``: :func:`sonine.theory.boltzmann.solve_transient`, a table or JSON."""
+    from sonine.dsmc.transient import parse_times
+    from sonine.theory.boltzmann import Resolution, solve_transient
+
+    values = sorted(set(map(float, eps)))
+    if len(values) != 1:
+        raise ParameterError("--evolve takes one eps value")
+    if not st.is_hcs:
+        raise ParameterError("--evolve: only the cooling state (state hcs) is solved in time so far")
+    s = parse_times(times)
+    out = solve_transient(values[0], dim, s, resolution=None if nodes is None else Resolution(nodes=nodes))
+    names = ["tau", "lnT", *(f"a{k}" for k in range(2, 11)), "step_change"]
+    series = [{"s": float(x), **{n: float(out[n][i]) for n in names}} for i, x in enumerate(out["s"])]
+    if as_json:
+        print_json({"eps": values[0], "dim": dim, "state": "hcs", "initial": "maxwellian",
+                    "kappa_max": float(out["kappa_max"]), "seconds": float(out["seconds"]), "series": series})
+        return
+    shown = ["tau", "lnT", "a2", "a3", "a4", "a5", "a6", "step_change"]
+    lines = [f"# sonine solve --evolve, d = {dim}, eps = {values[0]:g}: exact free cooling from a Maxwellian "
+             "(deterministic Boltzmann solver, sonine.theory.boltzmann.solve_transient)",
+             "# s: collisions per particle; tau: Int nu0 dt; lnT: ln(T/T0); step_change: largest change of "
+             "lnT, a2..a6 under a 10x tighter integrator tolerance; "
+             f"kappa_max = {out['kappa_max']:.2g} (grid error measure)",
+             "  ".join(f"{c:>15}" for c in ["s", *shown])]
+    for row in series:
+        lines.append("  ".join(f"{row[c]:>+15.8e}" if c != "s" else f"{row[c]:>15.6g}" for c in ["s", *shown]))
+    click.echo("\n".join(lines))
