@@ -13,6 +13,8 @@ import numpy as np
 
 __all__ = [
     "RUN_NAMES",
+    "check_times",
+    "parse_times",
     "check_run",
     "check_sample_interval",
     "SonineError",
@@ -169,3 +171,37 @@ def parse_eps(text: str, name: str = "eps") -> np.ndarray:
     for raw in values:
         check_restitution(str(raw), name)
     return np.array([float(v) for v in values])
+
+
+def check_times(times) -> np.ndarray:
+    """Times s >= 0 in collisions per particle, strictly increasing, finite; at least one."""
+    try:
+        values = [_finite_float("times", x) for x in np.atleast_1d(np.asarray(times, dtype=object)).ravel()]
+    except ParameterError:
+        raise ParameterError(f"times must be finite numbers >= 0 in increasing order, got {times!r}") from None
+    s = np.array(values, dtype=float)
+    if s.size == 0:
+        raise ParameterError("times must list at least one time s >= 0 (collisions per particle)")
+    if np.any(s < 0):
+        raise ParameterError(f"times must be >= 0 collisions per particle, got {s[s < 0][0]:g}")
+    if np.any(np.diff(s) <= 0):
+        raise ParameterError("times must be in strictly increasing order")
+    return s
+
+
+def parse_times(text: str) -> np.ndarray:
+    """'0.5,1,2' or 'log:a:b:n' (n log-spaced times from a > 0 to b, both included)."""
+    text = str(text).strip()
+    if text.startswith("log:"):
+        parts = text.split(":")
+        if len(parts) != 4:
+            raise ParameterError(f"times must be 'log:a:b:n', got {text!r}")
+        a, b = _finite_float("times", parts[1]), _finite_float("times", parts[2])
+        try:
+            n = int(parts[3])
+        except ValueError:
+            raise ParameterError(f"times: n of 'log:a:b:n' must be an integer >= 2, got {parts[3]!r}") from None
+        if not (0 < a < b) or n < 2:
+            raise ParameterError(f"times 'log:a:b:n' needs 0 < a < b and n >= 2, got {text!r}")
+        return check_times(np.geomspace(a, b, n))
+    return check_times([x for x in text.split(",") if x.strip()])

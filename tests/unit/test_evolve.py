@@ -10,7 +10,8 @@ import pytest
 
 from sonine._validate import ParameterError
 from sonine.dsmc.initial import SoninePrepared, a2_minimum
-from sonine.dsmc.transient import evolve, parse_times
+from sonine._validate import parse_times
+from sonine.dsmc.transient import evolve
 
 
 @pytest.mark.parametrize("dim", [2, 3])

@@ -34,7 +34,8 @@ def test_spec_orientation_values():
     slopes = initial_slopes(0.5, 3)
     assert slopes["cooling_rate"] == pytest.approx(0.25, rel=1e-15)
     assert slopes["a2"] == pytest.approx(0.025, rel=1e-15)
-    assert slopes["a3"] == pytest.approx(0.002679, abs=5e-7)
+    # 3 (1-eps^2)(8 eps^4 - 12 eps^2 + 3) / [4 d (d+2)(d+4)] at eps = 1/2, d = 3: 1.125/420
+    assert slopes["a3"] == pytest.approx(1.125 / 420, rel=1e-14)
 
 
 @pytest.mark.parametrize("dim", [2, 3])
@@ -119,7 +120,7 @@ def test_long_times_reach_the_steady_theory_and_haff(dim, eps, order, linearised
 def test_collision_frequency_matrix():
     for dim in (2, 3):
         w = collision_frequency_matrix(6, dim)
-        assert w[0, 0] == 1.0
+        assert w[0, 0] == pytest.approx(1.0, abs=1e-13)  # the normalisation of the quadrature, not set
         assert 2 * w[0, 2] == pytest.approx(-1 / 16, rel=1e-12)
         assert 2 * w[0, 3] == pytest.approx(-1 / 64, rel=1e-12)
         np.testing.assert_allclose(w, w.T, rtol=0, atol=0)

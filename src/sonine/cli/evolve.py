@@ -72,7 +72,7 @@ def evolve(eps, dim, particles, replicas, times, initial, seed, backend, csv_pat
     from sonine._validate import check_particles
     from sonine.dsmc.initial import as_initial
     from sonine.dsmc.transient import evolve as run_evolve
-    from sonine.dsmc.transient import parse_times
+    from sonine._validate import parse_times
 
     eps_v = check_restitution(eps, "eps")
     init = as_initial(initial)

@@ -131,7 +131,7 @@ def solve(eps, dim, tolerance, nodes, evolve, times, state, friction, as_json, q
 
 def _evolve(eps, dim: int, nodes, times: str, st, as_json: bool) -> None:
     """``sonine solve --evolve``: :func:`sonine.theory.boltzmann.solve_transient`, a table or JSON."""
-    from sonine.dsmc.transient import parse_times
+    from sonine._validate import parse_times
     from sonine.theory.boltzmann import Resolution, solve_transient
 
     values = sorted(set(map(float, eps)))

@@ -107,7 +107,7 @@ def format_evolution(result: dict, a2: float = 0.0, a3: float = 0.0) -> str:
 def _evolve(eps, dim, order, times, a2, a3, linearised, state, friction, as_json):
     """``--evolve``: one eps, the cooling state, the series of :func:`sonine.theory.transient.evolve_sonine`."""
     from sonine._validate import ParameterError
-    from sonine.dsmc.transient import parse_times
+    from sonine._validate import parse_times
     from sonine.theory.states import as_state
     from sonine.theory.transient import evolve_sonine
 

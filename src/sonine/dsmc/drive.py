@@ -136,13 +136,16 @@ class Renormalised:
     def start(self, state: RunState, layout: Layout) -> None:
         self.backend.prepare(state)
         self.nu_series = np.full(layout.samples, np.nan)
+        # collisions done after k intervals of each stage, for the progress calls
+        self.done_warm = np.concatenate([[0], np.cumsum(layout.warm)])
+        self.done_sample = np.concatenate([[0], np.cumsum(layout.sample)])
 
     def advance(self, state: RunState, steps, start: int, moments=None, hist=None, rows=None) -> None:
         """Advance over ``steps`` (intervals of accepted collisions); snapshots from index ``start``."""
         self.backend.advance(self.kern, state, self.params, steps, moments, hist, rows)
 
     def done_cpp(self, state: RunState, layout: Layout, warm_done: int, sample_done: int) -> float:
-        return 2.0 * float(layout.warm[:warm_done].sum() + layout.sample[:sample_done].sum()) / self.n
+        return 2.0 * float(self.done_warm[warm_done] + self.done_sample[sample_done]) / self.n
 
     def observe(self, state: RunState, k: int) -> None:
         if self.measure_nu:  # renormalised: T = 1, v_T = sqrt(2)

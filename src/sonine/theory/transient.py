@@ -44,7 +44,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.special import gammaln, roots_genlaguerre, roots_hermite
 
-from sonine._validate import ParameterError, check_dim, check_restitution
+from sonine._validate import ParameterError, check_dim, check_restitution, check_times
 from sonine.theory.collision import KMAX, _sonine_table, collision_prefactor
 from sonine.theory.hierarchy import _System, moment_rows
 
@@ -102,7 +102,6 @@ def collision_frequency_matrix(order: int, dim: int) -> np.ndarray:
     s2 = _sonine_table(base - cross, k0, d)
     w = np.einsum("abc,abck,abcl->kl", weight, s1, s2)
     w = 0.5 * (w + w.T)
-    w[0, 0] = 1.0
     return w
 
 
@@ -136,13 +135,6 @@ def relaxation_rate(eps, dim: int = 3):
     d = check_dim(dim)
     e = np.asarray(eps, dtype=float)
     return (1 + e) * (9 + 24 * d - (41 - 8 * d) * e + 30 * e**2 * (1 - e)) / (16 * d * (d + 2))
-
-
-def _check_times(times_s) -> np.ndarray:
-    s = np.atleast_1d(np.asarray(times_s, dtype=float))
-    if s.ndim != 1 or s.size == 0 or not np.all(np.isfinite(s)) or np.any(s < 0) or np.any(np.diff(s) <= 0):
-        raise ParameterError(f"times_s must be finite times s >= 0 in strictly increasing order, got {times_s!r}")
-    return s
 
 
 class _Rates:
@@ -220,7 +212,7 @@ def evolve_sonine(eps, dim: int, times_s, a2_0: float = 0.0, a3_0: float = 0.0, 
     e = check_restitution(eps, "eps")
     d = check_dim(dim)
     k0 = _order(order)
-    s = _check_times(times_s)
+    s = check_times(times_s)
     a2_0, a3_0 = float(a2_0), float(a3_0)
     if not (np.isfinite(a2_0) and np.isfinite(a3_0)):
         raise ParameterError("a2_0 and a3_0 must be finite")
