@@ -278,16 +278,14 @@ def _draw(n, m, k0, rng, pi, pj, pu):
 
 
 @njit(parallel=True)
-def _screen(v, m, gmax, pi, pj, pu, code, over, post):
+def _screen(v, m, gmax, pi, pj, pu, hit, post):
     """The acceptance test of the batch's proposals on the velocities at its start (final for the
-    proposals of level 1), packed for :func:`_levels` with the slots of the pair: code[b] =
-    hit << 32 | slot(i) << 16 | slot(j).  The rows PREFETCH proposals ahead are prefetched."""
+    proposals of level 1): hit[b] = 1 if proposal b passes it.  The rows PREFETCH proposals ahead
+    are prefetched."""
     for b in prange(m):
         _prefetch_pair(v, pi, pj, min(b + PREFETCH, m - 1))
         t = pu[b] * gmax
-        hit = np.int64(t * t < _gap2(v, pi[b], pj[b]))
-        code[b] = (hit << 32) | ((pi[b] & _TMASK) << 16) | (pj[b] & _TMASK)
-        over[b] = False
+        hit[b] = np.uint8(t * t < _gap2(v, pi[b], pj[b]))
         post[b] = -1.0
 
 
@@ -308,9 +306,8 @@ def _round_serial(v, order, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, ove
 
 
 @njit
-def _levels(m, code, table, stamp, level, sched, offsets):
-    """The rounds of a batch (see the module notes), in one serial pass in index order over the
-    codes of :func:`_screen`.
+def _levels(m, pi, pj, hit, table, stamp, level, sched, offsets):
+    """The rounds of a batch (see the module notes), in one serial pass in index order.
 
     ``table`` (2^16 int32, slots of particles) holds (stamp mod 2^15) << 16 | level of the last
     scheduled proposal on a slot (level < 2^16: at most :data:`MAX_BATCH` proposals); the current
@@ -324,23 +321,22 @@ def _levels(m, code, table, stamp, level, sched, offsets):
     cur = stamp & 0x7FFF
     tag = np.int32(cur << 16)
     for b in range(m):
-        c = code[b]
-        si = (c >> 16) & _TMASK
-        sj = c & _TMASK
+        si = pi[b] & _TMASK
+        sj = pj[b] & _TMASK
         ti = table[si]
         tj = table[sj]
         li = ti & 0xFFFF if ti >> 16 == cur else 0
         lj = tj & 0xFFFF if tj >> 16 == cur else 0
+        if hit[b] == 0 and li == 0 and lj == 0:
+            continue  # a final rejection (level 1, failed at the batch start): not scheduled
         lvl = max(li, lj) + 1
-        # scheduled unless a final rejection (level 1, failed at the batch start); written without branches
-        keep = lvl > 1 or (c >> 32) != 0
         mark = tag | lvl
-        table[si] = mark if keep else ti
-        table[sj] = mark if keep else table[sj]
+        table[si] = mark
+        table[sj] = mark
         level[count] = lvl
         sched[count] = b
-        top = max(top, lvl if keep else 0)
-        count += 1 if keep else 0
+        top = max(top, lvl)
+        count += 1
     offsets[: top + 1] = 0
     for c in range(count):
         offsets[level[c]] += 1
@@ -369,8 +365,8 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
     pi = np.empty(batch, np.int64)
     pj = np.empty(batch, np.int64)
     pu = np.empty(batch)
-    code = np.empty(batch, np.int64)
-    over = np.empty(batch, np.bool_)
+    hit = np.empty(batch, np.uint8)
+    over = np.zeros(batch, np.bool_)
     post = np.empty(batch)
     level = np.empty(batch, np.int32)
     sched = np.empty(batch, np.int32)
@@ -386,8 +382,8 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
         k0 = istate[COUNTER]
         gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
         _draw(n, batch, k0, rng, pi, pj, pu)
-        _screen(v, batch, gmax, pi, pj, pu, code, over, post)
-        count, top = _levels(batch, code, table, stamp, level, sched, offsets)
+        _screen(v, batch, gmax, pi, pj, pu, hit, post)
+        count, top = _levels(batch, pi, pj, hit, table, stamp, level, sched, offsets)
         for r in range(top):
             lo = offsets[r]
             hi = offsets[r + 1]
