@@ -205,8 +205,12 @@ def write_csv(result, path: Path) -> None:
               help="Driven runs: pieces START:TARGET, START a time t or T=x (when T/T0 first reaches x), TARGET "
                    "the steady T/T0 the drive holds (0: off); e.g. 0:0,T=0.5:0.5 (Kovacs). Default 0:1.")
 @click.option("--seed", default=1, type=click.IntRange(min=0), show_default=True, help="Random seed (>= 0).")
-@click.option("--backend", type=click.Choice(["fast", "reference"]), default="fast", show_default=True,
-              help="fast: the exact law of the collision direction; reference: plain random pairs.")
+@click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default="fast", show_default=True,
+              help="fast: the exact law of the collision direction; reference: plain random pairs; parallel: the "
+                   "counter-based chain on --threads threads (free cooling without spin; the same result for any "
+                   "thread count).")
+@click.option("--threads", type=int, default=None,
+              help="With --backend parallel: threads >= 1 (default all cores); the result does not depend on it.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the series to this CSV file.")
 @click.option("--model", "model_name", type=click.Choice(["smooth", "viscoelastic", "rough"]), default="smooth",
@@ -235,7 +239,8 @@ def write_csv(result, path: Path) -> None:
 @json_option
 @quiet_option
 @click.pass_context
-def evolve(ctx, eps, dim, particles, replicas, times, initial, seed, backend, state, friction, schedule, csv_path,
+def evolve(ctx, eps, dim, particles, replicas, times, initial, seed, backend, threads, state, friction, schedule,
+           csv_path,
            model_name, dissipation, roughness, inertia, theta0, s_stationary, preset, out_dir, as_json, quiet):
     """A gas in time from an initial state, free or driven: T/T0, a2..a6 and the collision frequency.
 
@@ -302,7 +307,8 @@ def evolve(ctx, eps, dim, particles, replicas, times, initial, seed, backend, st
     try:
         result = run_evolve(eps_v, dim, n, s, replicas=replicas, seed=seed, initial=init, backend=backend,
                             progress=bar.update if bar is not None else None, announce=announce,
-                            state=drive, schedule=schedule, model=model, theta0=theta0, s_stationary=s_stationary)
+                            state=drive, schedule=schedule, model=model, theta0=theta0, s_stationary=s_stationary,
+                            threads=threads)
     finally:
         if bar is not None:
             bar.close()

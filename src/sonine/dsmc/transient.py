@@ -359,7 +359,7 @@ def _drive_strengths(mdl, drive, d: int, schedule, steady) -> list:
 def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None, times=(0.0, 1.0, 2.0, 5.0, 10.0),
            replicas: int = 4, seed=1, initial=None, backend: str = "fast", model=None, progress=None,
            announce=None, state=None, friction=None, schedule=None, steady=None, theta0=None,
-           s_stationary=None) -> EvolveResult:
+           s_stationary=None, threads: int | None = None) -> EvolveResult:
     r"""A transient by DSMC from ``initial`` (default: a Maxwellian), sampled at the times ``times``.
 
     Parameters
@@ -385,14 +385,18 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
     theta0 : rough particles: the initial T_rot/T_tr >= 0 (default 1); the spins start Maxwellian.
     s_stationary : with it, ``drive["cooling_state"]`` (and the JSON's ``cooling_state``) holds
         :meth:`EvolveResult.cooling_state` from s >= ``s_stationary``.
+    backend, threads : "fast", "reference" or "parallel" (free cooling of particles without spin: the
+        counter-based chain of :mod:`sonine.dsmc.kernels_parallel` on ``threads`` threads, the same
+        bits for every thread count); a drive runs its noise kernels whatever the backend.
     progress : optional callable(n) called with 1 after each replica-time.
 
     Returns
     -------
     EvolveResult
     """
-    from sonine.dsmc.engine import max_particles
+    from sonine.dsmc.engine import check_threads, max_particles
     from sonine.dsmc.initial import FromVelocities
+    from sonine.dsmc.parallel import Parallel
     from sonine.dsmc.schedule import ClockRun, as_schedule
 
     mdl = as_model(model, None if model is not None else restitution)
@@ -407,8 +411,12 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
         raise ParameterError(f"replicas must be an integer >= 1, got {replicas!r}")
     if hasattr(init, "check"):
         init.check(d)
-    if backend not in ("fast", "reference"):
-        raise ParameterError(f"backend must be one of fast, reference, got {backend!r}")
+    if backend not in ("fast", "reference", "parallel"):
+        raise ParameterError(f"backend must be one of fast, reference, parallel, got {backend!r}")
+    threads = check_threads(threads, backend)
+    if backend == "parallel" and not drv.is_cooling:
+        raise ParameterError("backend: a driven run has a physical clock and its noise kernels; the parallel backend "
+                             "runs free cooling only (leave the backend at fast)")
     if not mdl.is_scale_free and not drv.is_cooling:
         raise ParameterError(f"model: a drive with {mdl.name} particles is not supported (the drive's strength is "
                              "set from a constant-restitution steady state); use free cooling")
@@ -433,7 +441,8 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
             return default_steady(eps, d, name, fr, announce)
     init = init.resolve(mdl.restitution, steady)
     strengths = None if sched is None or spin else _drive_strengths(mdl, drv, d, sched, steady)
-    impl, kern = backend_named(backend), kernels_for(mdl)
+    impl = Parallel(threads=threads) if backend == "parallel" else backend_named(backend)
+    kern = kernels_for(mdl)
     runs = []
     t0 = time.perf_counter()
     for child in ss.spawn(int(replicas)):

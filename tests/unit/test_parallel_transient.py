@@ -1,0 +1,76 @@
+"""Transients on the parallel backend: free cooling from any initial state on the counter-based chain,
+the same bits for every thread count, the law of the fast backend, and the combinations it refuses."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numba
+import numpy as np
+import pytest
+
+from sonine._validate import ParameterError
+from sonine.dsmc.transient import evolve
+from sonine.models import Rough, Viscoelastic
+
+TIMES = [0.0, 0.5, 1.0, 2.0, 4.0]
+TWO = min(2, numba.config.NUMBA_NUM_THREADS)
+
+
+def _mean_err(x):
+    return x.mean(axis=0), x.std(axis=0, ddof=1) / np.sqrt(x.shape[0])
+
+
+@pytest.mark.parametrize("model", [None, Viscoelastic(0.2)], ids=["smooth", "viscoelastic"])
+def test_the_same_bits_for_one_and_two_threads(model):
+    kw = dict(restitution=0.5, dim=3, particles=3000, times=TIMES, replicas=2, seed=4, initial="a2=0.1",
+              backend="parallel", model=model)
+    one = evolve(threads=1, **kw)
+    two = evolve(threads=TWO, **kw)
+    for name in ("s", "lnT", "a2", "a3", "a6", "t"):
+        assert np.array_equal(one.values[name], two.values[name]), name
+    assert one.backend == "parallel"
+
+
+def test_free_cooling_agrees_with_the_fast_backend():
+    kw = dict(restitution=0.3, dim=3, particles=4000, times=TIMES, replicas=32, initial="a2=0.15")
+    par = evolve(backend="parallel", seed=5, **kw)
+    fast = evolve(backend="fast", seed=6, **kw)
+    # 8 comparisons at 3 sigma (sigma from 32 replicas each): a chance failure has odds of about 2 %
+    for name in ("lnT", "a2"):
+        (a, ea), (b, eb) = _mean_err(par.values[name][:, 1:]), _mean_err(fast.values[name][:, 1:])
+        assert np.all(np.abs(a - b) < 3 * np.hypot(ea, eb)), name
+    # the initial a2 relaxes towards the cooling state's (0.09 at eps = 0.3 in the first Sonine approximation)
+    assert par.values["a2"][:, 0].mean() > par.values["a2"][:, -1].mean()
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(state="white-noise"), "parallel backend runs free cooling only"),
+    (dict(model=Rough(0.9, 0.0)), "physical-clock kernels"),
+    (dict(threads=0), "threads must be an integer"),
+])
+def test_refused_combinations(kw, match):
+    with pytest.raises(ParameterError, match=match):
+        evolve(restitution=0.5, particles=100, times=[0.0, 1.0], replicas=1, backend="parallel", **kw)
+
+
+def test_threads_without_the_parallel_backend_is_refused():
+    with pytest.raises(ParameterError, match="threads goes with backend 'parallel'"):
+        evolve(restitution=0.5, particles=100, times=[0.0, 1.0], replicas=1, threads=2)
+
+
+def _cli(*args):
+    entry = "import sys; from sonine.cli import main; sys.exit(main())"
+    return subprocess.run([sys.executable, "-c", entry, "evolve", *args], capture_output=True, text=True,
+                          env=dict(os.environ), timeout=300)
+
+
+def test_the_command_line_runs_it_and_reports_the_backend():
+    ok = _cli("--eps", "0.5", "--particles", "500", "--replicas", "2", "--times", "0,1,2", "--backend", "parallel",
+              "--threads", "1", "--json")
+    assert ok.returncode == 0, ok.stderr
+    assert json.loads(ok.stdout)["backend"] == "parallel"
+    bad = _cli("--particles", "500", "--backend", "parallel", "--threads", "0")
+    assert bad.returncode == 2
+    assert len(bad.stderr.strip().splitlines()) == 1 and "threads must be an integer" in bad.stderr
