@@ -34,6 +34,7 @@ from typing import ClassVar
 
 from sonine._validate import ParameterError, _finite_float, check_dim, check_positive, check_restitution
 from sonine.dsmc import rules
+from sonine.theory.rough import UNIFORM_INERTIA
 from sonine.theory.states import DrivenState, as_state
 from sonine.theory.viscoelastic import PADE_COEFFICIENTS, maxwell_pair_moments
 
@@ -179,8 +180,6 @@ class Viscoelastic(CollisionModel):
         return {"model": self.name, "dissipation": self.dissipation}
 
 
-#: kappa = 4I/(m sigma^2) of a uniform sphere (d = 3) and a uniform disk (d = 2).
-UNIFORM_INERTIA = {3: 0.4, 2: 0.5}
 
 
 @dataclass(frozen=True)

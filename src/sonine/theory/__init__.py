@@ -44,6 +44,7 @@ from sonine.theory.states import STATES, DrivenState, as_state, closure, moment_
 from sonine.theory.memory import haff_law, kovacs_linear, kovacs_sonine, mpemba_linear, mpemba_sonine
 from sonine.theory.rough import (evolve_rough, rough_coefficients, rough_collision, rough_cooling_rate,
                                  rough_energy_loss, temperature_ratio, theta_relaxation_rate)
+from sonine.theory.rough_cumulants import RoughCumulants, rough_cumulants, rough_production_rates
 from sonine.theory.transient import (
     Drive,
     collision_frequency_matrix,
@@ -114,6 +115,7 @@ __all__ = [
     "mpemba_sonine",
     "evolve_rough", "rough_coefficients", "rough_collision", "rough_cooling_rate", "rough_energy_loss",
     "temperature_ratio", "theta_relaxation_rate",
+    "RoughCumulants", "rough_cumulants", "rough_production_rates",
     "PADE_COEFFICIENTS", "evolve_viscoelastic", "material_dissipation", "maxwell_pair_moments", "restitution_pade",
     "viscoelastic_haff", "viscoelastic_initial_slopes", "viscoelastic_leading", "viscoelastic_quasistatic_a2",
     "viscoelastic_restitution",

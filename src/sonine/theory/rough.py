@@ -38,7 +38,7 @@ and 2.  beta = -1 gives eta = B = C = 0: rotation decouples and -d lnT_tr/ds = (
 smooth particles; eps = beta = 1 gives A = B = C = kappa/(1+kappa)^2 and conserves the energy.
 This is the lowest (Maxwellian) approximation: the cumulants a20, a02, a11 of the real
 distribution shift the rates slightly (Santos, Kremer & Garzo, Phys. Fluids 22, 083303, 2010);
-their first-Sonine theory is not implemented here.
+their first-Sonine theory, with its corrected theta, is :mod:`sonine.theory.rough_cumulants`.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ from scipy.integrate import solve_ivp
 from sonine._validate import ParameterError, check_dim, check_times
 
 __all__ = [
+    "UNIFORM_INERTIA",
     "evolve_rough",
     "rough_coefficients",
     "rough_collision",
@@ -57,6 +58,9 @@ __all__ = [
     "temperature_ratio",
     "theta_relaxation_rate",
 ]
+
+#: kappa = 4I/(m sigma^2) of a uniform sphere (d = 3) and a uniform disk (d = 2).
+UNIFORM_INERTIA = {3: 0.4, 2: 0.5}
 
 
 def _array(value, name: str, lo: float, hi: float, lo_open: bool, what: str) -> np.ndarray:
