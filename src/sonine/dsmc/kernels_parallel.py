@@ -67,6 +67,27 @@ interval's count is reached (the next interval starts a new batch after renormal
 counter continues from the last proposal consumed, so splitting the intervals over calls
 leaves the chain unchanged; B and MARGIN are part of the chain's definition (another B gives
 other bits with the same law).
+
+What else fits the scheme
+-------------------------
+* Transients of free cooling (from any initial state, any model without spin, on the axis s):
+  they are this chain sampled after given numbers of accepted collisions, with the model's
+  parameters re-read after every renormalisation (:func:`sonine.dsmc.transient.evolve` with
+  ``backend="parallel"``).
+* The physical clock (driven states, rough particles): proposal k would add an exponential
+  waiting time of rate G N(N-1)/2 from its own counter, so the time of every proposal of a batch
+  is a prefix sum over the batch; a batch is then also cut at the first proposal past the next
+  sampling time or event, as it is at the target count.  Not written: the driven kernels draw
+  their noise per particle between collisions, and a kick is an event on one particle that
+  must take its place in the dependency graph; the Fokker-Planck bath acts on every particle
+  at once and so ends a batch.  Both fit, as one-particle proposals and as batch boundaries.
+* Speed classes (the acceptance of ``fast``, 0.30 against 0.17-0.19 here at eps = 0.5): the
+  proposals of a batch may depend on the state at the batch start (G already does), so classes
+  frozen at the batch start with their own majorants are exact, provided the batch is cut
+  wherever a particle leaves its frozen class (a slow particle made fast must be reachable by
+  the fast stream from then on), as at a raise.  Not written: such crossings come every few
+  hundred collisions, so the batches would be an order of magnitude shorter and their fixed
+  costs (the parallel launches) would eat most of the gain in acceptance.
 """
 
 from __future__ import annotations
