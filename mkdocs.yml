@@ -43,6 +43,7 @@ nav:
   - Gallery: gallery.md
   - How-to guides:
       - Follow a gas in time: how-to/evolve.md
+      - Sweep rough particles and the parallel backend: how-to/rough.md
       - Resume a sweep: how-to/resume.md
       - Run on a Dask or SLURM cluster: how-to/cluster.md
       - Read a store into pandas: how-to/pandas.md

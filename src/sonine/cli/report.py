@@ -23,7 +23,8 @@ def report(store, out, cooling_store, as_json):
     """Draw the report of a sweep: fig1..fig7 (PNG + PDF), results.csv, tail.csv and summary.md.
 
     fig1_a2, fig2_a3, fig3_a456 (the paper's), fig4_breakdown, fig5_distribution,
-    fig6_tail, fig7_hierarchy.  Whatever a small sweep cannot support
+    fig6_tail, fig7_hierarchy.  A transient store gets transient_* figures, a rough store (sonine
+    sweep --model rough) rough_theta and rough_cumulants.  Whatever a small sweep cannot support
     (a missing eps, no histograms) is skipped and named in summary.md.  With
     --json, prints the written files and the key numbers of the summary.
     """
@@ -33,7 +34,7 @@ def report(store, out, cooling_store, as_json):
     if as_json:
         print_json({"out": str(out), "files": [str(p) for p in result.files], "summary": key_numbers(result)})
         return
-    figures = [name for name in result.paths if name.startswith(("fig", "transient"))]
+    figures = [name for name in result.paths if name.startswith(("fig", "transient", "rough"))]
     tables = ", tail.csv" if "tail_csv" in result.paths else ""
     click.echo(f"{out}: {len(figures)} figures, results.csv{tables} and summary.md written")
     for note in result.notes:

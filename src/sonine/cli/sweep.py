@@ -36,6 +36,23 @@ class _Number(click.ParamType):
 NUMBER = _Number()
 
 
+class _Roughness(click.ParamType):
+    """``--roughness``: values beta in [-1, 1], a comma list or start:stop:step, as sorted unique floats."""
+
+    name = "roughness"
+
+    def convert(self, value, param, ctx):
+        from sonine.sweep.rough import normalize_roughness
+        from sonine.sweep.tasks import eps_from_key
+
+        if isinstance(value, list):
+            return value
+        try:
+            return [eps_from_key(k) + 0.0 for k in normalize_roughness(value)]
+        except ParameterError as err:
+            raise click.BadParameter(str(err), ctx=ctx, param=param) from None
+
+
 @click.command()
 @click.option("--eps", "eps", type=EpsGrid(), required=True,
               help="Restitution values: a value, a comma list or start:stop:step, e.g. 0.1:1.0:0.01.")
@@ -61,9 +78,27 @@ NUMBER = _Number()
               help="Adaptive: add replicas until sigma(a_k)/sigma_paper <= P for k = 2..6 (P = 1: the paper's power).")
 @click.option("--max-replicas", "max_replicas", type=NUMBER, default=None, metavar="R",
               help="Adaptive: at most R replicas per eps [default: 64]; --replicas is the first round's count.")
-@click.option("--backend", type=click.Choice(["fast", "reference"]), default=None,
+@click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default=None,
               help="Collision backend of every task, recorded in the store [default: the store's own when it "
-                   "exists (a resume continues with it), else fast].")
+                   "exists (a resume continues with it), else fast].  parallel: the cooling state of smooth "
+                   "particles on --threads-per-task threads per task.")
+@click.option("--threads-per-task", "threads_per_task", type=click.IntRange(min=1), default=None, metavar="T",
+              help="With --backend parallel: threads of each task [default: 1] (the same bits for every T; recorded "
+                   "with each result); the pool then runs cores // T workers unless --workers is given.")
+@click.option("--model", "model_name", type=click.Choice(["smooth", "rough", "viscoelastic"]), default=None,
+              help="smooth [default]: constant --eps; rough: the cooling state of rough spheres or disks per (eps, "
+                   "--roughness, replica), free cooling on the physical clock; viscoelastic has no cooling state.")
+@click.option("--roughness", type=_Roughness(), default=None, metavar="LIST",
+              help="With --model rough: tangential restitution values beta in (-1, 1], a comma list or "
+                   "start:stop:step.")
+@click.option("--inertia", type=float, default=None, metavar="K",
+              help="With --model rough: kappa = 4I/(m sigma^2) > 0 [default: uniform body, 2/5 sphere, 1/2 disk].")
+@click.option("--s-from", "s_from", type=float, default=None, metavar="S",
+              help="With --model rough: average the cooling state over s >= S collisions per particle "
+                   "[default: 30; at least 3 relaxation times of theta at every point].")
+@click.option("--s-end", "s_end", type=float, default=None, metavar="S",
+              help="With --model rough: length of each run in collisions per particle [default: 60, or twice "
+                   "--s-from where that is more].")
 @state_options
 @click.option("--evolve", is_flag=True,
               help="A transient sweep: one replica of `sonine evolve` per (eps, initial state, replica), sampled at "
@@ -79,7 +114,8 @@ NUMBER = _Number()
 @quiet_option
 @json_option
 def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, target_error,
-          target_power, max_replicas, backend, state, friction, evolve, initial, times, schedule, quiet, as_json):
+          target_power, max_replicas, backend, threads_per_task, model_name, roughness, inertia, s_from, s_end, state,
+          friction, evolve, initial, times, schedule, quiet, as_json):
     """Run, or resume, a sweep: one DSMC run per (eps, replica), each committed to STORE as it ends.
 
     Rerunning the same command runs only the missing tasks; adding eps values
@@ -97,6 +133,12 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     --evolve runs a transient sweep instead: task (eps, initial, r) is one replica of `sonine
     evolve` at --times from that --initial state (its own seed, see sonine.sweep.tasks); the
     store records the times, the drive and the schedule.
+
+    --model rough --roughness LIST runs the cooling state of rough particles: task (eps, beta, r)
+    cools freely from theta = T_rot/T_tr of the two-temperature theory to --s-end and averages
+    theta, a20, a02, a11, the cooling rates of T_tr and T_rot and a2..a6 over s >= --s-from (see
+    sonine.sweep.rough).  --backend parallel --threads-per-task T runs the cooling state of smooth
+    particles on T threads per task.
     """
     from sonine.sweep import run_sweep
     from sonine.theory.states import as_state
@@ -105,7 +147,13 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
 
     if workers is not None and scheduler is not None:
         raise ParameterError("--workers and --scheduler exclude each other")
-    if evolve:
+    _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads_per_task, evolve, st)
+    if model_name == "rough":
+        summary = _rough(eps, dim, particles, replicas, seed, store, workers, scheduler, roughness, inertia, s_from,
+                         s_end, quiet or as_json,
+                         collisions=collisions, warmup=warmup, target_error=target_error, target_power=target_power,
+                         max_replicas=max_replicas, initial=initial, times=times, schedule=schedule)
+    elif evolve:
         summary = _transient(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup,
                              target_error, target_power, max_replicas, backend, st, initial, times, schedule,
                              quiet or as_json)
@@ -123,6 +171,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
             workers=workers, scheduler=scheduler, warmup_cpp=warmup, quiet=quiet or as_json,
             state=st.name, friction=st.friction, backend=backend,
             target_error=target_error, target_power=target_power, max_replicas=max_replicas,
+            threads_per_task=threads_per_task,
         )
     if as_json:
         print_json(summary)
@@ -144,6 +193,56 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
             + ("target met at every eps" if not short else
                f"{len(short)} eps short at --max-replicas {ad['max_replicas']}: " + ", ".join(f"{e:g}" for e in short))
         )
+
+
+def _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads_per_task, evolve, st) -> None:
+    """The combinations of --model, its options, --backend parallel and --threads-per-task: one line each."""
+    if model_name == "viscoelastic":
+        raise ParameterError("--model viscoelastic: viscoelastic particles have no cooling state (their restitution "
+                             "depends on the impact speed, so the gas never reaches a scaling state); `sonine evolve "
+                             "--model viscoelastic --dissipation D` runs their transient")
+    rough = model_name == "rough"
+    if not rough:
+        for flag, value in (("--roughness", roughness), ("--inertia", inertia), ("--s-from", s_from),
+                            ("--s-end", s_end)):
+            if value is not None:
+                raise ParameterError(f"{flag} goes with --model rough")
+    elif evolve:
+        raise ParameterError("--model rough measures the cooling state of rough particles; a transient sweep "
+                             "(--evolve) runs smooth particles (`sonine evolve --model rough` runs one transient)")
+    elif roughness is None:
+        raise ParameterError("--model rough needs --roughness (tangential restitution values beta in (-1, 1])")
+    elif st.name != "hcs":
+        raise ParameterError(f"--state {st.name} does not apply to --model rough (the thermostats act on the "
+                             "velocities only; rough particles cool freely)")
+    if threads_per_task is not None and backend not in (None, "parallel"):
+        raise ParameterError(f"--threads-per-task goes with --backend parallel, got --backend {backend}")
+    if backend == "parallel" or threads_per_task is not None:
+        what = ("--model rough (its spins run on the physical-clock kernels)" if rough else "--evolve" if evolve
+                else None if st.name == "hcs" else f"--state {st.name} (its noise kernel)")
+        if what is not None:
+            flag = "--backend parallel" if backend == "parallel" else "--threads-per-task"
+            raise ParameterError(f"{flag} runs the stationary cooling state of smooth particles, not {what}")
+    elif rough and backend not in (None, "fast"):
+        raise ParameterError(f"--backend {backend} does not apply to --model rough (its spins run on the "
+                             "physical-clock kernels, backend fast)")
+
+
+def _rough(eps, dim, particles, replicas, seed, store, workers, scheduler, roughness, inertia, s_from, s_end, quiet,
+           **others) -> dict:
+    """``sonine sweep --model rough``: the options checked, then :func:`sonine.sweep.rough_run.run_rough_sweep`."""
+    from sonine._validate import check_particles
+    from sonine.sweep.rough import DEFAULT_S_FROM
+    from sonine.sweep.rough_run import run_rough_sweep
+
+    for name, value in others.items():
+        if value is not None:
+            flag = "--" + name.replace("_", "-")
+            raise ParameterError(f"{flag} does not apply to --model rough (a run cools to --s-end and averages over "
+                                 "s >= --s-from)")
+    return run_rough_sweep(eps, roughness, replicas, dim, check_particles(particles), seed, store, inertia=inertia,
+                           s_from=DEFAULT_S_FROM if s_from is None else s_from, s_end=s_end,
+                           workers=workers, scheduler=scheduler, quiet=quiet)
 
 
 def _transient(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, target_error,
@@ -184,9 +283,14 @@ def export(store, csv_path, as_json):
     the replicas count; --json prints {"kind", "params", "rows", "covariance_across_times"}, the
     last per (eps, initial) the covariance across times of lnT and a2..a6 (replica covariance / R).
 
+    A rough store (sonine sweep --model rough) gives one row per (eps, roughness): theta, a20, a02,
+    a11, rate_tr, rate_rot and a2..a6, each with _err (the replicas' spread, or the run's batch
+    means for one replica) and _err_batch; --json prints {"kind": "rough", "params", "rows"}.
+
     Safe while a sweep is writing the store (it reads a consistent snapshot).
     """
     from sonine.sweep import open_store
+    from sonine.sweep.rough import export_rough
     from sonine.sweep.transient import export_transient
 
     if csv_path is None and not as_json:
@@ -196,7 +300,7 @@ def export(store, csv_path, as_json):
     if csv_path is not None and csv_path.resolve() == store.resolve():
         raise ParameterError("--csv must not be the store itself")
     with open_store(store, mode="r") as db:
-        exported = export_transient(db) if db.transient else None
+        exported = export_transient(db) if db.transient else export_rough(db) if db.kind == "rough" else None
         table = db.aggregate() if exported is None else exported["rows"]
     if csv_path is not None:
         try:

@@ -13,7 +13,8 @@ The numbers come from :mod:`sonine.report.compute` (the table, theory curves, ta
 claims) and :mod:`sonine.report.exact` (the exact solution); the text from
 :mod:`sonine.report.render`; the figures from :mod:`sonine.report.figures`.  A driven store's
 report is :func:`sonine.report.driven.build_driven_report`, a transient store's
-:func:`sonine.report.transient.build_transient_report`.
+:func:`sonine.report.transient.build_transient_report`, a rough store's
+:func:`sonine.report.rough.build_rough_report`.
 """
 
 from __future__ import annotations
@@ -181,6 +182,8 @@ def write_report(store_path, out_dir, hierarchy: bool = True, cooling_store=None
     with open_store(store_path, mode="r") as store:
         if store.transient:  # time series (sonine.report.transient)
             return _transient_report(store, out_dir, cooling_store, exact)
+        if store.kind == "rough":  # the cooling state of rough particles (sonine.report.rough)
+            return _rough_report(store, out_dir, cooling_store)
         rows = store.aggregate()
         params = store.params
         histograms = {}
@@ -227,6 +230,15 @@ def _transient_report(store, out_dir, cooling_store, exact) -> ReportResult:
     return build_transient_report(list(store.rows()), store.params, out_dir, exact=exact)
 
 
+def _rough_report(store, out_dir, cooling_store) -> ReportResult:
+    """The report of an open rough store (no exact solution: ``exact`` does not apply)."""
+    from sonine.report.rough import build_rough_report
+
+    if cooling_store is not None:
+        raise ParameterError(f"--cooling-store applies only to a driven store; {store.path} is a rough store")
+    return build_rough_report(store.aggregate(), store.params, out_dir)
+
+
 def _cooling_rows(path, dim: int) -> list[dict]:
     """The aggregated rows of the cooling-state store at ``path`` (its d must be ``dim``)."""
     from sonine.report.driven import is_driven
@@ -247,6 +259,9 @@ def key_numbers(result: ReportResult) -> dict:
     n = result.numbers
     if "transient" in n:  # a transient store (sonine.report.transient)
         return {"transient": n["transient"], "notes": list(result.notes)}
+    if "rough" in n:  # a rough store (sonine.report.rough)
+        return {"rough": {"points": len(n["rough"]["points"]), "largest": n["rough"]["largest"]},
+                "notes": list(result.notes)}
     out = {"n_eps": n.get("n_eps"), "eps_min": n.get("eps_min"), "eps_max": n.get("eps_max")}
     out["agreement"] = {
         f"{a['coefficient']}:{a['theory']}": {"agrees_for_eps_ge": a["eps_agree"], "max_sigma_there": a["max_z_agree"],

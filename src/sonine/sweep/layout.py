@@ -42,6 +42,20 @@ A *transient* store (``sonine sweep --evolve``) has the same meta table, with ``
         energy_loss}, switch_times), result_sha256, version, finished_utc, host,
         wall_seconds
 
+A *rough-particle* store (``sonine sweep --model rough``) has ``params`` ``{"kind": "rough", "dim",
+"particles", "seed", "inertia", "s_from", "s_end", "sample_interval", "backend", "theta0"}``,
+``result_schema`` 4 and the tasks table::
+
+    tasks(eps_key, roughness_key, replica) PRIMARY KEY  -- roughness_key = round(beta * 1e6)
+        eps, roughness, seed (JSON, the task's entropy), theta, a20, a02, a11 and their _err
+        (for quick SQL looks), result (canonical JSON: model, dim, particles, backend, theta0,
+        s_from, s_end, sample_interval, times, series {name: every sample of the run},
+        cooling_state {theta, a20, a02, a11, rate_tr, rate_rot, a2..a6 and each _err, samples}),
+        result_sha256, version, finished_utc, host, wall_seconds
+
+A stationary store of the ``parallel`` backend adds the column ``threads`` (the thread count each
+task ran on: provenance, not identity; every thread count gives the same bits).
+
 ``result`` holds only what the same seed and parameters reproduce bit for bit
 (floats are written with ``repr``, which round-trips float64 exactly), so two
 stores made with any worker counts, at once or resumed, have equal ``result``
@@ -52,8 +66,9 @@ tables; a store of another one is refused.  ``result_schema`` is that of the ``r
 stores made by sonine 0.1.0 lack the key and hold schema 1, and schema 2 holds the same fields,
 so both are read and resumed alike; the number is there so that a later change of the
 result's fields is told from the file instead of guessed.  A store of a result schema newer
-than :data:`RESULT_SCHEMA` is refused, except a transient store's
-:data:`TRANSIENT_RESULT_SCHEMA` (an earlier sonine, which reads 1 and 2 only, refuses it).
+than :data:`RESULT_SCHEMA` is refused, except a transient store's :data:`TRANSIENT_RESULT_SCHEMA`
+and a rough store's :data:`ROUGH_RESULT_SCHEMA` (an earlier sonine, which reads 1 and 2 only,
+refuses them).
 A store is never migrated in place: resuming an older store leaves its metadata as it was.
 """
 
@@ -69,8 +84,8 @@ from sonine._validate import SonineError
 from sonine._version import __version__
 from sonine.sweep.tasks import SweepParams
 
-__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "RESULT_SCHEMA", "TRANSIENT_RESULT_SCHEMA", "KMAX_COLUMNS",
-           "is_transient", "utc_now", "check_header",
+__all__ = ["APPLICATION_ID", "SCHEMA_VERSION", "RESULT_SCHEMA", "TRANSIENT_RESULT_SCHEMA", "ROUGH_RESULT_SCHEMA",
+           "KIND_RESULT_SCHEMAS", "KMAX_COLUMNS", "is_transient", "store_kind", "utc_now", "check_header",
            "read_meta", "build", "StoreError", "NotAStoreError", "StoreDamagedError", "StoreLockedError",
            "StoreMismatchError", "StoreRetiredError"]
 
@@ -81,6 +96,10 @@ SCHEMA_VERSION = 1
 RESULT_SCHEMA = 2
 #: The version of a transient store's ``result`` JSON (the time series of one replica).
 TRANSIENT_RESULT_SCHEMA = 3
+#: The version of a rough-particle store's ``result`` JSON (one replica's cooling state and series).
+ROUGH_RESULT_SCHEMA = 4
+#: The result schema of each store kind other than the stationary one (which reads 1 to RESULT_SCHEMA).
+KIND_RESULT_SCHEMAS = {"transient": TRANSIENT_RESULT_SCHEMA, "rough": ROUGH_RESULT_SCHEMA}
 _SQLITE_MAGIC = b"SQLite format 3\x00"
 #: The coefficients with their own columns in ``tasks``.
 KMAX_COLUMNS = range(2, 7)
@@ -139,11 +158,29 @@ CREATE TABLE tasks (
     PRIMARY KEY (eps_key, initial, replica)
 )"""
 
+ROUGH_TASKS_SQL = """
+CREATE TABLE tasks (
+    eps_key INTEGER NOT NULL, roughness_key INTEGER NOT NULL, replica INTEGER NOT NULL, eps REAL NOT NULL,
+    roughness REAL NOT NULL, seed TEXT NOT NULL, theta REAL, theta_err REAL, a20 REAL, a20_err REAL,
+    a02 REAL, a02_err REAL, a11 REAL, a11_err REAL, result TEXT NOT NULL, result_sha256 TEXT NOT NULL,
+    version TEXT NOT NULL, finished_utc TEXT NOT NULL, host TEXT, wall_seconds REAL,
+    PRIMARY KEY (eps_key, roughness_key, replica)
+)"""
+
+#: The tasks table of each store kind other than the stationary one.
+KIND_TASKS_SQL = {"transient": TRANSIENT_TASKS_SQL, "rough": ROUGH_TASKS_SQL}
+
+
+def store_kind(params) -> str:
+    """The kind of a store from its parameters (a dict, or the parameters object): "transient",
+    "rough" or "stationary" (the cooling or a driven state; its parameters carry no kind)."""
+    kind = params.get("kind") if isinstance(params, dict) else getattr(params, "kind", None)
+    return kind if kind in KIND_RESULT_SCHEMAS else "stationary"
+
 
 def is_transient(params) -> bool:
     """Whether a store's parameters (a dict, or the parameters object) are those of a transient sweep."""
-    kind = params.get("kind") if isinstance(params, dict) else getattr(params, "kind", None)
-    return kind == "transient"
+    return store_kind(params) == "transient"
 
 
 class StoreError(SonineError):
@@ -222,10 +259,11 @@ def read_meta(conn: sqlite3.Connection, path: Path) -> dict:
             f"store {path} has schema version {version!r}; this sonine {__version__} reads version {SCHEMA_VERSION}"
         )
     result = meta.get("result_schema", 1)
-    if is_transient(meta.get("params") or {}):
-        if isinstance(result, bool) or result != TRANSIENT_RESULT_SCHEMA:
-            raise StoreError(f"store {path} is a transient store of result schema {result!r}; this sonine "
-                             f"{__version__} reads transient result schema {TRANSIENT_RESULT_SCHEMA}")
+    kind = store_kind(meta.get("params") or {})
+    if kind != "stationary":
+        if isinstance(result, bool) or result != KIND_RESULT_SCHEMAS[kind]:
+            raise StoreError(f"store {path} is a {kind} store of result schema {result!r}; this sonine "
+                             f"{__version__} reads {kind} result schema {KIND_RESULT_SCHEMAS[kind]}")
     elif isinstance(result, bool) or result not in range(1, RESULT_SCHEMA + 1):
         raise StoreError(
             f"store {path} has result schema {result!r}; this sonine {__version__} reads result schemas "
@@ -237,8 +275,9 @@ def read_meta(conn: sqlite3.Connection, path: Path) -> dict:
 
 
 def build(tmp: Path, params: SweepParams) -> None:
-    """Write a new, empty store of ``params`` (a :class:`SweepParams` or a transient sweep's
-    :class:`~sonine.sweep.tasks.TransientParams`) at ``tmp`` (the caller moves it into place)."""
+    """Write a new, empty store of ``params`` (a :class:`SweepParams`, a transient sweep's
+    :class:`~sonine.sweep.tasks.TransientParams` or a rough sweep's :class:`~sonine.sweep.rough.RoughParams`)
+    at ``tmp`` (the caller moves it into place)."""
     if tmp.exists():
         tmp.unlink()
     conn = sqlite3.connect(str(tmp), isolation_level=None)
@@ -247,16 +286,19 @@ def build(tmp: Path, params: SweepParams) -> None:
         conn.execute(f"PRAGMA application_id={APPLICATION_ID}")
         conn.execute(f"PRAGMA user_version={SCHEMA_VERSION}")
         conn.execute("BEGIN IMMEDIATE")
-        transient = is_transient(params)
+        kind = store_kind(params)
         for statement in SCHEMA_SQL.split(";"):
             if statement.strip():
-                if transient and "CREATE TABLE tasks" in statement:
-                    statement = TRANSIENT_TASKS_SQL
+                if "CREATE TABLE tasks" in statement:
+                    statement = KIND_TASKS_SQL.get(kind, statement)
+                    if getattr(params, "backend", None) == "parallel" and kind == "stationary":
+                        statement = statement.replace("PRIMARY KEY (eps_key, replica)",
+                                                      "threads INTEGER,\n    PRIMARY KEY (eps_key, replica)")
                 conn.execute(statement)
         meta = {
             "application": "sonine",
             "schema_version": SCHEMA_VERSION,
-            "result_schema": TRANSIENT_RESULT_SCHEMA if transient else RESULT_SCHEMA,
+            "result_schema": KIND_RESULT_SCHEMAS.get(kind, RESULT_SCHEMA),
             "params": params.to_dict(),
             "created_utc": utc_now(),
             "created_version": __version__,

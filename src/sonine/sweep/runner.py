@@ -19,6 +19,7 @@ this module runs them.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import multiprocessing
 import os
@@ -38,13 +39,14 @@ from sonine._validate import ParameterError, SonineError
 from sonine._version import __version__
 from sonine.stats._moved import forward
 from sonine.sweep import adaptive
+from sonine.sweep.rough import RoughTask
 from sonine.sweep.store import Store, StoreError, open_store, stored_backend
 from sonine.sweep.tasks import (
     SweepParams, Task, TransientTask, check_count, eps_from_key, make_round_tasks, make_tasks, normalize_eps,
 )
 
 __all__ = ["run_sweep", "run_task", "outcome_from_result", "SweepTaskError", "default_workers", "check_scheduler",
-           "check_where", "execute"]
+           "check_threads_per_task", "check_where", "execute"]
 
 # The targets and rounds of an adaptive sweep live in sonine.sweep.adaptive; the old names warn and forward.
 __getattr__ = forward(__name__, {name: "sonine.sweep.adaptive" for name in
@@ -119,12 +121,17 @@ def run_task(task: Task, simulate=None) -> dict:
 
     Calls ``sonine.dsmc.simulate(task.eps, dim, particles, collisions_per_particle,
     seed=SeedSequence([root, eps_key, replica]), warmup_cpp, sample_interval_cpp,
-    backend, histogram=True)``.  ``simulate`` replaces the engine (a test hook).
+    backend, histogram=True)`` (and ``threads=task.threads`` where the task has them: the
+    parallel backend).  ``simulate`` replaces the engine (a test hook).
     """
     if isinstance(task, TransientTask):  # one replica of a transient (sonine.sweep.transient)
         from sonine.sweep.transient import run_transient_task
 
         return run_transient_task(task, simulate)
+    if isinstance(task, RoughTask):  # one replica of the rough cooling state (sonine.sweep.rough)
+        from sonine.sweep.rough import run_rough_task
+
+        return run_rough_task(task, simulate)
     if simulate is None:
         from sonine.dsmc import simulate
     p = task.params
@@ -139,8 +146,11 @@ def run_task(task: Task, simulate=None) -> dict:
         backend=p.backend,
         histogram=True,
         **({} if p.state == "hcs" else {"state": p.state, "friction": p.friction}),
+        **({} if task.threads is None else {"threads": task.threads}),
     )
-    return outcome_from_result(task, result)
+    outcome = outcome_from_result(task, result)
+    outcome["summary"]["threads"] = task.threads
+    return outcome
 
 
 # ---------------------------------------------------------------- executors
@@ -273,6 +283,7 @@ class _Progress:
 
 def _describe(task: Task) -> str:
     initial = f" initial {task.label}" if isinstance(task, TransientTask) else ""
+    initial = f" {task.label}" if isinstance(task, RoughTask) else initial
     return f"eps={task.eps:g}{initial} replica {task.replica}"
 
 
@@ -346,6 +357,7 @@ def run_sweep(
     target_error: float | None = None,
     target_power: float | None = None,
     max_replicas: int | None = None,
+    threads_per_task: int | None = None,
     _simulate=None,
 ) -> dict:
     """Run (or resume) a sweep: one DSMC run per (eps, replica), stored in an SQLite file.
@@ -359,7 +371,10 @@ def run_sweep(
     state, friction: the homogeneous state (hcs, white-noise, fokker-planck with gamma*),
     part of the store's parameters and of every driven task's seed; backend: the engine's
     collision backend (None: that of an existing store, so a resume continues bit for bit
-    with it; "fast" for a new store).
+    with it; "fast" for a new store); threads_per_task: the threads T of each task of the
+    "parallel" backend (default 1; the cooling state only; not part of a task's identity: every
+    count gives the same bits; each result records it), and then the local pool runs cores // T
+    workers unless ``workers`` says otherwise.
 
     Each task's stream is ``SeedSequence([seed, round(eps*1e6), replica])``,
     so results do not depend on the eps list, on the worker count or on
@@ -396,29 +411,55 @@ def run_sweep(
                          warmup_cpp=warmup_cpp, sample_interval_cpp=sample_interval_cpp, backend=backend,
                          state="hcs" if state is None else state, friction=friction)
     params.check_engine_limits()
+    threads = check_threads_per_task(threads_per_task, params)
     keys = normalize_eps(eps)
     replicas = check_count(replicas, "replicas")
     target_error, target_power, max_replicas = adaptive.check_targets(target_error, target_power, max_replicas,
                                                                        replicas)
     workers, store_path = check_where(workers, executor, scheduler, store)
+    if threads is not None and workers is None and executor is None and scheduler is None:
+        workers = max(1, default_workers() // threads)  # workers x threads <= cores
+
+    def threaded(tasks):
+        return tasks if threads is None else [dataclasses.replace(t, threads=threads) for t in tasks]
 
     def first(db, done_before):
         if max_replicas is None:
-            return {(k, r) for k in keys for r in range(replicas)}, make_tasks(keys, replicas, params, done_before), None
+            return ({(k, r) for k in keys for r in range(replicas)},
+                    threaded(make_tasks(keys, replicas, params, done_before)), None)
         plan = adaptive.replan(db, keys, replicas, max_replicas, target_error, target_power)
         wanted = {(k, r) for k, n in plan["targets"].items() for r in range(n)}
-        return wanted, make_round_tasks(plan["targets"], params, done=done_before), plan
+        return wanted, threaded(make_round_tasks(plan["targets"], params, done=done_before)), plan
 
     def again(db):
         plan = adaptive.replan(db, keys, replicas, max_replicas, target_error, target_power)
         wanted = {(k, r) for k, n in plan["targets"].items() for r in range(n)}
-        return plan, wanted, None if plan["finished"] else make_round_tasks(plan["targets"], params, done=db.done())
+        return plan, wanted, None if plan["finished"] else threaded(make_round_tasks(plan["targets"], params,
+                                                                                       done=db.done()))
 
     summary, plan = execute(store_path, params, keys, replicas, first, None if max_replicas is None else again,
-                            workers=workers, executor=executor, scheduler=scheduler, quiet=quiet, simulate=_simulate)
+                            workers=workers, executor=executor, scheduler=scheduler, quiet=quiet, simulate=_simulate,
+                            threads=threads)
     if plan is not None:
         summary["adaptive"] = adaptive.adaptive_summary(plan, replicas, max_replicas, target_error, target_power)
     return summary
+
+
+def check_threads_per_task(threads, params: SweepParams) -> int | None:
+    """The threads of each task: an integer >= 1 (at most Numba's thread count), only with the parallel
+    backend, which runs the cooling state of smooth particles (None: 1 there, so that a pool of one
+    worker per core does not run cores x cores threads; None elsewhere); ParameterError otherwise."""
+    if params.backend == "parallel" and params.state != "hcs":
+        raise ParameterError(f"backend 'parallel' runs the cooling state (hcs) of smooth particles; the "
+                             f"{params.state} state runs its noise kernel (backend fast)")
+    if threads is None:
+        return 1 if params.backend == "parallel" else None
+    threads = check_count(threads, "threads_per_task")
+    if params.backend != "parallel":
+        raise ParameterError(f"threads_per_task goes with backend 'parallel', got backend {params.backend!r}")
+    from sonine.dsmc.engine import check_threads
+
+    return check_threads(threads, "parallel")
 
 
 def check_where(workers, executor, scheduler, store) -> tuple[int | None, Path]:
@@ -439,14 +480,14 @@ def check_where(workers, executor, scheduler, store) -> tuple[int | None, Path]:
 
 
 def execute(store_path: Path, params, keys, replicas: int, first, again=None, *, workers=None, executor=None,
-            scheduler=None, quiet=False, simulate=None) -> tuple[dict, dict | None]:
+            scheduler=None, quiet=False, simulate=None, threads=None) -> tuple[dict, dict | None]:
     """Run the missing tasks of a sweep into its store: the one runner of stationary and transient sweeps.
 
     ``first(db, done_before)`` gives (wanted task names, tasks to run, adaptive plan or None);
     ``again(db)``, for an adaptive sweep, after each round (plan, wanted, next tasks or None when
     finished).  Opens the store with ``params`` (lock, checks), picks the executor, records the
-    invocation, shows the progress bar, commits each task as it ends.  Returns the summary dict
-    and the last plan.
+    invocation (``threads``: each task's, named in it), shows the progress bar, commits each task as
+    it ends.  Returns the summary dict and the last plan.
     """
     start = time.perf_counter()
     in_rounds = again is not None
@@ -484,6 +525,8 @@ def execute(store_path: Path, params, keys, replicas: int, first, again=None, *,
                 n_workers = min(n_workers, max(len(tasks), 1))
             executor_used = None if n_workers == 1 else "pool"
             where = f"{n_workers} local worker{'s' if n_workers != 1 else ''}"
+        if threads is not None:
+            where += f", {threads} thread{'s' if threads != 1 else ''} per task"
         invocation = db.begin_invocation(keys, replicas, where)
         progress = _Progress(total=len(wanted), initial=len(wanted) - len(tasks), quiet=quiet)
         if plan is not None:
@@ -532,6 +575,7 @@ def execute(store_path: Path, params, keys, replicas: int, first, again=None, *,
         "tasks_done_before": len(wanted & done_before),
         "tasks_run": stored,
         "workers": n_workers,
+        "threads_per_task": threads,
         "scheduler": scheduler,
         "wall_seconds": wall,
         "accepted_collisions": progress.collisions,

@@ -44,10 +44,11 @@ from sonine.sweep.layout import (
     StoreRetiredError,
     build,
     check_header,
-    is_transient,
     read_meta,
+    store_kind,
     utc_now,
 )
+from sonine.sweep.rough import RoughParams, RoughTask
 from sonine.sweep.tasks import (
     RETIRED_BACKENDS, SweepParams, Task, TransientParams, TransientTask, eps_from_key, eps_key, runnable_backends,
 )
@@ -184,7 +185,8 @@ class Store:
     :meth:`result_texts`.  Writing (:meth:`add`) needs mode ``"a"``, which holds
     the writer lock.  A transient store (:attr:`transient`) names its tasks (eps_key, initial,
     replica) in :meth:`done` and :meth:`result_texts`, and its :meth:`rows` and :meth:`aggregate`
-    are those of :mod:`sonine.sweep.transient`.
+    are those of :mod:`sonine.sweep.transient`; a rough store's (:attr:`kind` "rough") are
+    (eps_key, roughness_key, replica) and those of :mod:`sonine.sweep.rough`.
     """
 
     def __init__(self, path: Path, conn: sqlite3.Connection, meta: dict, lock: _WriterLock | None):
@@ -235,24 +237,32 @@ class Store:
         return int(self.meta.get("result_schema", 1))
 
     @property
-    def transient(self) -> bool:
-        """Whether this is a transient store (``sonine sweep --evolve``)."""
-        return is_transient(self.meta["params"])
+    def kind(self) -> str:
+        """The store's kind: "stationary" (cooling or driven state), "transient" or "rough"."""
+        return store_kind(self.meta["params"])
 
     @property
-    def sweep_params(self) -> SweepParams | TransientParams:
-        kind = TransientParams if self.transient else SweepParams
-        return kind.from_dict(self.meta["params"])
+    def transient(self) -> bool:
+        """Whether this is a transient store (``sonine sweep --evolve``)."""
+        return self.kind == "transient"
+
+    @property
+    def sweep_params(self) -> SweepParams | TransientParams | RoughParams:
+        return _PARAMS[self.kind].from_dict(self.meta["params"])
 
     def _key_columns(self) -> str:
-        return "eps_key, initial, replica" if self.transient else "eps_key, replica"
+        return _KEY_COLUMNS[self.kind]
+
+    def _columns(self) -> set[str]:
+        return {row[1] for row in self._db().execute("PRAGMA table_info(tasks)")}
 
     # -- reading
     def __len__(self) -> int:
         return self._db().execute("SELECT COUNT(*) FROM tasks").fetchone()[0]
 
     def done(self) -> set[tuple]:
-        """The finished tasks as {(eps_key, replica)} ({(eps_key, initial, replica)} in a transient store)."""
+        """The finished tasks as {(eps_key, replica)} ({(eps_key, initial, replica)} in a transient store,
+        {(eps_key, roughness_key, replica)} in a rough one)."""
         return set(self._db().execute(f"SELECT {self._key_columns()} FROM tasks").fetchall())
 
     def eps_values(self) -> list[float]:
@@ -272,24 +282,29 @@ class Store:
         finished_utc, host, wall_seconds, collisions_per_second, ...) and the
         engine's result fields (moments, coefficients, coefficient_errors,
         batch_moments, tau_int, histogram_edges, histogram_counts, samples,
-        accepted_collisions, ...) with arrays as numpy arrays.  A transient store's:
-        :func:`sonine.sweep.transient.transient_rows`.
+        accepted_collisions, ...) with arrays as numpy arrays, and ``threads`` where the store records
+        it (the parallel backend).  A transient store's: :func:`sonine.sweep.transient.transient_rows`;
+        a rough store's: :func:`sonine.sweep.rough.rough_rows`.
         """
-        if self.transient:
+        if self.kind != "stationary":
+            from sonine.sweep.rough import rough_rows
             from sonine.sweep.transient import transient_rows
 
-            yield from transient_rows(self._db(), None if eps is None else eps_key(eps))
+            reader = transient_rows if self.transient else rough_rows
+            yield from reader(self._db(), None if eps is None else eps_key(eps))
             return
+        threads = ", threads" if "threads" in self._columns() else ", NULL"
         query = (
             "SELECT eps_key, replica, seed, version, finished_utc, host, wall_seconds, "
-            "collisions_per_second, result_sha256, result FROM tasks"
+            f"collisions_per_second, result_sha256{threads}, result FROM tasks"
         )
         args: tuple = ()
         if eps is not None:
             query += " WHERE eps_key = ?"
             args = (eps_key(eps),)
         query += " ORDER BY eps_key, replica"
-        for key, replica, seed, version, finished, host, wall, rate, digest, text in self._db().execute(query, args):
+        for key, replica, seed, version, finished, host, wall, rate, digest, nthreads, text in self._db().execute(
+                query, args):
             row = _decode_result(text)
             row.update(
                 eps=eps_from_key(key),
@@ -303,6 +318,8 @@ class Store:
                 collisions_per_second=rate,
                 result_sha256=digest,
             )
+            if nthreads is not None:
+                row["threads"] = nthreads
             yield row
 
     def aggregate(self) -> list[dict]:
@@ -311,6 +328,10 @@ class Store:
             from sonine.sweep.transient import aggregate_transient
 
             return aggregate_transient(self.rows(), self.params)
+        if self.kind == "rough":  # one row per (eps, roughness)
+            from sonine.sweep.rough import aggregate_rough
+
+            return aggregate_rough(self.rows(), self.params)
         from sonine.sweep.aggregate import aggregate_rows
 
         return aggregate_rows(self.rows(), self.params)
@@ -324,6 +345,9 @@ class Store:
         """
         if self.transient:
             raise StoreError(f"store {self.path} is a transient store: it holds time series, no velocity histograms")
+        if self.kind == "rough":
+            raise StoreError(f"store {self.path} is a rough store: it holds cooling-state values, no velocity "
+                             "histograms")
         rows = list(self.rows(eps))
         if not rows:
             raise StoreError(f"store {self.path} has no finished task at eps={float(eps):g}")
@@ -358,6 +382,14 @@ class Store:
                 "result_sha256": hashlib.sha256(text.encode()).hexdigest(), "version": outcome["version"],
                 "finished_utc": utc_now(), "host": outcome.get("host"), "wall_seconds": outcome.get("wall_seconds")})
             return
+        if isinstance(task, RoughTask):
+            self._insert(task, {
+                "eps_key": task.eps_key, "roughness_key": task.roughness_key, "replica": task.replica, "eps": task.eps,
+                "roughness": task.roughness, "seed": json.dumps(task.seed_entropy), "result": text,
+                **{k: res.get(k) for k in ("theta", "theta_err", "a20", "a20_err", "a02", "a02_err", "a11", "a11_err")},
+                "result_sha256": hashlib.sha256(text.encode()).hexdigest(), "version": outcome["version"],
+                "finished_utc": utc_now(), "host": outcome.get("host"), "wall_seconds": outcome.get("wall_seconds")})
+            return
         values = {
             "eps_key": task.eps_key,
             "replica": task.replica,
@@ -384,6 +416,8 @@ class Store:
         for k in KMAX_COLUMNS:
             values[f"a{k}"] = res.get(f"a{k}")
             values[f"a{k}_err"] = res.get(f"a{k}_err")
+        if res.get("threads") is not None and "threads" in self._columns():
+            values["threads"] = int(res["threads"])
         self._insert(task, values)
 
     def _insert(self, task, values: dict) -> None:
@@ -401,7 +435,7 @@ class Store:
                     db.execute("ROLLBACK")
                 raise
         except sqlite3.Error as err:
-            what = f"{task.eps:g}/{task.label}/{task.replica}" if isinstance(task, TransientTask) else \
+            what = f"{task.eps:g}/{task.label}/{task.replica}" if isinstance(task, (TransientTask, RoughTask)) else \
                 f"{task.eps:g}/{task.replica}"
             raise StoreError(f"cannot write task {what} to store {self.path}: {err}") from None
 
@@ -425,6 +459,14 @@ class Store:
             (utc_now(), tasks_run, status, invocation),
         )
         db.execute("COMMIT")
+
+
+#: The parameters, the task key columns and the description of each store kind.
+_PARAMS = {"stationary": SweepParams, "transient": TransientParams, "rough": RoughParams}
+_KEY_COLUMNS = {"stationary": "eps_key, replica", "transient": "eps_key, initial, replica",
+                "rough": "eps_key, roughness_key, replica"}
+_KIND_TEXT = {"stationary": "a stationary sweep", "transient": "a transient sweep (sonine sweep --evolve)",
+              "rough": "a rough-particle sweep (sonine sweep --model rough)"}
 
 
 def _create(path: Path, params: SweepParams) -> None:
@@ -460,10 +502,9 @@ def _check_params(path: Path, stored: dict, wanted: SweepParams) -> None:
             f"no longer runs; sonine {last} is the last release that can resume it (this one reads, exports "
             "and reports it)"
         )
-    if is_transient(stored) != is_transient(wanted):
-        kinds = ("a transient sweep (sonine sweep --evolve)", "a stationary sweep")
-        have, asked = (kinds[0], kinds[1]) if is_transient(stored) else (kinds[1], kinds[0])
-        raise StoreMismatchError(f"store {path} holds {have}, not {asked}; use another store")
+    have, asked = store_kind(stored), store_kind(wanted)
+    if have != asked:
+        raise StoreMismatchError(f"store {path} holds {_KIND_TEXT[have]}, not {_KIND_TEXT[asked]}; use another store")
     want = wanted.to_dict()
     # an hcs sweep's params have no state keys: a driven store's state must still be compared
     for key, default in (("state", "hcs"), ("friction", None)):
@@ -508,8 +549,8 @@ def open_store(path, mode: str = "r", params: SweepParams | None = None) -> Stor
         return Store(path, conn, meta, None)
     if mode != "a":
         raise ValueError(f"mode must be 'r' or 'a', got {mode!r}")
-    if not isinstance(params, (SweepParams, TransientParams)):
-        raise TypeError("open_store(mode='a') needs params=SweepParams(...) or TransientParams(...)")
+    if not isinstance(params, tuple(_PARAMS.values())):
+        raise TypeError("open_store(mode='a') needs params=SweepParams(...), TransientParams(...) or RoughParams(...)")
     if not path.parent.is_dir():
         raise StoreError(f"the directory of store {path} does not exist")
     if path.exists() or path.is_symlink():  # check before writing anything, even the lock file

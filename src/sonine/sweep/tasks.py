@@ -47,7 +47,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -289,11 +289,16 @@ class _OnEpsGrid:
 
 @dataclass(frozen=True)
 class Task(_OnEpsGrid):
-    """One DSMC run of a sweep: (eps, replica) under the sweep's parameters."""
+    """One DSMC run of a sweep: (eps, replica) under the sweep's parameters.
+
+    ``threads``: the parallel backend's thread count for this run (None: the backend's default, or
+    another backend); where it runs, not what: no part of the task's identity, seed or equality.
+    """
 
     eps_key: int
     replica: int
     params: SweepParams
+    threads: int | None = field(default=None, compare=False)
 
     @property
     def seed_entropy(self) -> list[int]:
