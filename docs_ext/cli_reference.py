@@ -59,7 +59,7 @@ def option_type(option: click.Option) -> str:
         return _range("FLOAT", t.min, t.max)
     if isinstance(t, click.Path):
         return "PATH"
-    if t.name == "eps":  # sonine.cli._common.EpsGrid
+    if t.name in ("eps", "roughness"):  # sonine.cli._common.EpsGrid, sonine.cli.sweep's roughness grid
         return "FLOAT, list or start:stop:step"
     if t is click.INT:
         return "INT"
