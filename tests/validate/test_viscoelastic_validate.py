@@ -3,7 +3,9 @@
 Free cooling from a Maxwellian at reduced dissipation delta0 = 0.1, d = 3, to s = 20 collisions
 per particle: N = 1e6, 12 replicas, so that the standard error of a2 is at most 3e-4 at every
 sampled s.  DSMC against the first-Sonine ODEs of :func:`sonine.theory.viscoelastic.evolve_viscoelastic`
-(products of a2 dropped; expected a few % off) and the exact Maxwellian initial slopes.
+(products of a2 dropped; expected a few % off), the exact Maxwellian initial slopes and the exact
+transient of :func:`sonine.theory.boltzmann.solve_transient_viscoelastic` (no truncation: DSMC must
+agree with it within its errors).
 
 ``python tests/validate/test_viscoelastic_validate.py`` prints the numbers as JSON.
 """
@@ -16,6 +18,7 @@ import pytest
 
 from sonine.dsmc.transient import evolve
 from sonine.models import Viscoelastic
+from sonine.theory.boltzmann import solve_transient_viscoelastic
 from sonine.theory.viscoelastic import evolve_viscoelastic, viscoelastic_initial_slopes
 
 pytestmark = pytest.mark.validate
@@ -38,9 +41,11 @@ def transient(particles=1_000_000, replicas=12, seed=71) -> dict:
     basis = np.stack([TIMES[early], TIMES[early] ** 2], axis=1)
     change = r.values["a2"][:, early] - r.values["a2"][:, :1]
     slope, slope_err = _mean_err(np.linalg.lstsq(basis, change.T, rcond=None)[0][0])
+    exact = solve_transient_viscoelastic(DELTA0, D, TIMES)
     k = int(np.argmin(a2))
     return {"s": TIMES.tolist(), "a2": a2.tolist(), "a2_err": a2_err.tolist(), "a2_theory": theory["a2"].tolist(),
             "lnT": ln_t.tolist(), "lnT_err": ln_t_err.tolist(), "lnT_theory": theory["lnT"].tolist(),
+            "a2_exact": np.asarray(exact["a2"]).tolist(), "lnT_exact": np.asarray(exact["lnT"]).tolist(),
             "da2_ds_0": float(slope), "da2_ds_0_err": float(slope_err),
             "da2_ds_0_exact": float(viscoelastic_initial_slopes(DELTA0, D)["a2"]),
             "a2_min_s": float(TIMES[k]), "a2_min": float(a2[k]), "a2_min_err": float(a2_err[k]),
@@ -58,6 +63,15 @@ def test_the_error_of_a2_is_at_most_3e_4_at_every_time(run):
 
 def test_the_initial_slope_is_the_exact_maxwellian_value(run):
     assert abs(run["da2_ds_0"] - run["da2_ds_0_exact"]) < 3 * run["da2_ds_0_err"], run
+
+
+def test_a2_and_the_temperature_follow_the_exact_transient_within_the_errors(run):
+    z = [(np.array(run[k][1:]) - np.array(run[f"{k}_exact"][1:])) / np.array(run[f"{k}_err"][1:])
+         for k in ("a2", "lnT")]
+    z = np.concatenate(z)
+    # 24 comparisons: each within 3.5 sigma (a chance failure has odds of about 1 %), and chi^2/dof of order 1
+    assert np.all(np.abs(z) < 3.5), z
+    assert np.mean(z * z) < 2.0, z
 
 
 def test_a2_follows_the_first_sonine_ode_within_ten_percent(run):

@@ -22,7 +22,9 @@ the core and exponential in the tail, and h a polynomial given at Chebyshev node
 - Diagnostics (:mod:`.diagnostics`): a_p as moments of f, mu_2 and mu_p from the weak kernel
   (independent of the gain tensor), the tail fit.
 
-The collision rule enters only through the normal restitution factor k (:mod:`.rule`).  A
+The collision rule enters only through the normal restitution factor k (:mod:`.rule`); for
+viscoelastic particles k depends on the normal impact speed and on the reduced dissipation, and
+:func:`solve_transient_viscoelastic` (:mod:`.viscoelastic`) interpolates the gain tensor in it.  A
 solve that does not converge, or whose refinement change exceeds the tolerance, is marked
 ``converged = False``; no number is returned unmarked.
 """
@@ -36,6 +38,7 @@ from sonine.theory.boltzmann.solution import DEFAULT_TOLERANCE, HCSSolution
 from sonine.theory.boltzmann.steady import solve_hcs
 from sonine.theory.boltzmann.driven_transient import drive_pieces, kovacs_hump, solve_transient_driven
 from sonine.theory.boltzmann.transient import solve_transient
+from sonine.theory.boltzmann.viscoelastic import solve_transient_viscoelastic
 from sonine.theory.boltzmann.weak import solve_hcs_weak, weak_resolution
 
 __all__ = [
@@ -46,6 +49,7 @@ __all__ = [
     "solve_hcs_weak",
     "solve_transient",
     "solve_transient_driven",
+    "solve_transient_viscoelastic",
     "kovacs_hump",
     "drive_pieces",
     "hcs_scaling_term",

@@ -376,3 +376,152 @@ def barycentric_values(nodes, bw, values, y, out):
     for i in range(y.size):
         hit = _barycentric_terms(nodes, bw, y[i], terms)
         out[i] = values[hit] if hit >= 0 else np.dot(terms, values) / terms.sum()
+
+
+#: geometric ratio and end of the graded t-panels at the grazing end t = 0 of a speed-dependent
+#: restitution (see :func:`gain_points_speed_dependent`)
+GRAZING_RATIO = 4.0
+GRAZING_START = 0.01
+
+
+@njit
+def _pade_restitution(v, pade):
+    """(eps, v deps/dv) of eps(v) = (1 + p1 v)/(1 + p1 v + q2 v^2 + q3 v^3 + q4 v^4), pade = (p1, q2, q3, q4)."""
+    p1, q2, q3, q4 = pade[0], pade[1], pade[2], pade[3]
+    num = 1.0 + p1 * v
+    den = num + v * v * (q2 + v * (q3 + v * q4))
+    dden = p1 + v * (2.0 * q2 + v * (3.0 * q3 + v * 4.0 * q4))
+    return num / den, v * (p1 * den - num * dden) / (den * den)
+
+
+@njit
+def _approach_speed(t, scale, pade):
+    """(u, u / T'(u)) with T(u) = u (1 + eps(u))/2 = t, eps = Pade(v*), v* = scale u^(1/10), by Newton.
+
+    T is strictly increasing (T' = (1 + eps + v* eps_v/10)/2 > 0 for the Pade form), and
+    u lies in [t, 2t]; from u = t Newton converges in a few steps.
+    """
+    u = t
+    for _ in range(60):
+        eps, veps = _pade_restitution(scale * u**0.1, pade)
+        slope = 0.5 * (1.0 + eps + 0.1 * veps)
+        step = (0.5 * u * (1.0 + eps) - t) / slope
+        u -= step
+        if abs(step) <= 1e-15 * u:
+            break
+    eps, veps = _pade_restitution(scale * u**0.1, pade)
+    return u, u / (0.5 * (1.0 + eps + 0.1 * veps))
+
+
+@njit
+def _transfer_limit(room, scale, pade):
+    """The largest t = T(u) with U(t) - t = u (1 - eps(u))/2 <= ``room`` (a2 stays below L); inf if elastic.
+
+    u (1 - eps(u))/2 increases strictly with u, so bisection on u brackets the root.
+    """
+    if scale == 0.0:
+        return math.inf
+    hi = 1.0
+    while 0.5 * hi * (1.0 - _pade_restitution(scale * hi**0.1, pade)[0]) < room and hi < 1e300:
+        hi *= 2.0
+    lo = 0.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if 0.5 * mid * (1.0 - _pade_restitution(scale * mid**0.1, pade)[0]) < room:
+            lo = mid
+        else:
+            hi = mid
+        if hi - lo <= 1e-14 * hi:
+            break
+    return 0.5 * lo * (1.0 + _pade_restitution(scale * lo**0.1, pade)[0])
+
+
+@njit
+def gain_points_speed_dependent(s, scale, pade, dim, length, b, ang_x, ang_w, gl_x, gl_w, offsets, prune,
+                                c1sq, a2sq, wts):
+    r"""Quadrature points of exp(W(s)) Q+(s) for a restitution that depends on the normal impact speed.
+
+    As :func:`gain_points`, with eps = eps(v*) the Pade form ``pade`` = (p1, q2, q3, q4),
+    v* = ``scale`` u^(1/10) (u = a2 - a1 the normal approach speed; scale = 0: elastic).  A
+    collision moves particle 1's normal component by T(u) = u (1 + eps(u))/2, so with t = T(u)
+    (and u = U(t) its inverse)
+
+        q(a', rho) = Int_0^inf dt  U(t)/T'(U(t)) f(sqrt((a'-t)^2 + rho^2)) g(a' - t + U(t)),
+
+    which is the constant-eps integrand for U = t/k.  U(t) is analytic in t^(1/10) only, so the
+    first t-panel [0, e1] is graded geometrically towards t = 0 (ratio GRAZING_RATIO) down to a
+    panel [0, t0], t0 <= GRAZING_START, on which t = t0 w^10 makes the integrand analytic in w.
+    Returns the number of points; the buffers need room for
+    len(ang_x) * (len(offsets) + 16) * len(gl_x) points.  t is cut where a2 reaches ``length``.
+    """
+    ws = weight(s, b)
+    count = 0
+    edges = np.empty(offsets.size + 16)
+    for ia in range(ang_x.size):
+        ap, rho2 = _normal_frame(s, ang_x[ia], dim)
+        room = length * length - rho2
+        tmax = min(ap + math.sqrt(room), _transfer_limit(length - ap, scale, pade)) if room > 0.0 else 0.0
+        if tmax <= 0.0:
+            continue
+        ne = _grazing_edges(max(ap, 0.0), tmax, offsets, edges)
+        for p in range(ne - 1):
+            for q in range(gl_x.size):
+                t, dt = _panel_point(edges[p], edges[p + 1], p == 0, gl_x[q], gl_w[q])
+                u, jac = _approach_speed(t, scale, pade)
+                x1, a2, scaled = _scaled_pair(ws, ap, rho2, t, u, length, b, prune)
+                if scaled > 0.0:
+                    c1sq[count], a2sq[count] = x1, a2 * a2
+                    wts[count] = ang_w[ia] * dt * jac * scaled
+                    count += 1
+    return count
+
+
+@njit
+def _normal_frame(s, angle, dim):
+    """(a', rho^2): the normal component and squared perpendicular part of a speed s at the angle
+    variable (mu = cos in d = 3, the angle theta in d = 2)."""
+    if dim == 3:
+        return s * angle, s * s * (1.0 - angle * angle)
+    return s * math.cos(angle), (s * math.sin(angle)) ** 2
+
+
+@njit
+def _grazing_edges(base, tmax, offsets, edges):
+    """t-panel edges on [0, tmax]: base + offsets inside, and below the first of them a geometric
+    grading (ratio GRAZING_RATIO) down to a first panel no longer than GRAZING_START; returns their number."""
+    inner = [base + o for o in offsets if 1e-12 < base + o < tmax - 1e-12]
+    first = inner[0] if len(inner) > 0 else tmax
+    levels = 0
+    while first / GRAZING_RATIO**levels > GRAZING_START and levels < 13:
+        levels += 1
+    edges[0] = 0.0
+    for j in range(levels):
+        edges[1 + j] = first / GRAZING_RATIO ** (levels - j)
+    ne = levels + 1
+    for e in inner + [tmax]:
+        if ne == levels + 1 or e > edges[ne - 1] + 1e-12:
+            edges[ne] = e
+            ne += 1
+    return ne
+
+
+@njit
+def _panel_point(lo, hi, grazing, x, w):
+    """(t, weight) of the Gauss-Legendre point (x, w) of [-1, 1] on the panel [lo, hi]; on the
+    grazing panel (lo = 0) through t = hi z^10, z = (1 + x)/2, which makes t^(1/10) analytic."""
+    if grazing:
+        z = 0.5 * (1.0 + x)
+        return hi * z**10, 5.0 * hi * z**9 * w
+    return 0.5 * (hi + lo) + 0.5 * (hi - lo) * x, 0.5 * (hi - lo) * w
+
+
+@njit
+def _scaled_pair(ws, ap, rho2, t, u, length, b, prune):
+    """(c1^2, a2, exp(W(s) - W(c1) - W(a2))) of the pre-collision pair at (t, u); the last is 0 where the
+    pair lies beyond ``length`` or below exp(-prune)."""
+    x1 = (ap - t) ** 2 + rho2
+    a2 = ap - t + u
+    if x1 >= length * length or abs(a2) >= length:
+        return x1, a2, 0.0
+    expo = ws - weight(math.sqrt(x1), b) - weight(abs(a2), b)
+    return x1, a2, math.exp(expo) if expo >= -prune else 0.0
