@@ -68,3 +68,30 @@ def test_solve_evolve_gives_the_exact_transient_as_json():
     assert data["series"][2]["step_change"] < 1e-8
     bad = CliRunner().invoke(cli, ["solve", "--evolve", "--eps", "0.5,0.6"])
     assert bad.exit_code != 0
+
+
+def test_solve_evolve_viscoelastic_starts_with_the_exact_maxwellian_slopes(capsys):
+    from sonine.theory.viscoelastic import viscoelastic_initial_slopes
+
+    assert main(["solve", "--evolve", "--model", "viscoelastic", "--dissipation", "0.1", "--times", "0,1e-4",
+                 "--json", "--quiet"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    exact = viscoelastic_initial_slopes(0.1, 3)
+    row = data["series"][1]
+    assert data["model"] == "viscoelastic" and data["dissipation"] == 0.1
+    assert abs(row["a2"] / 1e-4 - exact["a2"]) < 1e-3 * abs(exact["a2"])
+    assert abs(-row["lnT"] / 1e-4 - exact["cooling_rate"]) < 1e-3 * exact["cooling_rate"]
+    assert row["delta"] < 0.1  # the dissipation falls with T, as delta0 (T/T0)^(1/10)
+
+
+@pytest.mark.parametrize("args, word", [
+    (["--evolve", "--dissipation", "0.1"], "--dissipation goes with --model viscoelastic"),
+    (["--evolve", "--model", "viscoelastic"], "needs --dissipation"),
+    (["--model", "viscoelastic", "--dissipation", "0.1"], "no stationary state"),
+    (["--evolve", "--model", "viscoelastic", "--dissipation", "0.1", "--state", "white-noise"], "only free cooling"),
+    (["--evolve", "--model", "viscoelastic", "--dissipation", "2"], "dissipation"),
+])
+def test_solve_viscoelastic_bad_input_one_line_exit_2(capsys, args, word):
+    assert main(["solve", "--quiet"] + args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and word in err

@@ -98,11 +98,17 @@ def _compile_notice(missing: int) -> None:
 @click.option("--initial", default=None,
               help="With --evolve and a drive: maxwellian (default), a2=X (X >= 0, two Maxwellians) or the drive's "
                    "steady state (steady).")
+@click.option("--model", "model_name", type=click.Choice(["smooth", "viscoelastic"]), default="smooth",
+              show_default=True,
+              help="With --evolve: viscoelastic solves free cooling of viscoelastic particles from a Maxwellian "
+                   "(eps of the impact speed, at --dissipation; --eps is not used).")
+@click.option("--dissipation", type=float, default=None,
+              help="With --model viscoelastic: the reduced dissipation delta0 in [0, 1] at the initial temperature.")
 @state_options
 @json_option
 @quiet_option
-def solve(eps, dim, tolerance, nodes, evolve, times, refine_check, schedule, initial, state, friction, as_json,
-          quiet):
+def solve(eps, dim, tolerance, nodes, evolve, times, refine_check, schedule, initial, model_name, dissipation, state,
+          friction, as_json, quiet):
     """Solve the scaled stationary Boltzmann equation of the HCS exactly for each eps.
 
     Reduced speed c = v/sqrt(2T/m).  Results are cached on disk by (state, eps, d, resolution)
@@ -116,6 +122,10 @@ def solve(eps, dim, tolerance, nodes, evolve, times, refine_check, schedule, ini
     from sonine.cache import solve_cached
 
     st = as_state(state, friction)  # bad input: one line, before any work
+    if model_name == "viscoelastic" or dissipation is not None:
+        _evolve_viscoelastic(model_name, dissipation, dim, nodes, times, st, evolve, schedule, initial, as_json,
+                             refine_check)
+        return
     if evolve:
         if st.is_hcs:
             if schedule is not None:
@@ -225,6 +235,45 @@ def _evolve(eps, dim: int, nodes, times: str, st, as_json: bool, refine_check: b
              "# s: collisions per particle; tau: Int nu0 dt; lnT: ln(T/T0); step_change: largest change of "
              "lnT, a2..a6 under a 10x tighter integrator tolerance; "
              f"kappa_max = {out['kappa_max']:.2g} (grid error measure)",
+             "  ".join(f"{c:>15}" for c in ["s", *shown])]
+    for row in series:
+        lines.append("  ".join(f"{row[c]:>+15.8e}" if c != "s" else f"{row[c]:>15.6g}" for c in ["s", *shown]))
+    click.echo("\n".join(lines))
+
+
+def _evolve_viscoelastic(model_name: str, dissipation, dim: int, nodes, times: str, st, evolve: bool, schedule,
+                         initial, as_json: bool, refine_check: bool) -> None:
+    """``sonine solve --evolve --model viscoelastic --dissipation D``:
+    :func:`sonine.theory.boltzmann.solve_transient_viscoelastic`, a table or JSON."""
+    from sonine._validate import parse_times
+    from sonine.theory.boltzmann import Resolution, solve_transient_viscoelastic
+
+    if model_name != "viscoelastic":
+        raise ParameterError("--dissipation goes with --model viscoelastic")
+    if dissipation is None:
+        raise ParameterError("--model viscoelastic needs --dissipation (delta0 in [0, 1])")
+    if not evolve:
+        raise ParameterError("--model viscoelastic: viscoelastic particles have no stationary state; add --evolve "
+                             "for their free cooling in time")
+    if not st.is_hcs or schedule is not None or initial not in (None, "maxwellian"):
+        raise ParameterError("--model viscoelastic: only free cooling from a Maxwellian is solved (no --state, "
+                             "--schedule or --initial)")
+    s = parse_times(times)
+    out = solve_transient_viscoelastic(dissipation, dim, s, resolution=None if nodes is None else
+                                       Resolution(nodes=nodes), refine_check=refine_check)
+    names = ["t", "delta", "lnT", *(f"a{k}" for k in range(2, 11)), "step_change", "refinement_change"]
+    series = [{"s": float(x), **{n: float(out[n][i]) for n in names}} for i, x in enumerate(out["s"])]
+    if as_json:
+        print_json({"model": "viscoelastic", "dissipation": float(dissipation), "dim": dim, "state": "hcs",
+                    "initial": "maxwellian", "seconds": float(out["seconds"]),
+                    "initial_slopes": {k: float(v) for k, v in out["initial_slopes"].items()}, "series": series})
+        return
+    shown = ["t", "delta", "lnT", "a2", "a3", "a4", "step_change", *(["refinement_change"] if refine_check else [])]
+    lines = [f"# sonine solve --evolve, d = {dim}: exact free cooling of viscoelastic particles from a Maxwellian, "
+             f"delta0 = {float(dissipation):g} (sonine.theory.boltzmann.solve_transient_viscoelastic)",
+             "# s: collisions per particle; t: initial mean free times; delta: the reduced dissipation "
+             "delta0 (T/T0)^(1/10); lnT: ln(T/T0); step_change: largest change of lnT, a2..a6 under a 10x "
+             "tighter integrator tolerance",
              "  ".join(f"{c:>15}" for c in ["s", *shown])]
     for row in series:
         lines.append("  ".join(f"{row[c]:>+15.8e}" if c != "s" else f"{row[c]:>15.6g}" for c in ["s", *shown]))
