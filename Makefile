@@ -47,9 +47,10 @@ docs: $(DOCS_STAMP)
 docs-serve: $(DOCS_STAMP)
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve
 
-# BASE=REV also times the engine against the commit REV (a git worktree), side by side.
+# BASE=REV also times the engine against the commit REV (a git worktree), side by side; BIG=1 adds the
+# parallel backend's table at N = 1e7, 2e7 and the peak memory of a parallel run at N = 2e7.
 bench: $(STAMP)
-	$(BIN)/python benchmarks/bench_dsmc.py $(if $(BASE),--base $(BASE))
+	$(BIN)/python benchmarks/bench_dsmc.py $(if $(BASE),--base $(BASE)) $(if $(BIG),--big)
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache site

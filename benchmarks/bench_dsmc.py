@@ -1,4 +1,4 @@
-"""`make bench`: accepted DSMC collisions per second on one core, and the engine against a base commit.
+"""`make bench`: accepted DSMC collisions per second, on one core and on two, and the engine against a base commit.
 
 Times the fast and reference backends and the plain numpy baseline (``numpy_baseline.py``,
 a biased disjoint-pair scheme: a speed baseline only) side by side in this process, on
@@ -9,6 +9,14 @@ d = 2, 3; N = 1e3 .. 1e6; eps = 0.5, 0.9, and prints the table (``--json`` for t
 temporary git worktree: the fast backend at d = 3, eps = 0.5, N = 1e4, 1e5, 1e6 and the driven
 states at N = 1e5, each case in fresh interpreters of the two trees in turn (new, old, new,
 old, ...), each rate the best of ``--repeats`` timed runs per CPU second, and prints new/old.
+
+Then the parallel backend (``bench_parallel.py``, same code): at d = 3, eps = 0.5, N = 1e5, 1e6
+(``--quick``: 1e5; ``--big``: also 1e7 and 2e7), accepted collisions per wall-clock second of
+``fast``, ``parallel`` on 1 thread and on 2, the ratios parallel x1 / fast and parallel x2 / x1, and
+the 2-core ceiling measured in the same run (two single-threaded ``fast`` processes at once
+against one: the aggregate ratio that x2 / x1 is to be read against); with ``--big`` also the peak
+RSS of a run at N = 2e7 (a child process, ``getrusage(RUSAGE_CHILDREN).ru_maxrss``).
+``--no-parallel`` skips it.
 """
 
 from __future__ import annotations
@@ -74,6 +82,26 @@ def compare_engine(base: str, rounds: int = 2, reps: int = 3, seconds: float = 1
     return rows
 
 
+def parallel_section(quick: bool, big: bool) -> dict | None:
+    """The parallel table of ``bench_parallel.py`` (and its memory with ``big``); None on one thread."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        return None
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    import bench_parallel as bp
+
+    def show(row):
+        print(f"  parallel N={row['particles']}: x1/fast {row['x1_over_fast']:.3f}, x2/x1 {row['x2_over_x1']:.2f}",
+              file=sys.stderr)
+
+    sizes = bp.SIZES[:1] if quick else bp.SIZES + bp.BIG_SIZES if big else bp.SIZES
+    out = {"throughput": bp.throughput(sizes, progress=show)}
+    if big:
+        out["memory"] = bp.memory()
+    return out
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="N = 1e3, 1e5; eps = 0.5 only")
@@ -82,6 +110,9 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per interpreter (default 3)")
     parser.add_argument("--json", action="store_true", help="print the raw result as JSON")
     parser.add_argument("--no-compile", action="store_true", help="skip the JIT compile-time measurement")
+    parser.add_argument("--big", action="store_true",
+                        help="the parallel table also at N = 1e7, 2e7, and the peak RSS of a parallel run at 2e7")
+    parser.add_argument("--no-parallel", action="store_true", help="skip the parallel backend's table")
     args = parser.parse_args(argv)
     result = {}
     if not args.engine_only:
@@ -97,6 +128,8 @@ def main(argv=None) -> int:
                                compile=not args.no_compile, progress=show)
     if args.base:
         result["engine"] = {"base": args.base, "rows": compare_engine(args.base, reps=args.repeats)}
+    if not (args.engine_only or args.no_parallel):
+        result["parallel"] = parallel_section(args.quick, args.big)
     if args.json:
         json.dump(result, sys.stdout, indent=2)
         print()
@@ -110,7 +143,20 @@ def main(argv=None) -> int:
         for r in result["engine"]["rows"]:
             print(f"{r['dim']:>2} {r['particles']:>9} {r['state']:>14} {r['new'] / 1e6:>10.2f} {r['old'] / 1e6:>10.2f} "
                   f"{r['new_over_old']:>8.3f}")
+    if "parallel" in result:
+        _print_parallel(result["parallel"])
     return 0
+
+
+def _print_parallel(section: dict | None) -> None:
+    if section is None:
+        print("# parallel backend: skipped (NUMBA_NUM_THREADS < 2)")
+        return
+    import bench_parallel as bp
+
+    print(bp.format_throughput(section["throughput"]))
+    if "memory" in section:
+        print(bp.format_memory(section["memory"]))
 
 
 if __name__ == "__main__":

@@ -1,19 +1,34 @@
-"""The parallel backend against fast: accepted collisions per second, and the memory of a large run.
+"""The parallel backend against fast: accepted collisions per wall second, the 2-core ceiling, peak memory.
 
-    /work/main/.venv/bin/python benchmarks/bench_parallel.py [--quick] [--batch B] [--json]
+    .venv/bin/python benchmarks/bench_parallel.py [--quick | --big] [--sizes N ...] [--batch B] [--json]
+    .venv/bin/python benchmarks/bench_parallel.py --memory-only [--memory-particles N]
+    .venv/bin/python benchmarks/bench_parallel.py --time-run [--run-particles N] [--run-collisions CPP]
 
-Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no sampling, from the
-Maxwellian start after a warm-up of 2 cpp.  At each N (1e5, 1e6; --quick: 1e5 only) the backends
-``fast``, ``parallel`` on 1 thread and ``parallel`` on 2 threads run in turn, three rounds
-interleaved (A B C A B C A B C), each over the same number of collisions; a rate is the best of the
-three, in accepted collisions per wall-clock second, and the ratios are to ``fast`` of the same
-run.  A control at the start and the end: how much faster a CPU-bound prange loop runs on 2
-threads than on 1 (2.0 on an idle machine; other jobs on the cores bring it down).  Also the
-counters of the parallel runs: acceptance, rounds per batch, raises, proposals undone.
+Throughput.  Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no
+sampling, from the Maxwellian start after a warm-up (2 cpp; 1 cpp from N = 1e7).  At each N
+(1e5, 1e6; --quick: 1e5; --big: also 1e7 and 2e7) the backends ``fast``, ``parallel`` on 1 thread
+and ``parallel`` on 2 threads run in turn, three rounds interleaved (A B C A B C A B C), each over
+the same number of collisions; a rate is the best of the three, in accepted collisions per
+wall-clock second; the ratios are parallel x1 / fast and parallel x2 / parallel x1.
 
-Memory: a child process per backend compiles or loads its kernels with a run at N = 1000, resets
-its peak resident set (``/proc/self/clear_refs``), runs N = 2e6 for 3 cpp (its start included) and
-reports the peak (``VmHWM``) minus the resident set before the run, i.e. what the large run adds.
+The 2-core ceiling, measured in the same run at each N: two single-threaded ``fast`` processes
+(at least 1e7 collisions each) timed at once (both start their timed part on one signal) against
+one alone; the ratio of their aggregate rate to the single one (best of the rounds) is what two
+cores give to two independent jobs of this size (2.0 with two free cores and no shared-cache or memory-bandwidth limit), the
+number that parallel x2 / x1 is to be read against.  A control at the start and the end: how much
+faster a CPU-bound prange loop runs on 2 threads than on 1 (other jobs on the cores bring it down).
+Also the counters of the parallel runs: acceptance, rounds per batch, raises, proposals undone.
+
+Memory (--big, or --memory-only): each run in a child process of a child, the peak resident set
+of the run's process from ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` in the middle one:
+``sonine.simulate`` (histogram on) of N = 2e7 (``--memory-particles``) for 2 cpp after 1 cpp of
+warm-up, with ``parallel`` on 2 threads and with ``fast``, and the same at N = 1000 (the
+interpreter, Numba and the kernels) for the part that grows with N.
+
+``--time-run``: the wall time of ``sonine run --eps 0.5 --particles 2e7 --collisions 2000
+--backend parallel --threads 2 --json`` (``--run-particles``, ``--run-collisions``,
+``--run-backend``, ``--run-threads``) in a child process, its own ``wall_seconds`` and rate and its
+peak RSS.
 """
 
 from __future__ import annotations
@@ -24,6 +39,7 @@ import os
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -39,6 +55,28 @@ EPS = 0.5
 D = 3
 MODEL = Smooth(EPS)
 KERN = kernels_for(MODEL)
+HERE = Path(__file__).resolve().parent
+
+NAMES = ("fast", "parallel-x1", "parallel-x2")
+SIZES = (100_000, 1_000_000)
+BIG_SIZES = (10_000_000, 20_000_000)
+#: N of the memory measurement (--memory-particles).
+MEMORY_PARTICLES = 20_000_000
+
+
+def cpp_at(n: int) -> float:
+    """Timed cpp per run at N: about 1e6 collisions at 1e5, 2e6 at 1e6, N/2 from 1e7."""
+    return 20.0 if n <= 100_000 else 4.0 if n < 10_000_000 else 1.0
+
+
+def ceiling_cpp(n: int) -> float:
+    """Timed cpp of a ceiling process: as :func:`cpp_at`, and at least 1e7 collisions (about a second)."""
+    return max(cpp_at(n), 2e7 / n)
+
+
+def warm_at(n: int) -> float:
+    """Warm-up cpp at N before the timed part."""
+    return 2.0 if n < 10_000_000 else 1.0
 
 
 @numba.njit(parallel=True, cache=True)
@@ -72,95 +110,227 @@ def _backend(name: str, batch):
     return Parallel(threads=int(name[-1]), batch=batch)
 
 
-def _timed(name: str, n: int, cpp: float, batch, seed: int = 1):
-    """(rate in collisions per wall second, the state) of ``cpp`` cpp after a 2-cpp warm-up."""
+def prepared(name: str, n: int, batch=None, seed: int = 1):
+    """(backend, state): the Maxwellian start of ``n`` particles after the warm-up of :func:`warm_at`."""
     state = maxwellian_state(np.random.SeedSequence(seed), n, D)
     backend = _backend(name, batch)
     backend.prepare(state)
-    backend.advance(KERN, state, MODEL.params(), intervals(n, n // 2))
+    backend.advance(KERN, state, MODEL.params(), intervals(round(warm_at(n) * n / 2), n // 2))
+    return backend, state
+
+
+def timed_advance(backend, state, cpp: float) -> float:
+    """Accepted collisions per wall second of ``cpp`` cpp (renormalised every cpp, no sampling)."""
+    n = state.particles
     steps = intervals(round(cpp * n / 2), n // 2)
     before = state.accepted
     t0 = time.perf_counter()
     backend.advance(KERN, state, MODEL.params(), steps)
-    wall = time.perf_counter() - t0
-    return (state.accepted - before) / wall, state
+    return (state.accepted - before) / (time.perf_counter() - t0)
 
 
-def _status_kib(field: str) -> int:
-    with open("/proc/self/status") as fh:
-        return next(int(line.split()[1]) for line in fh if line.startswith(field + ":"))
+def _timed(name: str, n: int, cpp: float, batch=None, seed: int = 1):
+    """(rate, state) of ``cpp`` cpp after the warm-up."""
+    backend, state = prepared(name, n, batch, seed)
+    return timed_advance(backend, state, cpp), state
 
 
-def _memory_child(name: str, n: int, batch) -> None:
-    _timed(name, 1000, 2.0, batch)  # compile or load: its peak is not the run's
-    base = _status_kib("VmRSS")
-    with open("/proc/self/clear_refs", "w") as fh:
-        fh.write("5")  # reset the peak (VmHWM) to the current resident set
-    _timed(name, n, 1.0, batch)
-    print(json.dumps({"base_kib": base, "peak_kib": _status_kib("VmHWM")}))
+def _counters(state) -> dict:
+    ist, counts = state.istate, state.counts
+    return {"acceptance": counts[0] / (counts[0] + counts[1]), "rounds_per_batch": ist[kp.ROUNDS] / ist[kp.BATCHES],
+            "raises": int(ist[kp.RAISES]), "undone_per_collision": ist[kp.UNDONE] / counts[0]}
 
 
-def memory(name: str, n: int, batch) -> dict:
-    """Peak RSS that a run of ``n`` particles adds, in a child process (see the module notes)."""
-    code = (f"import sys; sys.argv = ['x']; sys.path.insert(0, {os.path.dirname(__file__)!r}); "
-            f"import bench_parallel as b; b._memory_child({name!r}, {n}, {batch!r})")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    got = json.loads(out.stdout.strip().splitlines()[-1])
-    got["added_mib"] = (got["peak_kib"] - got["base_kib"]) / 1024
-    got["bytes_per_particle"] = (got["peak_kib"] - got["base_kib"]) * 1024 / n
-    return got
+_CEILING_CHILD = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import bench_parallel as b
+n = int(sys.argv[2])
+b._timed("fast", 1000, 2.0)  # load the kernels
+backend, state = b.prepared("fast", n)
+print("ready", flush=True)
+sys.stdin.readline()
+print(b.timed_advance(backend, state, b.ceiling_cpp(n)), flush=True)
+"""
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="N = 1e5 only, no memory run")
-    parser.add_argument("--batch", type=int, default=None, help="proposals per batch (default: the backend's)")
-    parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
+def _together(n: int, jobs: int) -> list[float]:
+    """Rates of ``jobs`` single-threaded fast processes of N particles whose timed parts start together."""
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    procs = [subprocess.Popen([sys.executable, "-c", _CEILING_CHILD, str(HERE), str(n)], stdin=subprocess.PIPE,
+                              stdout=subprocess.PIPE, text=True, env=env) for _ in range(jobs)]
+    try:
+        for p in procs:
+            if p.stdout.readline().strip() != "ready":
+                raise RuntimeError("a ceiling child did not start")
+        for p in procs:
+            p.stdin.write("go\n")
+            p.stdin.flush()
+        rates = [float(p.stdout.readline()) for p in procs]
+    finally:
+        for p in procs:
+            p.stdin.close()
+            p.wait()
+    return rates
+
+
+def ceiling(n: int, rounds: int = 2) -> dict:
+    """The 2-core ceiling at N (see the module notes): best single rate, best aggregate of two, their ratio."""
+    one, two = [], []
+    for _ in range(rounds):
+        one.append(_together(n, 1)[0])
+        two.append(sum(_together(n, 2)))
+    return {"one": max(one), "two": max(two), "ratio": max(two) / max(one)}
+
+
+def throughput(sizes=SIZES, batch=None, rounds: int = 3, with_ceiling: bool = True, progress=None) -> dict:
+    """Rates of :data:`NAMES` at each N, their ratios, the parallel counters and the 2-core ceiling."""
     if numba.config.NUMBA_NUM_THREADS < 2:
-        sys.exit("needs NUMBA_NUM_THREADS >= 2")
-    names = ("fast", "parallel-x1", "parallel-x2")
-    sizes = (100_000,) if args.quick else (100_000, 1_000_000)
-    out = {"load_start": os.getloadavg(), "control_start": control(), "sizes": {}}
+        raise RuntimeError("the parallel x2 column needs NUMBA_NUM_THREADS >= 2")
+    out = {"load_start": os.getloadavg(), "control_start": control(), "rows": []}
+    _timed("parallel-x1", 1000, 2.0, batch)  # compile or load outside the timings
+    _timed("fast", 1000, 2.0, batch)
     for n in sizes:
-        _timed("parallel-x1", 1000, 2.0, args.batch)  # compile or load outside the timings
-        _timed("fast", 1000, 2.0, args.batch)
-        cpp = 20.0 if n <= 100_000 else 4.0
-        rates = {k: [] for k in names}
+        rates = {k: [] for k in NAMES}
         counters = {}
-        for _ in range(3):
-            for name in names:
-                rate, state = _timed(name, n, cpp, args.batch)
+        for _ in range(rounds):
+            for name in NAMES:
+                rate, state = _timed(name, n, cpp_at(n), batch)
                 rates[name].append(rate)
                 if name != "fast":
-                    ist, counts = state.istate, state.counts
-                    counters[name] = {"acceptance": counts[0] / (counts[0] + counts[1]),
-                                      "rounds_per_batch": ist[kp.ROUNDS] / ist[kp.BATCHES],
-                                      "raises": int(ist[kp.RAISES]), "undone_per_collision": ist[kp.UNDONE] / counts[0]}
+                    counters[name] = _counters(state)
         best = {k: max(v) for k, v in rates.items()}
-        out["sizes"][n] = {"rates": best, "all": rates, "ratio_to_fast": {k: best[k] / best["fast"] for k in names},
-                           "counters": counters}
-    if not args.quick:
-        out["memory_2e6"] = {name: memory(name, 2_000_000, args.batch) for name in ("fast", "parallel-x2")}
+        row = {"particles": n, "cpp": cpp_at(n), "rates": best, "all": rates, "counters": counters,
+               "x1_over_fast": best["parallel-x1"] / best["fast"],
+               "x2_over_x1": best["parallel-x2"] / best["parallel-x1"],
+               "ceiling": ceiling(n) if with_ceiling else None}
+        out["rows"].append(row)
+        if progress is not None:
+            progress(row)
     out["load_end"] = os.getloadavg()
     out["control_end"] = control()
+    return out
+
+
+def format_throughput(out: dict) -> str:
+    """The table of :func:`throughput` (rates in 1e6 accepted collisions per wall second)."""
+    lines = ["# parallel backend against fast, d = 3, eps = 0.5, free cooling renormalised every cpp, no sampling: "
+             "accepted collisions per wall-clock second (1e6/s), best of 3 interleaved rounds; 2 jobs/1: aggregate "
+             "rate of two single-threaded fast processes at once over one (the machine's ceiling for x2/x1)",
+             f"# load average {out['load_start'][0]:.2f} at the start, {out['load_end'][0]:.2f} at the end; "
+             f"a CPU-bound prange loop on 2 threads / 1: {out['control_start']:.2f} at the start, "
+             f"{out['control_end']:.2f} at the end",
+             f"{'N':>9} {'fast':>7} {'par_x1':>7} {'par_x2':>7} {'x1/fast':>8} {'x2/x1':>6} {'2 jobs/1':>8} "
+             f"{'acc_par':>8} {'rounds/batch':>12} {'raises':>6} {'undone/coll':>11}"]
+    for r in out["rows"]:
+        c = r["counters"]["parallel-x2"]
+        ceil = f"{r['ceiling']['ratio']:8.2f}" if r["ceiling"] else f"{'-':>8}"
+        lines.append(f"{r['particles']:9d} {r['rates']['fast'] / 1e6:7.2f} {r['rates']['parallel-x1'] / 1e6:7.2f} "
+                     f"{r['rates']['parallel-x2'] / 1e6:7.2f} {r['x1_over_fast']:8.3f} {r['x2_over_x1']:6.2f} {ceil} "
+                     f"{c['acceptance']:8.4f} {c['rounds_per_batch']:12.2f} {c['raises']:6d} "
+                     f"{c['undone_per_collision']:11.4f}")
+    return "\n".join(lines)
+
+
+# The middle process of a measurement: runs the command, then reports the peak RSS of its child (KiB on Linux).
+_PEAK = ("import resource, subprocess, sys, time; t0 = time.perf_counter(); "
+         "p = subprocess.run(sys.argv[1:], capture_output=True, text=True); "
+         "sys.stderr.write(p.stderr); "
+         "print(p.returncode, time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss); "
+         "print(p.stdout, end='')")
+
+
+def peak_rss(command: list[str]) -> dict:
+    """Run ``command`` as the only child of a fresh middle process: its peak RSS (MiB), wall seconds, stdout."""
+    out = subprocess.run([sys.executable, "-c", _PEAK, *command], capture_output=True, text=True, check=True)
+    first, _, rest = out.stdout.partition("\n")
+    code, wall, kib = first.split()
+    if int(code) != 0:
+        raise RuntimeError(f"{command[:3]} failed (exit {code}): {out.stderr[-2000:]}")
+    return {"peak_mib": int(kib) / 1024, "process_seconds": float(wall), "stdout": rest}
+
+
+def _simulate_command(backend: str, n: int) -> list[str]:
+    threads = ", threads=2" if backend == "parallel" else ""
+    return [sys.executable, "-c", f"import sonine; sonine.simulate({EPS}, {D}, {n}, 2, seed=1, warmup_cpp=1, "
+                                  f"backend={backend!r}{threads})"]
+
+
+def memory(n: int = MEMORY_PARTICLES) -> dict:
+    """Peak RSS of a run of N particles, parallel on 2 threads and fast, and of N = 1000 (see the module notes)."""
+    out = {"particles": n}
+    for backend in ("parallel", "fast"):
+        small = peak_rss(_simulate_command(backend, 1000))["peak_mib"]
+        big = peak_rss(_simulate_command(backend, n))["peak_mib"]
+        out[backend] = {"peak_mib": big, "base_mib": small,
+                        "bytes_per_particle": (big - small) * 2**20 / n}
+    return out
+
+
+def format_memory(m: dict) -> str:
+    lines = [f"# peak RSS (getrusage RUSAGE_CHILDREN of a middle process) of sonine.simulate, d = 3, eps = 0.5, "
+             f"N = {m['particles']:.3g}, 1 cpp warm-up + 2 cpp, histogram on; base = the same at N = 1000"]
+    for backend in ("parallel", "fast"):
+        r = m[backend]
+        label = "parallel x2" if backend == "parallel" else backend
+        lines.append(f"{label:>12}: peak {r['peak_mib']:9.1f} MiB, base {r['base_mib']:6.1f} MiB, "
+                     f"{r['bytes_per_particle']:5.1f} B per particle above the base")
+    return "\n".join(lines)
+
+
+def time_run(particles: str, collisions: str, backend: str = "parallel", threads: int = 2) -> dict:
+    """Wall time, the run's own wall_seconds and rate, and the peak RSS of one ``sonine run`` (--json)."""
+    script = Path(sys.executable).with_name("sonine")  # the console script of this environment
+    entry = [str(script)] if script.is_file() else [sys.executable, "-c", "import sys; from sonine.cli import main; "
+                                                                         "sys.exit(main())"]
+    args = ["run", "--eps", str(EPS), "--particles", particles, "--collisions", collisions, "--backend", backend,
+            "--json", "--quiet"] + (["--threads", str(threads)] if backend == "parallel" else [])
+    got = peak_rss(entry + args)
+    summary = json.loads(got["stdout"])
+    return {"command": " ".join(["sonine", *args]), "process_seconds": got["process_seconds"],
+            "peak_mib": got["peak_mib"], "wall_seconds": summary["wall_seconds"],
+            "collisions_per_second": summary["collisions_per_second"], "a2": summary.get("a2"),
+            "a2_err": summary.get("a2_err")}
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="N = 1e5 only")
+    parser.add_argument("--big", action="store_true", help="also N = 1e7, 2e7, and the peak RSS at N = 2e7")
+    parser.add_argument("--sizes", type=float, nargs="+", default=None, help="these N instead (e.g. 1e4 1e5)")
+    parser.add_argument("--no-ceiling", action="store_true", help="skip the two-process ceiling")
+    parser.add_argument("--batch", type=int, default=None, help="proposals per batch (default: the backend's)")
+    parser.add_argument("--memory-only", action="store_true", help="only the peak-RSS measurement")
+    parser.add_argument("--memory-particles", type=float, default=MEMORY_PARTICLES,
+                        help="N of the peak-RSS measurement (default 2e7)")
+    parser.add_argument("--time-run", action="store_true", help="only time one `sonine run` (the --run-* options)")
+    parser.add_argument("--run-particles", default="2e7")
+    parser.add_argument("--run-collisions", default="2000")
+    parser.add_argument("--run-backend", default="parallel", choices=("parallel", "fast"))
+    parser.add_argument("--run-threads", type=int, default=2)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    out = {}
+    if args.time_run:
+        out["run"] = time_run(args.run_particles, args.run_collisions, args.run_backend, args.run_threads)
+    elif not args.memory_only:
+        sizes = ([int(n) for n in args.sizes] if args.sizes else SIZES[:1] if args.quick else
+                 SIZES + BIG_SIZES if args.big else SIZES)
+        out["throughput"] = throughput(sizes, args.batch, with_ceiling=not args.no_ceiling)
+    if args.memory_only or (args.big and not args.time_run):
+        out["memory"] = memory(int(args.memory_particles))
     if args.json:
         print(json.dumps(out, indent=1, default=float))
         return
-    print(f"load average at the start {out['load_start'][0]:.2f}, at the end {out['load_end'][0]:.2f}; "
-          f"a CPU-bound prange loop on 2 threads / 1: {out['control_start']:.2f} at the start, "
-          f"{out['control_end']:.2f} at the end")
-    print(f"{'N':>9} {'backend':>12} {'M coll/s':>9} {'/ fast':>7} {'accept':>7} {'rounds/batch':>12} "
-          f"{'raises':>6} {'undone/coll':>11}")
-    for n, row in out["sizes"].items():
-        for name in names:
-            c = row["counters"].get(name, {})
-            extra = (f"{c['acceptance']:7.4f} {c['rounds_per_batch']:12.2f} {c['raises']:6d} "
-                     f"{c['undone_per_collision']:11.4f}" if c else "")
-            print(f"{n:9d} {name:>12} {row['rates'][name] / 1e6:9.3f} {row['ratio_to_fast'][name]:7.3f} {extra}")
-    for name, m in out.get("memory_2e6", {}).items():
-        print(f"N = 2e6, {name}: peak RSS added {m['added_mib']:.1f} MiB "
-              f"({m['bytes_per_particle']:.1f} B per particle)")
+    if "throughput" in out:
+        print(format_throughput(out["throughput"]))
+    if "memory" in out:
+        print(format_memory(out["memory"]))
+    if "run" in out:
+        r = out["run"]
+        print(f"# {r['command']}: {r['process_seconds']:.1f} s in all (start and compile or load included), "
+              f"the run's wall_seconds {r['wall_seconds']:.1f} s, {r['collisions_per_second'] / 1e6:.2f}e6 "
+              f"accepted collisions per wall second, peak RSS {r['peak_mib']:.1f} MiB; a2 = {r['a2']} +- {r['a2_err']}")
 
 
 if __name__ == "__main__":

@@ -239,7 +239,7 @@ def test_a_store_of_the_retired_buckets_backend_reads_but_does_not_resume(old_st
 def test_a_new_store_of_a_retired_backend_is_refused(tmp_path):
     from sonine._validate import ParameterError
 
-    with pytest.raises(ParameterError, match="backend must be one of fast, reference, parallel, got 'buckets'"):
+    with pytest.raises(ParameterError, match="backend must be one of fast, reference, parallel, cuda, got 'buckets'"):
         run_sweep("0.5", 3, 200, 5, 1, 1, tmp_path / "b.sqlite", workers=1, warmup_cpp=1, quiet=True,
                   backend="buckets")
     assert list(tmp_path.iterdir()) == []

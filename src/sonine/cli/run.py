@@ -139,10 +139,11 @@ _FLAG_NAMES = {"collisions": "collisions", "warmup": "warmup", "interval": "inte
 @click.option("--interval", default="1.0", show_default=True,
               help="Collisions per particle between snapshots, in (0, 1].")
 @click.option("--batches", default=None, type=int, help="Number of batch-means blocks (default: automatic).")
-@click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default="fast", show_default=True,
+@click.option("--backend", type=click.Choice(["fast", "reference", "parallel", "cuda"]), default="fast",
+              show_default=True,
               help="fast: the exact law of the collision direction; reference: plain random pairs with the "
                    "2 max speed majorant; parallel: the same chain on several threads, the same bits for any "
-                   "--threads.")
+                   "--threads; cuda: the chain of parallel on an NVIDIA GPU (pip install 'sonine[gpu]').")
 @click.option("--threads", type=int, default=None,
               help="With --backend parallel: threads >= 1 (default all cores); the result does not depend on it.")
 @state_options
@@ -176,6 +177,10 @@ def run(eps, dim, particles, collisions, seed, warmup, interval, batches, backen
     from sonine.dsmc.engine import check_threads
 
     check_threads(threads, backend)  # one line before any work
+    if backend == "cuda":
+        from sonine.dsmc.cuda import require_gpu
+
+        require_gpu()  # numba-cuda and a GPU, or one line
 
     from sonine.dsmc.compile import prepare_kernels
     from sonine.models import Smooth, as_drive

@@ -5,7 +5,9 @@ A backend is a way of sampling the same jump chain (:mod:`sonine.dsmc.kernels`):
 * ``fast``: the exact conditional law of e (the rule's ``scatter``), two speed classes,
   batched screening and look-ahead prefetch; the default;
 * ``reference``: plain random pairs, e uniform, accepted with probability |g.e| / g_max,
-  then the rule's ``along``; slow and simple, the check of ``fast``.
+  then the rule's ``along``; slow and simple, the check of ``fast``;
+* ``parallel`` and ``cuda``: the counter-based chain of :mod:`sonine.dsmc.kernels_parallel` on
+  CPU threads or on an NVIDIA GPU (:mod:`sonine.dsmc.kernels_cuda`), the same bits.
 
 The driven states use the noise kernels of :mod:`sonine.dsmc.kernels_noise` (the rule's
 ``scatter`` on a physical clock); their backend is reported as ``noise``.
@@ -25,6 +27,7 @@ import numpy as np
 
 from sonine._jit import specialise
 from sonine.dsmc import kernels, kernels_noise, rules
+from sonine.dsmc.cuda import Cuda
 from sonine.dsmc.parallel import Parallel, parallel_kernel
 from sonine.dsmc.state import TEMPERATURE, RunState
 
@@ -37,7 +40,8 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
         return SimpleNamespace(fast_intervals=kernels.fast_intervals,
                                reference_intervals=kernels.reference_intervals,
                                noise_intervals=kernels_noise.run_noise_intervals,
-                               parallel_intervals=parallel_kernel(along))
+                               parallel_intervals=parallel_kernel(along),
+                               along=along)
     fast = specialise(kernels.collide_fast, scatter=scatter)
     reference = specialise(kernels.collide_reference, along=along)
     noise = specialise(kernels_noise.collide_noise, scatter=scatter)
@@ -46,12 +50,13 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
         reference_intervals=specialise(kernels.reference_intervals, collide_reference=reference),
         noise_intervals=specialise(kernels_noise.run_noise_intervals, collide_noise=noise),
         parallel_intervals=parallel_kernel(along),
+        along=along,
     )
 
 
 def kernels_for(model) -> SimpleNamespace:
     """The interval kernels (``fast_intervals``, ``reference_intervals``, ``noise_intervals``,
-    ``parallel_intervals``) of ``model``."""
+    ``parallel_intervals``) of ``model``, and its rule ``along`` (the ``cuda`` backend retargets it)."""
     return _kernel_set(type(model).scatter, type(model).along)
 
 
@@ -95,7 +100,7 @@ class Reference:
 
 
 #: The backends by name.
-BACKENDS = {"fast": Fast(), "reference": Reference(), "parallel": Parallel()}
+BACKENDS = {"fast": Fast(), "reference": Reference(), "parallel": Parallel(), "cuda": Cuda()}
 
 
 def backend_named(name: str):

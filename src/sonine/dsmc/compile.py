@@ -20,13 +20,19 @@ from sonine.dsmc.backends import backend_named, kernels_for
 __all__ = ["COLD_COMPILE_SECONDS", "needs_compile", "prepare_all", "prepare_kernels"]
 
 #: Measured cold-compile times on 2 cores (seconds), by what a run needs; the announcement quotes them.
-COLD_COMPILE_SECONDS = {"fast": 12.0, "reference": 6.0, "noise": 12.0, "parallel": 14.0}
+#: cuda: its CPU kernels (the renormalisation); numba-cuda compiles the device kernels on first use.
+COLD_COMPILE_SECONDS = {"fast": 12.0, "reference": 6.0, "noise": 12.0, "parallel": 14.0, "cuda": 5.0}
 
 _PREPARED: set = set()
 
 
 def _needed(model, drive, backend: str, measure_nu: bool) -> list:
     kern = kernels_for(model)
+    if drive.is_cooling and backend == "cuda":
+        from sonine.dsmc import kernels_parallel
+
+        return [kernels_parallel._close_interval, kernels.renormalise,
+                *([kernels.mean_relative_speed] if measure_nu else [])]
     if drive.is_cooling and backend == "parallel":
         return [kern.parallel_intervals, kernels.renormalise_classify, kernels.renormalise,
                 *([kernels.mean_relative_speed] if measure_nu else [])]

@@ -41,7 +41,7 @@ __all__ = ["BACKENDS", "DEFAULT_WARMUP_CPP", "KMAX", "SimulationResult", "final_
 DEFAULT_WARMUP_CPP = 100.0
 
 #: Names of the collision backends of the cooling state.
-BACKENDS = ("fast", "reference", "parallel")
+BACKENDS = ("fast", "reference", "parallel", "cuda")
 
 
 def max_particles(dim: int) -> int:
@@ -65,6 +65,10 @@ def _check_backend(backend) -> str:
                              "or 'reference'")
     if backend not in BACKENDS:
         raise ParameterError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if backend == "cuda":
+        from sonine.dsmc.cuda import require_gpu
+
+        require_gpu()
     return backend
 
 
@@ -156,7 +160,8 @@ def simulate(
     backend : "fast" (exact |g.e| law, one word per proposal), "reference" (plain random
         pairs, e uniform, acceptance |g.e| / 2 max|v|) or "parallel" (counter-based proposals in
         conflict-free rounds on ``threads`` threads, bit-identical for every thread count;
-        :mod:`sonine.dsmc.kernels_parallel`).  The driven states run the noise kernels,
+        :mod:`sonine.dsmc.kernels_parallel`) or "cuda" (that chain on an NVIDIA GPU, numba-cuda:
+        ``pip install 'sonine[gpu]'``; :mod:`sonine.dsmc.kernels_cuda`).  The driven states run the noise kernels,
         reported as backend "noise".
     histogram : record the speed histogram (edges :func:`sonine.stats.estimators.speed_edges`).
     progress : optional callable(done_cpp, total_cpp, accepted_collisions), called between chunks.

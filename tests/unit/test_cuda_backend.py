@@ -1,0 +1,182 @@
+"""The cuda backend in the CUDA simulator: the bits of the parallel backend (d = 2 and 3, forced raises of the
+majorant, any split of the run over calls, sampling, a model's own rule), relaxation to the Maxwellian, and the
+one-line errors without numba-cuda or without a GPU.
+
+The simulator is chosen by NUMBA_ENABLE_CUDASIM=1 before numba is imported, so the simulated runs take place in
+one child process (:data:`_CHILD`), which runs each case on both backends and prints what the tests compare."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import sonine
+from sonine.cli import main
+from sonine.dsmc import cuda as cuda_backend
+from sonine.dsmc.backends import BACKENDS
+from sonine.dsmc.cuda import NO_GPU, NO_NUMBA_CUDA, Cuda
+from sonine.dsmc.engine import final_velocities
+
+pytest.importorskip("numba_cuda")
+
+# Each case: the run on the parallel and the cuda backend from the same start, in the child; "calls" splits the
+# cuda run's intervals over that many calls of advance.
+_CASES = {
+    "d3": dict(n=128, d=3, steps=[64, 64], calls=1),
+    "d2": dict(n=128, d=2, steps=[64, 64], calls=1),
+    "split": dict(n=96, d=3, steps=[48, 20, 28], calls=3),
+    "raises": dict(n=16, d=3, steps=[8] * 8, calls=2, fast=2, batch=64, margin=0.0),
+    "rule": dict(n=64, d=3, steps=[32], calls=1, renamed=True),
+}
+
+_CHILD = r'''
+import hashlib, json, math, sys
+from typing import ClassVar
+import numba, numpy as np
+import sonine
+from sonine.dsmc import kernels
+from sonine.dsmc.backends import kernels_for
+from sonine.dsmc.cuda import Cuda
+from sonine.dsmc.parallel import Parallel
+from sonine.dsmc.rules import smooth_along
+from sonine.dsmc.state import maxwellian_state
+from sonine.models import Smooth
+
+@numba.njit(inline="always")
+def _renamed_along(v, i, j, e, ge, params):
+    return smooth_along(v, i, j, e, ge, params)
+
+class Renamed(Smooth):
+    # the smooth rule under another name: the kernels compiled, and retargeted, against it
+    name: ClassVar[str] = "renamed-smooth"
+    along: ClassVar = _renamed_along
+
+def start(c):
+    s = maxwellian_state(np.random.SeedSequence(7), c["n"], c["d"])
+    if c.get("fast"):
+        s.v[:c["fast"]] *= 10.0
+        _, s.aux[kernels.AUX_VMAX2] = kernels.renormalise(s.v, 1.0)
+    return s
+
+def run(backend, c, calls):
+    model = Renamed(0.5) if c.get("renamed") else Smooth(0.5)
+    s = start(c)
+    backend.prepare(s)
+    steps = np.array(c["steps"], dtype=np.int64)
+    moments = np.zeros((steps.size, 11))
+    hist = np.zeros((steps.size, 40), dtype=np.int64)
+    done = 0
+    for part in np.array_split(np.arange(steps.size), calls):
+        backend.advance(kernels_for(model), s, model.params(), steps[part], moments[part], hist,
+                        np.arange(done, done + part.size))
+        done += part.size
+    return dict(v=hashlib.sha256(s.v.tobytes()).hexdigest(), istate=s.istate.tolist(), counts=s.counts.tolist(),
+                aux=s.aux.tolist(), moments=moments.tolist(), hist=hist.tolist())
+
+def relax(d, seed, n, cpp):
+    # all speeds equal (<v^4>/<v^2>^2 = 1), then eps = 1: the moments after each cpp
+    s = maxwellian_state(np.random.SeedSequence(seed), n, d)
+    s.v *= math.sqrt(d) / np.linalg.norm(s.v, axis=1)[:, None]
+    _, s.aux[kernels.AUX_VMAX2] = kernels.renormalise(s.v, 1.0)
+    b = Cuda()
+    b.prepare(s)
+    moments = np.zeros((cpp, 11))
+    b.advance(kernels_for(Smooth(1.0)), s, Smooth(1.0).params(), np.full(cpp, n // 2), moments,
+              np.zeros((1, 0), dtype=np.int64), np.zeros(cpp, dtype=np.int64))
+    return (moments[:, 2] / moments[:, 1] ** 2).tolist()
+
+job = json.loads(sys.argv[1])
+out = {}
+for name, c in job["cases"].items():
+    kw = {k: c[k] for k in ("batch", "margin") if k in c}
+    out[name] = dict(parallel=run(Parallel(**kw), c, 1), cuda=run(Cuda(**kw), c, c["calls"]))
+runs = [sonine.simulate(0.5, 3, 64, 3, seed=9, backend=b, warmup_cpp=1) for b in ("parallel", "cuda")]
+out["simulate"] = [dict(backend=r.backend, batch_moments=r.batch_moments.tolist(), hist=r.histogram_counts.tolist(),
+                        accepted=r.accepted_collisions) for r in runs]
+out["relax"] = [relax(3, seed, 64, 8) for seed in job["relax"]]
+print(json.dumps(out))
+'''
+
+
+def _simulated(cases, relax):
+    env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
+    job = json.dumps({"cases": cases, "relax": list(relax)})
+    done = subprocess.run([sys.executable, "-c", _CHILD, job], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+@pytest.fixture(scope="module")
+def simulated():
+    return _simulated(_CASES, relax=(1, 2))
+
+
+@pytest.mark.parametrize("case", sorted(_CASES))
+def test_the_bits_of_the_parallel_backend_in_the_simulator(simulated, case):
+    par, gpu = simulated[case]["parallel"], simulated[case]["cuda"]
+    assert gpu["v"] == par["v"]
+    assert gpu["aux"] == par["aux"] and gpu["counts"] == par["counts"]
+    assert gpu["moments"] == par["moments"] and gpu["hist"] == par["hist"]
+    # the counter, the raises, the batches and the undone proposals; the rounds are each scheduler's own
+    for slot in (0, 1, 2, 4):
+        assert gpu["istate"][slot] == par["istate"][slot], slot
+    assert par["counts"][0] == sum(_CASES[case]["steps"]) and par["counts"][2] == 0
+
+
+def test_forced_raises_are_cut_and_undone_as_in_parallel(simulated):
+    par = simulated["raises"]["parallel"]
+    assert par["istate"][1] > 0 and par["istate"][4] > 0  # the case has teeth: raises, and proposals undone
+
+
+def test_simulate_with_the_cuda_backend_gives_the_bits_of_parallel(simulated):
+    par, gpu = simulated["simulate"]
+    assert (par["backend"], gpu["backend"]) == ("parallel", "cuda")
+    assert gpu["batch_moments"] == par["batch_moments"] and gpu["hist"] == par["hist"]
+    assert gpu["accepted"] == par["accepted"]
+
+
+def test_an_elastic_gas_relaxes_towards_the_maxwellian(simulated):
+    # d = 3, N = 64, eps = 1, all speeds equal at the start: <v^4>/<v^2>^2 = 1 there, 5/3 (63/64) for the
+    # Maxwellian at this N.  Its mean over cpp 5..8 of two replicas: 1.60 with sd 0.069 (400 replicas of the
+    # parallel backend, the same chain), 8.7 sd above the start
+    ratios = np.array([r[4:] for r in simulated["relax"]])
+    assert abs(ratios.mean() - 1.60) < 4 * 0.069, ratios
+
+
+def test_registered_and_checked():
+    assert isinstance(BACKENDS["cuda"], Cuda) and BACKENDS["cuda"].name == "cuda"
+    with pytest.raises(ValueError):
+        Cuda(batch=0)
+    with pytest.raises(ValueError):
+        Cuda(margin=1.5)
+
+
+def test_without_numba_cuda_one_line_naming_the_extra(monkeypatch, capsys):
+    monkeypatch.setattr(cuda_backend, "_numba_cuda_installed", lambda: False)
+    with pytest.raises(sonine.ParameterError, match=r"pip install 'sonine\[gpu\]'"):
+        sonine.simulate(0.5, 3, 100, 1, backend="cuda")
+    assert main(["run", "--backend", "cuda", "--particles", "100", "--collisions", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"sonine: error: {NO_NUMBA_CUDA}\n"
+
+
+def test_without_a_gpu_one_line(monkeypatch, capsys):
+    monkeypatch.setattr(cuda_backend, "_gpu_found", lambda: False)
+    with pytest.raises(sonine.ParameterError, match="needs an NVIDIA GPU"):
+        final_velocities(1.0, 3, 100, 1.0, backend="cuda")
+    assert main(["run", "--backend", "cuda", "--particles", "100", "--collisions", "1", "--quiet"]) == 2
+    assert capsys.readouterr().err == f"sonine: error: {NO_GPU}\n"
+
+
+def test_the_cli_without_a_visible_gpu_exits_2():
+    # the real check, no monkeypatching: no device visible (and no simulator) in the child
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"}
+    env["CUDA_VISIBLE_DEVICES"] = ""
+    args = ["run", "--backend", "cuda", "--particles", "100", "--collisions", "1", "--quiet"]
+    done = subprocess.run([sys.executable, "-c", f"import sys; from sonine.cli import main; sys.exit(main({args!r}))"],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [f"sonine: error: {NO_GPU}"]
