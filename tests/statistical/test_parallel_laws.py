@@ -34,7 +34,7 @@ from sonine.stats.uncertainty import reliable_single_run
 from sonine.theory.polynomials import coefficients_from_moments, maxwell_moment
 
 #: The backends under test (each against the exact laws and against ``fast``).
-BACKENDS = ["parallel"]
+BACKENDS = ["parallel"]  # cuda: the same laws in the CUDA simulator, test_cuda_laws.py
 
 TRIALS = 12_000
 PAIRS = list(itertools.combinations(range(6), 2))

@@ -20,7 +20,7 @@ from sonine.dsmc.backends import BACKENDS
 from sonine.dsmc.cuda import NO_GPU, NO_NUMBA_CUDA, Cuda
 from sonine.dsmc.engine import final_velocities
 
-pytest.importorskip("numba_cuda")
+import numba_cuda  # noqa: E402,F401  (the test extra installs sonine[gpu]; without it these tests fail, never skip)
 
 # Each case: the run on the parallel and the cuda backend from the same start, in the child; "calls" splits the
 # cuda run's intervals over that many calls of advance.
