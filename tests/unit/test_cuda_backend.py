@@ -120,15 +120,15 @@ def test_the_bits_of_the_parallel_backend_in_the_simulator(simulated, case):
     assert gpu["v"] == par["v"]
     assert gpu["aux"] == par["aux"] and gpu["counts"] == par["counts"]
     assert gpu["moments"] == par["moments"] and gpu["hist"] == par["hist"]
-    # the counter, the raises, the batches and the undone proposals; the rounds are each scheduler's own
-    for slot in (0, 1, 2, 4):
+    # the counter, the raises, the batches; the rounds and the undone proposals are each scheduler's own
+    for slot in (0, 1, 2):
         assert gpu["istate"][slot] == par["istate"][slot], slot
     assert par["counts"][0] == sum(_CASES[case]["steps"]) and par["counts"][2] == 0
 
 
 def test_forced_raises_are_cut_and_undone_as_in_parallel(simulated):
-    par = simulated["raises"]["parallel"]
-    assert par["istate"][1] > 0 and par["istate"][4] > 0  # the case has teeth: raises, and proposals undone
+    gpu = simulated["raises"]["cuda"]
+    assert gpu["istate"][1] > 0 and gpu["istate"][4] > 0  # the case has teeth: raises, and proposals undone
 
 
 def test_simulate_with_the_cuda_backend_gives_the_bits_of_parallel(simulated):

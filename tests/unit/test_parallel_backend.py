@@ -113,7 +113,10 @@ def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     assert one.istate[kp.COUNTER] == consumed == one.counts[kernels.ACCEPTED] + one.counts[kernels.REJECTED]
     assert one.istate[kp.RAISES] == raises
     assert one.accepted == sum(steps) and one.counts[kernels.EXCEEDED] == 0
-    np.testing.assert_array_equal(one.istate, two.istate)
+    # the chain's counters (proposals consumed, raises, batches); rounds and undone proposals are the
+    # scheduler's (one thread processes the chain one by one: no rounds, nothing undone)
+    np.testing.assert_array_equal(one.istate[: kp.ROUNDS], two.istate[: kp.ROUNDS])
+    assert one.istate[kp.ROUNDS] == one.istate[kp.UNDONE] == 0 < two.istate[kp.ROUNDS]
     assert one.aux[kernels.AUX_VMAX2] == vmax2
 
 

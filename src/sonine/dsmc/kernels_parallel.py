@@ -30,7 +30,7 @@ batch is processed in rounds, the rounds being the levels of that dependency gra
 
     level(b) = 1 + max(level of the last earlier scheduled proposal on slot(i_b), on slot(j_b)),
 
-the slot of particle k being k mod 2^16 (a shared slot orders two proposals that need not
+the slot of particle k being k mod 2^20 (a shared slot orders two proposals that need not
 be ordered, which is harmless), computed in one serial pass in index order; round r
 processes every proposal of level r in parallel (no two share a particle; a round of fewer
 than SERIAL_ROUND proposals runs on the calling thread).  The acceptance of each proposal is first
@@ -66,7 +66,9 @@ accepted proposal raises vmax2; the batch ends after B proposals, after a raise,
 interval's count is reached (the next interval starts a new batch after renormalising).  The
 counter continues from the last proposal consumed, so splitting the intervals over calls
 leaves the chain unchanged; B and MARGIN are part of the chain's definition (another B gives
-other bits with the same law).
+other bits with the same law).  On one thread :func:`collide_sequential` processes the chain so, by its
+definition (the same bits, without the screen, the rounds and the undo); on several,
+:func:`collide_parallel` in rounds.
 
 What else fits the scheme
 -------------------------
@@ -124,6 +126,7 @@ __all__ = [
     "ROUNDS",
     "UNDONE",
     "collide_parallel",
+    "collide_sequential",
     "parallel_intervals",
     "philox4x64",
     "proposal_pair",
@@ -147,8 +150,10 @@ _M0, _M1 = np.uint64(0xD2E7470EE14C6C93), np.uint64(0xCA5A826395121157)
 _W0, _W1 = np.uint64(0x9E3779B97F4A7C15), np.uint64(0xBB67AE8584CAA73B)
 # the 32-bit halves of a word as coordinates of a Marsaglia try
 _S32, _MASK32, _INV32 = np.uint64(32), np.uint64(0xFFFFFFFF), 1.0 / 4294967296.0
-#: Particles are ordered by slot, k mod 2^16, in :func:`_levels`.
-_TMASK = np.int64((1 << 16) - 1)
+#: Particles are ordered by slot, k mod 2^20, in :func:`_levels` (two particles sharing a slot
+#: order proposals that need not be ordered: harmless, and rare with this many slots).
+_SLOT_BITS = 20
+_TMASK = np.int64((1 << _SLOT_BITS) - 1)
 #: Proposals ahead whose rows the screen and the rounds prefetch.
 PREFETCH = 16
 #: Largest batch (its rounds are numbered in 16 bits).
@@ -327,33 +332,33 @@ def _round_serial(v, order, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, ove
 
 
 @njit
-def _levels(m, pi, pj, hit, table, stamp, level, sched, offsets):
+def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
     """The rounds of a batch (see the module notes), in one serial pass in index order.
 
-    ``table`` (2^16 int32, slots of particles) holds (stamp mod 2^15) << 16 | level of the last
-    scheduled proposal on a slot (level < 2^16: at most :data:`MAX_BATCH` proposals); the current
-    batch's entries carry ``stamp``.  A stale entry read as current (after 2^15 batches of one call)
-    only orders proposals that need not be ordered.
-    Fills level[:count] and sched[:count] (the scheduled proposals, then sorted by round, each
-    round in index order) and offsets (round r, r = 0, 1, ..., is sched[offsets[r]:offsets[r+1]]);
-    returns (count, rounds)."""
+    ``touched`` (2^20 bits in uint64 words, cleared here) marks the slots of the proposals scheduled
+    so far in the batch, ``table`` (2^20 uint16) the level of the last one on each marked slot (levels
+    < 2^16: at most :data:`MAX_BATCH` proposals); an unmarked slot's entry is never read.  Fills
+    level[:count] and sched[:count] (the scheduled proposals, then sorted by round, each round in
+    index order) and offsets (round r, r = 0, 1, ..., is sched[offsets[r]:offsets[r+1]]); returns
+    (count, rounds)."""
+    touched[:] = 0
+    one = np.uint64(1)
     top = 0
     count = 0
-    cur = stamp & 0x7FFF
-    tag = np.int32(cur << 16)
     for b in range(m):
         si = pi[b] & _TMASK
         sj = pj[b] & _TMASK
-        ti = table[si]
-        tj = table[sj]
-        li = ti & 0xFFFF if ti >> 16 == cur else 0
-        lj = tj & 0xFFFF if tj >> 16 == cur else 0
-        if hit[b] == 0 and li == 0 and lj == 0:
+        wi = (touched[si >> 6] >> np.uint64(si & 63)) & one
+        wj = (touched[sj >> 6] >> np.uint64(sj & 63)) & one
+        if (np.uint64(hit[b]) | wi | wj) == 0:
             continue  # a final rejection (level 1, failed at the batch start): not scheduled
+        li = np.int32(table[si]) if wi else 0
+        lj = np.int32(table[sj]) if wj else 0
         lvl = max(li, lj) + 1
-        mark = tag | lvl
-        table[si] = mark
-        table[sj] = mark
+        table[si] = lvl
+        table[sj] = lvl
+        touched[si >> 6] |= one << np.uint64(si & 63)
+        touched[sj >> 6] |= one << np.uint64(sj & 63)
         level[count] = lvl
         sched[count] = b
         top = max(top, lvl)
@@ -394,17 +399,16 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
     offsets = np.empty(batch + 2, np.int64)
     saved = np.empty((batch, 2, dc))
     ebuf = np.zeros((batch, dc))
-    table = np.zeros(_TMASK + 1, np.int32)
+    touched = np.zeros((_TMASK + 1) >> 6, np.uint64)
+    table = np.zeros(_TMASK + 1, np.uint16)
     vmax2 = aux[AUX_VMAX2]
     acc = 0
-    stamp = 0
     while acc < n_target:
-        stamp += 1
         k0 = istate[COUNTER]
         gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
         _draw(n, batch, k0, rng, pi, pj, pu)
         _screen(v, batch, gmax, pi, pj, pu, hit, post)
-        count, top = _levels(batch, pi, pj, hit, table, stamp, level, sched, offsets)
+        count, top = _levels(batch, pi, pj, hit, touched, table, level, sched, offsets)
         for r in range(top):
             lo = offsets[r]
             hi = offsets[r + 1]
@@ -447,6 +451,70 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
 
 
 @njit
+def collide_sequential(v, n_target, params, rng, istate, aux, counts, batch, margin):
+    """:func:`collide_parallel`'s chain processed by its definition, one proposal after the other in
+    index order, on the calling thread: the same bits (the same proposals, batches, majorants and
+    cuts), without the screen, the rounds and the undo.  The pairs are drawn PREFETCH proposals
+    ahead into a ring and their rows prefetched: the proposals do not depend on the state."""
+    n, dc = v.shape
+    nu = np.uint64(n)
+    nm1 = np.uint64(n - 1)
+    e = np.zeros(dc)
+    ri = np.empty(PREFETCH, np.int64)
+    rj = np.empty(PREFETCH, np.int64)
+    ru = np.empty(PREFETCH)
+    k = istate[COUNTER]
+    for q in range(PREFETCH):
+        ri[(k + q) % PREFETCH], rj[(k + q) % PREFETCH], ru[(k + q) % PREFETCH] = proposal_pair(rng, k + q, nu, nm1)
+        _prefetch_row(v, ri[(k + q) % PREFETCH])
+        _prefetch_row(v, rj[(k + q) % PREFETCH])
+    ahead = k + PREFETCH  # the next proposal to draw into the ring
+    words = _block(rng, ahead >> 2, 0)
+    vmax2 = aux[AUX_VMAX2]
+    acc = 0
+    rej = 0
+    exc = 0
+    while acc < n_target:
+        gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
+        raised = False
+        for _ in range(batch):
+            slot = k % PREFETCH
+            i = ri[slot]
+            j = rj[slot]
+            t = ru[slot] * gmax
+            if ahead & 3 == 0:
+                words = _block(rng, ahead >> 2, 0)
+            ri[slot], rj[slot], ru[slot] = _pair_word(words[ahead & 3], nu, nm1)
+            _prefetch_row(v, ri[slot])
+            _prefetch_row(v, rj[slot])
+            ahead += 1
+            g2 = _gap2(v, i, j)
+            if t * t >= g2:
+                rej += 1
+                k += 1
+                continue
+            exc += 1 if g2 > gmax * gmax else 0
+            ge = _direction(v, i, j, g2, rng, k, e)
+            vi2, vj2 = along(v, i, j, e, ge, params)
+            k += 1
+            acc += 1
+            post = max(vi2, vj2)
+            vmax2 = max(vmax2, post)
+            if 2.0 * math.sqrt(post) * SAFETY > gmax:
+                raised = True
+                break
+            if acc == n_target:
+                break
+        istate[RAISES] += 1 if raised else 0
+        istate[BATCHES] += 1
+    istate[COUNTER] = k
+    counts[ACCEPTED] += acc
+    counts[REJECTED] += rej
+    counts[EXCEEDED] += exc
+    aux[AUX_VMAX2] = vmax2
+
+
+@njit
 def _close_interval(v, temperature, aux, scratch, moments, hist_row):
     """Renormalise after an interval (zero momentum, T = ``temperature``; with ``moments`` of length
     11 a snapshot into it and ``hist_row``), reset the bound of max|v|^2 and add ln(T_before / T)."""
@@ -458,12 +526,15 @@ def _close_interval(v, temperature, aux, scratch, moments, hist_row):
 
 @njit
 def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, counts, scratch, moments_out,
-                       hist_out, hist_row, sample, batch, margin):
+                       hist_out, hist_row, sample, batch, margin, sequential=False):
     """The parallel backend over ``len(per_interval)`` intervals of accepted collisions, renormalising
     (and with ``sample`` taking snapshot k into ``moments_out[k]``, ``hist_out[hist_row[k]]``) after
     each, as :func:`sonine.dsmc.kernels.reference_intervals` does."""
     for k in range(per_interval.shape[0]):
-        collide_parallel(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
+        if sequential:  # one thread: the same chain by its definition, without the rounds' overhead
+            collide_sequential(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
+        else:
+            collide_parallel(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
         if sample:
             _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]])
         else:

@@ -8,7 +8,8 @@ probability ~ |g|, e from Theta(g.e) |g.e|, the model's rule ``along``).  The al
 the argument that it is exact are in :mod:`sonine.dsmc.kernels_parallel`.
 
 The result depends on the batch size B (part of the chain's definition: other bits, the same
-law) and not on ``threads``.  It is not the chain of ``fast`` or ``reference``: same law,
+law) and not on ``threads``; on one thread the chain is processed by its definition, one proposal
+after the other (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`, the same bits).  It is not the chain of ``fast`` or ``reference``: same law,
 other random numbers.  Renormalised runs only (the driven states have their noise kernels).
 """
 
@@ -46,7 +47,8 @@ def parallel_kernel(along):
     process = specialise(kp._process, along=along)
     collide = specialise(kp.collide_parallel, _round_parallel=specialise(kp._round_parallel, _process=process),
                          _round_serial=specialise(kp._round_serial, _process=process))
-    return specialise(kp.parallel_intervals, collide_parallel=collide)
+    return specialise(kp.parallel_intervals, collide_parallel=collide,
+                      collide_sequential=specialise(kp.collide_sequential, along=along))
 
 
 _NO_MOMENTS = np.zeros((1, 11))
@@ -94,10 +96,11 @@ class Parallel:
         batch = self.batch if self.batch is not None else default_batch(state.particles)
         run = kern.parallel_intervals
         previous = numba.get_num_threads()
-        numba.set_num_threads(self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS)
+        threads = self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS
+        numba.set_num_threads(threads)
         try:
             run(state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate, state.aux,
                 state.counts, state.scratch, moments if sample else _NO_MOMENTS, hist if sample else _NO_HIST,
-                rows if sample else _NO_ROWS, sample, batch, self.margin)
+                rows if sample else _NO_ROWS, sample, batch, self.margin, threads == 1)
         finally:
             numba.set_num_threads(previous)
