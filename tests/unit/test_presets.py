@@ -57,6 +57,10 @@ def test_viscoelastic_preset_reaches_the_t53_plateau(tmp_path, capsys):
     # late times: T t^(5/3) flat; DSMC and the first-Sonine theory within 3 sigma + 1 % (the theory's truncation)
     assert abs(end["dsmc"] - end["theory"]) < 3 * end["err"] + 0.01 * end["theory"], end
     assert out["a2_minimum_theory"]["a2"] < 0 and 5 < out["a2_minimum_theory"]["s"] < 20
+    # the exact transient and the first-Sonine theory: within 1 % on the plateau, and the exact a2 dips deeper
+    assert abs(end["exact"] / end["theory"] - 1) < 0.01, end
+    exact_min = out["a2_minimum_exact"]
+    assert exact_min["a2"] < out["a2_minimum_theory"]["a2"] and 5 < exact_min["s"] < 20
     assert (tmp_path / "viscoelastic.png").stat().st_size > 1000
 
 

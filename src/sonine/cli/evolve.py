@@ -162,9 +162,11 @@ def format_preset(summary: dict) -> str:
                          f"Sonine: {theory}")
     elif name == "viscoelastic":
         m, th, e = summary["a2_minimum_dsmc"], summary["a2_minimum_theory"], summary["T_t53_end"]
+        ex = summary["a2_minimum_exact"]
         lines.append(f"dissipation {summary['dissipation']:g}: a2 minimum {pm(m['a2'], m['err'])} at s = {m['s']:.3g} "
-                     f"(first Sonine {th['a2']:.4g} at s = {th['s']:.3g}); at t = {e['t']:.3g}, T t^(5/3) = "
-                     f"{pm(e['dsmc'], e['err'])} (first Sonine {e['theory']:.5g})")
+                     f"(exact {ex['a2']:.4g} at s = {ex['s']:.3g}, first Sonine {th['a2']:.4g} at s = {th['s']:.3g}); "
+                     f"at t = {e['t']:.3g}, T t^(5/3) = {pm(e['dsmc'], e['err'])} (exact {e['exact']:.5g}, "
+                     f"first Sonine {e['theory']:.5g})")
     else:
         h, t = summary["hump_dsmc"], summary["hump_theory"]
         lines.append(f"eps = {summary['eps']:g}: switch at t_w = {pm(summary['switch_time'], summary['switch_time_err'])}"

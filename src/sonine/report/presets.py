@@ -21,7 +21,8 @@ Times t are in units of the initial Maxwellian mean free time 1/omega_M(T0), tem
   so resolving it needs N x replicas of order 1e7..1e8.
 * ``viscoelastic``: free cooling of viscoelastic particles (dissipation delta0 = 0.1 by default, in
   place of an eps) from a Maxwellian: T(t) t^(5/3), which reaches a plateau as T ~ t^(-5/3), and
-  a2(s) through its minimum, against the first-Sonine theory (:mod:`sonine.theory.viscoelastic`).
+  a2(s) through its minimum, against the exact transient (:func:`sonine.theory.boltzmann.solve_transient_viscoelastic`)
+  and the first-Sonine theory (:mod:`sonine.theory.viscoelastic`).
 """
 
 from __future__ import annotations
@@ -279,12 +280,15 @@ def _viscoelastic(eps_list, dim, particles, replicas, seeds, evolve, progress):
     """Viscoelastic particles (the preset's number is the dissipation delta0, not an eps)."""
     from sonine.models import Viscoelastic
     from sonine.theory import evolve_viscoelastic, viscoelastic_initial_slopes
+    from sonine.theory.boltzmann import solve_transient_viscoelastic
 
     delta0 = eps_list[0]
     times = np.concatenate([[0.0], np.geomspace(0.1, 400.0, 24)])
     r = evolve(model=Viscoelastic(delta0), dim=dim, particles=particles, times=times, replicas=replicas,
                seed=seeds[0], progress=progress)
     theory = evolve_viscoelastic(delta0, dim, np.concatenate([[0.0], np.geomspace(0.01, 400.0, 400)]))
+    exact = solve_transient_viscoelastic(delta0, dim, np.concatenate([[0.0], np.geomspace(0.01, 400.0, 120)]),
+                                         step_check=False)
     grid = new_grid(1, 2, figsize=_ROW)
     ax_t, ax_a = grid[0]
     scaled = r.values["T"] * np.maximum(r.values["t"], 1e-300) ** (5.0 / 3.0)
@@ -292,7 +296,9 @@ def _viscoelastic(eps_list, dim, particles, replicas, seeds, evolve, progress):
     err = scaled.std(axis=0, ddof=1) / math.sqrt(replicas) if replicas > 1 else np.full(mean.size, np.nan)
     t = r.mean("t")
     ax_t.errorbar(t[1:], mean[1:], yerr=err[1:], fmt="o", ms=3, color="C0", label="DSMC")
-    ax_t.plot(theory["t"][1:], theory["T"][1:] * theory["t"][1:] ** (5.0 / 3.0), color="C1",
+    ax_t.plot(exact["t"][1:], exact["T"][1:] * exact["t"][1:] ** (5.0 / 3.0), color="k", lw=1,
+              label="exact (Boltzmann solver)")
+    ax_t.plot(theory["t"][1:], theory["T"][1:] * theory["t"][1:] ** (5.0 / 3.0), color="C1", ls="--",
               label="first Sonine")
     ax_t.set_xscale("log")
     ax_t.set_yscale("log")
@@ -301,15 +307,18 @@ def _viscoelastic(eps_list, dim, particles, replicas, seeds, evolve, progress):
     ax_t.legend(loc="best")
     ax_t.set_title(f"Viscoelastic, δ0 = {delta0:g}: T ∝ t^(-5/3) at late times")
     ax_a.errorbar(r.mean("s"), r.mean("a2"), yerr=r.error("a2"), fmt="o", ms=3, color="C0", label="DSMC")
-    ax_a.plot(theory["s"], theory["a2"], color="C1", label="first Sonine")
+    ax_a.plot(exact["s"], exact["a2"], color="k", lw=1, label="exact (Boltzmann solver)")
+    ax_a.plot(theory["s"], theory["a2"], color="C1", ls="--", label="first Sonine")
     k_th = int(np.argmin(theory["a2"]))
+    k_ex = int(np.argmin(exact["a2"]))
     ax_a.axvline(theory["s"][k_th], color="C1", ls=":", lw=1)
+    ax_a.axvline(exact["s"][k_ex], color="k", ls=":", lw=1)
     ax_a.set_xscale("symlog", linthresh=1.0)
     ax_a.set_xlim(left=0.0)
     ax_a.set_xlabel("s  (collisions per particle)")
     ax_a.set_ylabel(r"$a_2(s)$")
     ax_a.legend(loc="best")
-    ax_a.set_title("a2(s) through its minimum (dotted: the theory's)")
+    ax_a.set_title("a2(s) through its minimum (dotted: the theories')")
     k = int(np.argmin(r.mean("a2")))
     slope = viscoelastic_initial_slopes(delta0, dim)
     return ax_t.figure, {
@@ -317,8 +326,10 @@ def _viscoelastic(eps_list, dim, particles, replicas, seeds, evolve, progress):
         "a2_minimum_dsmc": {"s": float(r.mean("s")[k]), "a2": float(r.mean("a2")[k]),
                             "err": _err(float(r.error("a2")[k]))},
         "a2_minimum_theory": {"s": float(theory["s"][k_th]), "a2": float(theory["a2"][k_th])},
+        "a2_minimum_exact": {"s": float(exact["s"][k_ex]), "a2": float(exact["a2"][k_ex])},
         "T_t53_end": {"t": float(t[-1]), "dsmc": float(mean[-1]), "err": _err(float(err[-1])),
-                      "theory": float(np.interp(t[-1], theory["t"], theory["T"]) * t[-1] ** (5.0 / 3.0))},
+                      "theory": float(np.interp(t[-1], theory["t"], theory["T"]) * t[-1] ** (5.0 / 3.0)),
+                      "exact": float(np.interp(t[-1], exact["t"], exact["T"]) * t[-1] ** (5.0 / 3.0))},
         "initial_slope_exact": slope,
     }
 
