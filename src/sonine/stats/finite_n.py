@@ -5,7 +5,9 @@ the Boltzmann HCS itself: its Sonine coefficients carry an O(1/N) offset,
 
     a_k(N) = a_k(inf) + B_k(eps, d) / N + O(1/N^2),
 
-(in the elastic limit a_2(N) = -2/(d(N - 1) + 2), the microcanonical value, so B_2(1) = -2/d).
+(in the elastic limit the microcanonical shell gives a_2(N) = -2/(d(N - 1) + 2), B_2 = -2/d; the
+snapshots, taken every fixed number of collisions, weight the shell by the total collision rate,
+which adds a few % to that offset: tests/statistical/test_finite_n.py).
 B_k is measured, not modelled: DSMC at N = 1000 on an eps grid (32 replicas, 4e8
 particle-cpp per eps) against the exact a_k(inf) of :func:`sonine.theory.solve_hcs`,
 B_k = N (mean a_k(N) - a_k(inf)), with the replica-spread error times N
