@@ -202,11 +202,8 @@ def _evolve_driven(eps, dim: int, nodes, times: str, st, schedule, initial, as_j
              f"from {initial or 'maxwellian'} (sonine.theory.boltzmann.solve_transient_driven)",
              "# t: initial mean free times; s: collisions per particle; T: T/T0; step_change: largest change "
              "under a 10x tighter integrator tolerance",
-             *(f"# switch {k + 1}: " + ("not reached" if x is None else f"t = {x:.8g}") for k, x in enumerate(switches)),
-             "  ".join(f"{c:>15}" for c in ["t", *shown])]
-    for row in series:
-        lines.append("  ".join(f"{row[c]:>+15.8e}" if c != "t" else f"{row[c]:>15.6g}" for c in ["t", *shown]))
-    click.echo("\n".join(lines))
+             *(f"# switch {k + 1}: " + ("not reached" if x is None else f"t = {x:.8g}") for k, x in enumerate(switches))]
+    _echo_series(lines, "t", shown, series)
 
 
 def _evolve(eps, dim: int, nodes, times: str, st, as_json: bool, refine_check: bool = False) -> None:
@@ -234,11 +231,8 @@ def _evolve(eps, dim: int, nodes, times: str, st, as_json: bool, refine_check: b
              "(deterministic Boltzmann solver, sonine.theory.boltzmann.solve_transient)",
              "# s: collisions per particle; tau: Int nu0 dt; lnT: ln(T/T0); step_change: largest change of "
              "lnT, a2..a6 under a 10x tighter integrator tolerance; "
-             f"kappa_max = {out['kappa_max']:.2g} (grid error measure)",
-             "  ".join(f"{c:>15}" for c in ["s", *shown])]
-    for row in series:
-        lines.append("  ".join(f"{row[c]:>+15.8e}" if c != "s" else f"{row[c]:>15.6g}" for c in ["s", *shown]))
-    click.echo("\n".join(lines))
+             f"kappa_max = {out['kappa_max']:.2g} (grid error measure)"]
+    _echo_series(lines, "s", shown, series)
 
 
 def _evolve_viscoelastic(model_name: str, dissipation, dim: int, nodes, times: str, st, evolve: bool, schedule,
@@ -273,8 +267,13 @@ def _evolve_viscoelastic(model_name: str, dissipation, dim: int, nodes, times: s
              f"delta0 = {float(dissipation):g} (sonine.theory.boltzmann.solve_transient_viscoelastic)",
              "# s: collisions per particle; t: initial mean free times; delta: the reduced dissipation "
              "delta0 (T/T0)^(1/10); lnT: ln(T/T0); step_change: largest change of lnT, a2..a6 under a 10x "
-             "tighter integrator tolerance",
-             "  ".join(f"{c:>15}" for c in ["s", *shown])]
+             "tighter integrator tolerance"]
+    _echo_series(lines, "s", shown, series)
+
+
+def _echo_series(header: list, axis: str, shown: list, series: list) -> None:
+    """Print ``header`` (comment lines), then the column names and one row per entry of ``series``."""
+    lines = [*header, "  ".join(f"{c:>15}" for c in [axis, *shown])]
     for row in series:
-        lines.append("  ".join(f"{row[c]:>+15.8e}" if c != "s" else f"{row[c]:>15.6g}" for c in ["s", *shown]))
+        lines.append("  ".join(f"{row[c]:>+15.8e}" if c != axis else f"{row[c]:>15.6g}" for c in [axis, *shown]))
     click.echo("\n".join(lines))
