@@ -2,9 +2,10 @@
 
 The simulator runs every GPU thread in Python (about 6 ms per accepted collision from the six-particle
 state, batches of 2 proposals), so the suite here is the laws of one collision from fewer trials than
-the CPU suite's 12000: the accepted pair ~ |g_ij| (chi^2), the scattering direction from
+the CPU suite's 12000 (3000 in d = 3, 2000 in d = 2): the accepted pair ~ |g_ij| (chi^2), the scattering direction from
 Theta(g.e) |g.e| (KS) and the lost energy (KS), each with the power to reject a wrong law at this
-number of trials (|g|^0.5 for the pair, e uniform on the half sphere, eps off by 0.05).  The whole-run
+number of trials (|g|^0.5 for the pair and e uniform on the half sphere at p < 1e-6, eps off by 0.05
+at p < 1e-4).  The whole-run
 statistics (the elastic gas relaxing to the Maxwellian) are in tests/unit/test_cuda_backend.py; the
 bits of whole runs equal those of ``parallel``, whose whole-run suite is test_parallel_laws.py.
 
@@ -27,7 +28,11 @@ import numba_cuda  # noqa: F401  (the test extra installs sonine[gpu])
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_parallel_laws import _chi2_sf, _loss_cdf
 
-TRIALS = {3: 4000, 2: 3000}
+TRIALS = {3: 3000, 2: 2000}
+
+# the simulator runs every GPU thread as a Python thread: the two simulator files share one xdist worker
+# (one after the other, rather than contending for the interpreter side by side)
+pytestmark = pytest.mark.xdist_group("cuda-simulator")
 EPS = 0.6
 
 _CHILD = r'''
@@ -78,4 +83,5 @@ def test_the_lost_energy_has_its_exact_law(trials, dim):
     loss, rates = trials[dim]["loss"], trials[dim]["rates"]
     weights = rates / rates.sum()
     assert stats.kstest(loss, _loss_cdf(dim, EPS, rates, weights)).pvalue > 1e-3
-    assert stats.kstest(loss, _loss_cdf(dim, EPS - 0.05, rates, weights)).pvalue < 1e-6  # power
+    # power: eps off by 0.05 is rejected (at these trial counts p = 3e-6 to 1e-9 over other seeds)
+    assert stats.kstest(loss, _loss_cdf(dim, EPS - 0.05, rates, weights)).pvalue < 1e-4

@@ -22,6 +22,10 @@ from sonine.dsmc.engine import final_velocities
 
 import numba_cuda  # noqa: E402,F401  (the test extra installs sonine[gpu]; without it these tests fail, never skip)
 
+# the simulator runs every GPU thread as a Python thread: the two simulator files share one xdist worker
+# (one after the other, rather than contending for the interpreter side by side)
+pytestmark = pytest.mark.xdist_group("cuda-simulator")
+
 # Each case: the run on the parallel and the cuda backend from the same start, in the child; "calls" splits the
 # cuda run's intervals over that many calls of advance.
 _CASES = {

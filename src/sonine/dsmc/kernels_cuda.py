@@ -100,8 +100,8 @@ __all__ = ["DeviceKernels", "DeviceRun", "SIM_THREADS", "THREADS", "collide_devi
 
 #: Threads per block of every kernel on a GPU.
 THREADS = 128
-#: Threads per block in the simulator, which runs each as a Python thread: fewer idle ones at small B.
-SIM_THREADS = 8
+#: Threads per block in the simulator, which runs each as a Python thread: few idle ones at a small B.
+SIM_THREADS = 2
 #: key(r, b) = (_KEY_TOP - r) * 2^16 + b; a call has fewer than 2^46 rounds.
 _KEY_TOP = 1 << 46
 
