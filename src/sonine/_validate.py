@@ -121,26 +121,27 @@ def check_run(dim, particles, collisions, warmup, interval, names=None, max_part
     return d, n, cpp, warm, check_sample_interval(interval, n_["interval"])
 
 
-def _decimal(name: str, text: str) -> Decimal:
+def _decimal(name: str, text: str, allowed: str = "(0, 1]") -> Decimal:
     try:
         d = Decimal(text.strip())
     except InvalidOperation:
-        raise ParameterError(f"{name} must be a number in (0, 1], got {text!r}") from None
+        raise ParameterError(f"{name} must be numbers in {allowed} (a value, a comma list or start:stop:step), "
+                             f"got {text!r}") from None
     if not d.is_finite():
-        raise ParameterError(f"{name} must be a finite number in (0, 1], got {text!r}")
+        raise ParameterError(f"{name} must be a finite number in {allowed}, got {text!r}")
     return d
 
 
-def parse_eps(text: str, name: str = "eps") -> np.ndarray:
-    """Parse ``--eps``: a value, a comma list, or an inclusive ``start:stop:step`` range.
+def parse_grid(text: str, name: str, allowed: str, check) -> np.ndarray:
+    """Parse a grid option: a value, a comma list, or an inclusive ``start:stop:step`` range.
 
-    Ranges are built in decimal arithmetic and converted once, so
-    ``0.1:1.0:0.01`` is exactly the 91 floats 0.10, 0.11, ..., 1.00 with no
-    drift.  Every value must lie in (0, 1].
+    Ranges are built in decimal arithmetic and converted once, so ``0.1:1.0:0.01`` is exactly
+    the 91 floats 0.10, 0.11, ..., 1.00 with no drift.  ``allowed`` names the range in the
+    messages; ``check(text, name)`` checks every value (one line, ParameterError).
     """
     text = str(text).strip()
     if not text:
-        raise ParameterError(f"{name} must be a value, a comma list or start:stop:step in (0, 1]")
+        raise ParameterError(f"{name} must be a value, a comma list or start:stop:step in {allowed}")
     values: list[Decimal] = []
     for part in text.split(","):
         part = part.strip()
@@ -148,9 +149,9 @@ def parse_eps(text: str, name: str = "eps") -> np.ndarray:
             fields = part.split(":")
             if len(fields) != 3 or not all(f.strip() for f in fields):
                 raise ParameterError(
-                    f"{name} range must be start:stop:step with values in (0, 1], got {part!r}"
+                    f"{name} range must be start:stop:step with values in {allowed}, got {part!r}"
                 )
-            start, stop, step = (_decimal(name, f) for f in fields)
+            start, stop, step = (_decimal(name, f, allowed) for f in fields)
             if step <= 0 or stop < start:
                 raise ParameterError(
                     f"{name} range start:stop:step needs step > 0 and stop >= start, got {part!r}"
@@ -167,10 +168,15 @@ def parse_eps(text: str, name: str = "eps") -> np.ndarray:
                 )
             values.extend(grid)
         else:
-            values.append(_decimal(name, part))
+            values.append(_decimal(name, part, allowed))
     for raw in values:
-        check_restitution(str(raw), name)
+        check(str(raw), name)
     return np.array([float(v) for v in values])
+
+
+def parse_eps(text: str, name: str = "eps") -> np.ndarray:
+    """Parse ``--eps`` (:func:`parse_grid`): every value must lie in (0, 1]."""
+    return parse_grid(text, name, "(0, 1]", check_restitution)
 
 
 def check_times(times) -> np.ndarray:

@@ -51,12 +51,11 @@ import math
 import socket
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
-from decimal import Decimal, InvalidOperation
 
 import numpy as np
 
 from sonine._json import jsonable
-from sonine._validate import ParameterError, _finite_float, check_dim, check_particles, check_positive
+from sonine._validate import ParameterError, _finite_float, check_dim, check_particles, check_positive, parse_grid
 from sonine._version import __version__
 from sonine.sweep.tasks import EPS_SCALE, _OnEpsGrid, _words, eps_from_key, root_seed
 
@@ -83,43 +82,23 @@ _MEANS = ("theta", "a20", "a02", "a11", "a2", "a3", "a4", "a5", "a6")
 
 def roughness_key(beta) -> int:
     """round(beta * 10**6) of a roughness beta in (-1, 1], a multiple of 1e-6 (as :func:`~sonine.sweep.tasks.eps_key`)."""
-    x = _finite_float("roughness", beta)
-    if not -1.0 <= x <= 1.0:
-        raise ParameterError(f"roughness (tangential restitution beta) must lie in [-1, 1], got {beta!r}")
-    scaled = x * EPS_SCALE
+    scaled = _check_roughness(beta) * EPS_SCALE
     if abs(scaled - round(scaled)) > 1e-3:
         raise ParameterError(f"roughness must be a multiple of 1e-6 in [-1, 1], got {beta!r}")
     return int(round(scaled))
 
 
-def _roughness_values(text: str) -> list:
-    """The numbers of a ``--roughness`` text: comma-separated values or inclusive start:stop:step ranges."""
-    out = []
-    for part in str(text).split(","):
-        pieces = part.split(":")
-        try:
-            numbers = [Decimal(p.strip()) for p in pieces]
-        except InvalidOperation:
-            raise ParameterError(f"roughness must be values in [-1, 1] or start:stop:step, got {part.strip()!r}") from None
-        if len(numbers) == 1:
-            out.append(numbers[0])
-        elif len(numbers) == 3 and numbers[2] > 0 and numbers[1] >= numbers[0]:
-            start, stop, step = numbers
-            count = int((stop - start) / step) + 1
-            if count > 2001 or start + (count - 1) * step != stop:
-                raise ParameterError(f"roughness range {part.strip()!r}: stop must be start + a whole number "
-                                     "(at most 2000) of steps")
-            out.extend(start + i * step for i in range(count))
-        else:
-            raise ParameterError(f"roughness range must be start:stop:step with step > 0 and stop >= start, "
-                                 f"got {part.strip()!r}")
-    return [float(x) for x in out]
+def _check_roughness(value, name: str = "roughness") -> float:
+    x = _finite_float(name, value)
+    if not -1.0 <= x <= 1.0:
+        raise ParameterError(f"{name} (tangential restitution beta) must lie in [-1, 1], got {value!r}")
+    return x
 
 
 def normalize_roughness(roughness) -> list[int]:
     """Sorted unique roughness keys of a text (as ``--roughness``), a number or an iterable; repeats refused."""
     if isinstance(roughness, str):
-        values = _roughness_values(roughness)
+        values = parse_grid(roughness, "roughness", "[-1, 1]", _check_roughness).tolist()
     else:
         values = list(np.atleast_1d(np.asarray(roughness, dtype=object)).ravel())
     if not values:
@@ -326,8 +305,8 @@ def outcome_from_rough(task: RoughTask, result) -> dict:
 
 def run_rough_task(task: RoughTask, evolve=None) -> dict:
     """Run one rough task (in a worker): ``evolve(model=Rough(eps, beta, kappa), dim, particles, times=
-    clock_times(...), replicas=1, seed=task.seed_sequence(), theta0=temperature_ratio(...),
-    s_stationary=s_from)``; ``evolve`` replaces :func:`sonine.dsmc.transient.evolve` (a test hook)."""
+    clock_times(...), replicas=1, seed=task.seed_sequence(), theta0=temperature_ratio(...))``, its cooling
+    state from :func:`window_values` (batch means within the one run); ``evolve`` replaces :func:`sonine.dsmc.transient.evolve` (a test hook)."""
     from sonine.theory.rough import temperature_ratio
 
     if evolve is None:
@@ -336,7 +315,7 @@ def run_rough_task(task: RoughTask, evolve=None) -> dict:
     theta0 = float(temperature_ratio(task.eps, task.roughness, p.inertia, p.dim))
     times = clock_times(task.eps, task.roughness, p.inertia, p.dim, p.s_end, p.sample_interval)
     result = evolve(model=task.model(), dim=p.dim, particles=p.particles, times=times, replicas=1,
-                    seed=task.seed_sequence(), theta0=theta0, s_stationary=p.s_from)
+                    seed=task.seed_sequence(), theta0=theta0)
     return outcome_from_rough(task, result)
 
 
