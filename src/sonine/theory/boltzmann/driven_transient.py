@@ -65,7 +65,7 @@ from sonine.theory.boltzmann.basis import Resolution, weight
 from sonine.theory.boltzmann.operator import CollisionOperator
 from sonine.theory.boltzmann.scaling import laplacian_term
 from sonine.theory.boltzmann.solution import maxwellian_start, transferred_start
-from sonine.theory.boltzmann.transient import TRANSIENT_RTOL, CoolingFlow, _observables
+from sonine.theory.boltzmann.transient import TRANSIENT_RTOL, CoolingFlow, _observables, largest_change
 from sonine.theory.collision import collision_prefactor
 from sonine.theory.states import as_state
 
@@ -347,13 +347,6 @@ def _one(eps, dim, res, initial, t_sorted, pieces, drives, rtol, turning):
     return op, flow, obs, switches, a2_switch, turns
 
 
-_CHECKED = ("lnT", "a2", "a3", "a4", "a5", "a6")
-
-
-def _change(a: dict, b: dict) -> np.ndarray:
-    return np.max([np.abs(a[k] - b[k]) for k in _CHECKED], axis=0)
-
-
 def _setup(eps, dim, times_t, state, friction, schedule, initial, steady, resolution):
     """Checked (eps, d, state, sorted t, their order, pieces, drives, resolution)."""
     e = check_restitution(eps)
@@ -413,9 +406,9 @@ def solve_transient_driven(eps: float, dim: int, times_t, state="white-noise", f
     change, refined, switch_change = nan, nan, np.full(switches.size, np.nan)
     if step_check:
         tight = _one(e, d, res, initial, t_sorted, pieces, drives, rtol / 10, False)
-        change, switch_change = _change(obs, tight[2]), np.abs(tight[3] - switches)
+        change, switch_change = largest_change(obs, tight[2]), np.abs(tight[3] - switches)
     if refine_check:
-        refined = _change(obs, _one(e, d, res.refined(), initial, t_sorted, pieces, drives, rtol, False)[2])
+        refined = largest_change(obs, _one(e, d, res.refined(), initial, t_sorted, pieces, drives, rtol, False)[2])
     inverse = np.empty_like(order)
     inverse[order] = np.arange(order.size)
     out = {"t": t_req.copy()}

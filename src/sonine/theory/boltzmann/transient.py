@@ -133,6 +133,15 @@ def _integrate(flow: CoolingFlow, h0: np.ndarray, s_eval: np.ndarray, rtol: floa
     return sol.y
 
 
+#: The observables whose largest change the step and refinement checks report.
+CHECKED = ("lnT", "a2", "a3", "a4", "a5", "a6")
+
+
+def largest_change(a: dict, b: dict) -> np.ndarray:
+    """max over :data:`CHECKED` of |a[k] - b[k]|, at each time."""
+    return np.max([np.abs(a[k] - b[k]) for k in CHECKED], axis=0)
+
+
 def _observables(op: CollisionOperator, ys: np.ndarray) -> dict:
     """ln T, tau and a_2..a_10 for each column of ``ys``."""
     n = op.basis.n
@@ -179,16 +188,15 @@ def solve_transient(eps: float, dim: int, times_s, resolution: Resolution | None
     flow = CoolingFlow(op)
     obs = _observables(op, _integrate(flow, h0, s_sorted, rtol))
     seconds = time.perf_counter() - start
-    keys = ("lnT", "a2", "a3", "a4", "a5", "a6")
     if step_check:
         tight = _observables(op, _integrate(CoolingFlow(op), h0, s_sorted, rtol / 10))
-        change = np.max([np.abs(tight[k] - obs[k]) for k in keys], axis=0)
+        change = largest_change(tight, obs)
     else:
         change = np.full(s.size, np.nan)
     if refine_check:
         fine = CollisionOperator(e, d, res.refined())
         refined = _observables(fine, _integrate(CoolingFlow(fine), maxwellian_start(fine), s_sorted, rtol))
-        refinement = np.max([np.abs(refined[k] - obs[k]) for k in keys], axis=0)
+        refinement = largest_change(refined, obs)
     else:
         refinement = np.full(s.size, np.nan)
     inverse = np.empty_like(order)

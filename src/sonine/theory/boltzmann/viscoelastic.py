@@ -45,7 +45,7 @@ from sonine.theory.boltzmann.basis import (
 )
 from sonine.theory.boltzmann.operator import CollisionOperator
 from sonine.theory.boltzmann.solution import maxwellian_start
-from sonine.theory.boltzmann.transient import TRANSIENT_RTOL, CoolingFlow, _observables
+from sonine.theory.boltzmann.transient import TRANSIENT_RTOL, CoolingFlow, _observables, largest_change
 from sonine.theory.collision import collision_prefactor
 from sonine.theory.polynomials import sonine_polynomial
 from sonine.theory.viscoelastic import PADE_COEFFICIENTS, evolve_viscoelastic, maxwell_pair_moments
@@ -232,13 +232,6 @@ def delta_range(delta0: float, dim: int, s_max: float, margin: float = 0.1) -> t
     return max(0.0, est - margin * (delta0 - est)), delta0
 
 
-_KEYS = ("lnT", "a2", "a3", "a4", "a5", "a6")
-
-
-def _largest_change(a: dict, b: dict) -> np.ndarray:
-    return np.max([np.abs(a[k] - b[k]) for k in _KEYS], axis=0)
-
-
 def solve_transient_viscoelastic(dissipation, dim: int, times_s, initial: str = "maxwellian",
                                  resolution: Resolution | None = None, *, delta_nodes: int = DELTA_NODES,
                                  rtol: float = TRANSIENT_RTOL, step_check: bool = True,
@@ -291,15 +284,15 @@ def solve_transient_viscoelastic(dissipation, dim: int, times_s, initial: str = 
     if np.any(delta < span[0] * (1 - 1e-9)):
         raise RuntimeError(f"delta left the interpolation range: {delta.min():.6g} < {span[0]:.6g}")
     nan = np.full(s.size, np.nan)
-    step = _largest_change(_solve(op, delta0, s_sorted, rtol / 10)[0], obs) if step_check else nan
+    step = largest_change(_solve(op, delta0, s_sorted, rtol / 10)[0], obs) if step_check else nan
     if refine_check:
         fine = ViscoelasticOperator(d, res.refined(), span, delta_nodes)
-        refinement = _largest_change(_solve(fine, delta0, s_sorted, rtol)[0], obs)
+        refinement = largest_change(_solve(fine, delta0, s_sorted, rtol)[0], obs)
     else:
         refinement = nan
     if node_check:
         more = ViscoelasticOperator(d, res, span, delta_nodes + 2, b=op.b)
-        nodes = _largest_change(_solve(more, delta0, s_sorted, rtol)[0], obs)
+        nodes = largest_change(_solve(more, delta0, s_sorted, rtol)[0], obs)
     else:
         nodes = nan
     slopes = viscoelastic_operator_slopes(op, maxwellian_start(op), delta0)
