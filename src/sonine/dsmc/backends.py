@@ -103,6 +103,9 @@ class Reference:
 BACKENDS = {"fast": Fast(), "reference": Reference(), "parallel": Parallel(), "cuda": Cuda()}
 
 
-def backend_named(name: str):
-    """The backend called ``name`` (checked by the caller against :data:`BACKENDS`)."""
+def backend_named(name: str, threads: int | None = None):
+    """The backend called ``name`` (checked by the caller against :data:`BACKENDS`); ``parallel``
+    with ``threads`` (checked by the caller) runs on that many threads."""
+    if name == "parallel" and threads is not None:
+        return Parallel(threads=threads)
     return BACKENDS[name]

@@ -195,12 +195,8 @@ def simulate(
     ss, seed_repr, spawn_key = seed_sequence(seed)
     measure_nu = bool(collision_frequency) if drive.is_cooling else True
     compile_seconds = prepare_kernels(mdl, drive, backend, measure_nu=measure_nu)
-    if backend == "parallel":
-        from sonine.dsmc.parallel import Parallel
-
-        backend = Parallel(threads=threads)
-    return stationary(mdl, drive, backend, n, d, cpp, warm, interval, batches, histogram, ss, seed_repr,
-                      spawn_key, progress=progress, keep_series=keep_series, measure_nu=measure_nu,
+    return stationary(mdl, drive, backend_named(backend, threads), n, d, cpp, warm, interval, batches, histogram,
+                      ss, seed_repr, spawn_key, progress=progress, keep_series=keep_series, measure_nu=measure_nu,
                       compile_seconds=compile_seconds)
 
 

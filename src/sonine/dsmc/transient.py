@@ -396,7 +396,6 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
     """
     from sonine.dsmc.engine import check_threads, max_particles
     from sonine.dsmc.initial import FromVelocities
-    from sonine.dsmc.parallel import Parallel
     from sonine.dsmc.schedule import ClockRun, as_schedule
 
     mdl = as_model(model, None if model is not None else restitution)
@@ -441,7 +440,7 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
             return default_steady(eps, d, name, fr, announce)
     init = init.resolve(mdl.restitution, steady)
     strengths = None if sched is None or spin else _drive_strengths(mdl, drv, d, sched, steady)
-    impl = Parallel(threads=threads) if backend == "parallel" else backend_named(backend)
+    impl = backend_named(backend, threads)
     kern = kernels_for(mdl)
     runs = []
     t0 = time.perf_counter()
