@@ -83,5 +83,5 @@ def test_the_lost_energy_has_its_exact_law(trials, dim):
     loss, rates = trials[dim]["loss"], trials[dim]["rates"]
     weights = rates / rates.sum()
     assert stats.kstest(loss, _loss_cdf(dim, EPS, rates, weights)).pvalue > 1e-3
-    # power: eps off by 0.05 is rejected (at these trial counts p = 3e-6 to 1e-9 over other seeds)
+    # power: eps off by 0.05 is rejected (at these trial counts p <= 3e-6 over five other seeds, on parallel)
     assert stats.kstest(loss, _loss_cdf(dim, EPS - 0.05, rates, weights)).pvalue < 1e-4

@@ -41,7 +41,8 @@ def test_free_cooling_agrees_with_the_fast_backend():
     for name in ("lnT", "a2"):
         (a, ea), (b, eb) = _mean_err(par.values[name][:, 1:]), _mean_err(fast.values[name][:, 1:])
         assert np.all(np.abs(a - b) < 3 * np.hypot(ea, eb)), name
-    # the initial a2 relaxes towards the cooling state's (0.09 at eps = 0.3 in the first Sonine approximation)
+    # the initial a2 = 0.15 relaxes towards the cooling state's (at eps = 0.3: 0.118 in the first Sonine approximation,
+    # 0.089 with a3; sonine theory --eps 0.3)
     assert par.values["a2"][:, 0].mean() > par.values["a2"][:, -1].mean()
 
 
