@@ -74,8 +74,8 @@ def _start(n, seed=3, d=3):
     return maxwellian_state(np.random.SeedSequence(seed), n, d)
 
 
-def _run(state, steps, threads=None, batch=None, calls=1, margin=kp.MARGIN):
-    backend = Parallel(threads=threads, batch=batch, margin=margin)
+def _run(state, steps, threads=None, batch=None, calls=1, margin=kp.MARGIN, scheduler=None):
+    backend = Parallel(threads=threads, batch=batch, margin=margin, scheduler=scheduler)
     backend.prepare(state)
     for part in np.array_split(np.asarray(steps, dtype=np.int64), calls):
         backend.advance(KERN, state, MODEL.params(), part)
@@ -103,21 +103,26 @@ def test_philox_is_numpys_word_for_word(counter, key):
 def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     n = 4000
     steps = [n // 2] * 4
+    two_threads = min(2, numba.config.NUMBA_NUM_THREADS)
     one = _run(_start(n), steps, threads=1)
-    two = _run(_start(n), steps, threads=min(2, numba.config.NUMBA_NUM_THREADS))
+    two = _run(_start(n), steps, threads=two_threads)
+    rounds = _run(_start(n), steps, threads=two_threads, scheduler="rounds")
     ref = _start(n)
     consumed, raises, vmax2 = _one_by_one(ref.v, np.array(steps), MODEL.params(), ref.rng, default_batch(n), ref.aux,
                                          kp.MARGIN)
-    np.testing.assert_array_equal(one.v, ref.v)
-    np.testing.assert_array_equal(two.v, ref.v)
+    for state in (one, two, rounds):
+        np.testing.assert_array_equal(state.v, ref.v)
+        # the chain's counters (proposals consumed, raises, batches); rounds and undone proposals are the
+        # scheduler's (one thread processes the chain one by one: no rounds, nothing undone)
+        np.testing.assert_array_equal(state.istate[: kp.ROUNDS], one.istate[: kp.ROUNDS])
+        assert state.aux[kernels.AUX_VMAX2] == vmax2
     assert one.istate[kp.COUNTER] == consumed == one.counts[kernels.ACCEPTED] + one.counts[kernels.REJECTED]
     assert one.istate[kp.RAISES] == raises
     assert one.accepted == sum(steps) and one.counts[kernels.EXCEEDED] == 0
-    # the chain's counters (proposals consumed, raises, batches); rounds and undone proposals are the
-    # scheduler's (one thread processes the chain one by one: no rounds, nothing undone)
-    np.testing.assert_array_equal(one.istate[: kp.ROUNDS], two.istate[: kp.ROUNDS])
-    assert one.istate[kp.ROUNDS] == one.istate[kp.UNDONE] == 0 < two.istate[kp.ROUNDS]
-    assert one.aux[kernels.AUX_VMAX2] == vmax2
+    assert one.istate[kp.ROUNDS] == one.istate[kp.UNDONE] == 0 < rounds.istate[kp.ROUNDS]
+    # two threads process each batch in two parts; the proposals of the second part on a particle of the
+    # first were deferred (a second phase) in some batches
+    assert two.istate[kp.BATCHES] < two.istate[kp.ROUNDS] <= 2 * two.istate[kp.BATCHES]
 
 
 def test_four_threads_give_the_same_bits():
@@ -173,21 +178,23 @@ def test_a_few_fast_particles_raise_the_majorant_and_the_chain_stays_exact(n, fa
     state = _fast_few(n, fast, 11, equal)
     start = state.v.copy()
     aux0 = state.aux.copy()
+    two = min(2, numba.config.NUMBA_NUM_THREADS)
+    undone = {}
     for batch, margin in ((64, 0.0), (512, 0.0), (512, kp.MARGIN)):
-        digests = set()
-        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+        ref = start.copy()
+        consumed, raises, _ = _one_by_one(ref, np.array(steps), MODEL.params(), state.rng, batch, aux0, margin)
+        for threads, scheduler in ((1, None), (two, "halves"), (two, "rounds")):
             state.v[:] = start
             state.aux[:] = aux0
             state.istate = None
             state.counts[:] = 0
-            _run(state, steps, threads=threads, batch=batch, margin=margin)
-            digests.add(_digest(state.v))
-        ref = start.copy()
-        consumed, raises, _ = _one_by_one(ref, np.array(steps), MODEL.params(), state.rng, batch, aux0, margin)
-        np.testing.assert_array_equal(state.v, ref)
-        assert len(digests) == 1
-        assert state.istate[kp.RAISES] == raises > 0 and state.istate[kp.UNDONE] > 0
-        assert state.istate[kp.COUNTER] == consumed and state.counts[kernels.EXCEEDED] == 0
+            _run(state, steps, threads=threads, batch=batch, margin=margin, scheduler=scheduler)
+            np.testing.assert_array_equal(state.v, ref)
+            assert state.istate[kp.RAISES] == raises > 0
+            assert state.istate[kp.COUNTER] == consumed and state.counts[kernels.EXCEEDED] == 0
+            undone[scheduler] = undone.get(scheduler, 0) + state.istate[kp.UNDONE]
+    # both parallel schedulers had processed proposals past a cut, and undid them
+    assert undone[None] == 0 and undone["halves"] > 0 and undone["rounds"] > 0
 
 
 def _stationary(eps, backend, n, cpp, seed):
@@ -245,6 +252,8 @@ def test_a_model_with_its_own_rule_gets_the_same_bits():
 
 
 def test_registered_and_checked():
+    with pytest.raises(ValueError, match="scheduler must be one of one-by-one, halves, rounds"):
+        Parallel(scheduler="spiral")
     assert isinstance(BACKENDS["parallel"], Parallel) and BACKENDS["parallel"].threads is None
     with pytest.raises(ValueError):
         Parallel(threads=numba.config.NUMBA_NUM_THREADS + 1)

@@ -108,12 +108,13 @@ from sonine.dsmc.kernels import (
     EXCEEDED,
     REJECTED,
     SAFETY,
-    _mulhi,
     _pair_word,
     _prefetch_row,
     renormalise_classify,
 )
-from sonine.dsmc.rng import to_unit
+from sonine.dsmc.philox import block as _block
+from sonine.dsmc.philox import direction as _direction
+from sonine.dsmc.philox import philox4x64, proposal_pair, sphere_words
 from sonine.dsmc.rules import smooth_along as along
 
 __all__ = [
@@ -127,7 +128,6 @@ __all__ = [
     "UNDONE",
     "collide_parallel",
     "collide_sequential",
-    "parallel_intervals",
     "philox4x64",
     "proposal_pair",
     "sphere_words",
@@ -145,11 +145,6 @@ ROUNDS = 3
 UNDONE = 4
 N_PSTATE = 5
 
-# Philox4x64: the round multipliers and the Weyl increments of the key (Salmon et al. 2011)
-_M0, _M1 = np.uint64(0xD2E7470EE14C6C93), np.uint64(0xCA5A826395121157)
-_W0, _W1 = np.uint64(0x9E3779B97F4A7C15), np.uint64(0xBB67AE8584CAA73B)
-# the 32-bit halves of a word as coordinates of a Marsaglia try
-_S32, _MASK32, _INV32 = np.uint64(32), np.uint64(0xFFFFFFFF), 1.0 / 4294967296.0
 #: Particles are ordered by slot, k mod 2^20, in :func:`_levels` (two particles sharing a slot
 #: order proposals that need not be ordered: harmless, and rare with this many slots).
 _SLOT_BITS = 20
@@ -160,95 +155,6 @@ PREFETCH = 16
 MAX_BATCH = 65535
 #: Rounds with fewer proposals than this run on the calling thread (no parallel launch).
 SERIAL_ROUND = 64
-
-
-@njit(inline="always")
-def philox4x64(c0, c1, c2, c3, k0, k1):
-    """Philox4x64-10 (Salmon et al., SC'11): the four output words of counter (c0, c1, c2, c3) under
-    key (k0, k1), all uint64.  Round: (hi0, lo0) = M0 c0, (hi1, lo1) = M1 c2 (128-bit products),
-    c <- (hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0); the key is bumped by the Weyl constants
-    (W0, W1) between rounds."""
-    for _ in range(10):
-        hi0 = _mulhi(_M0, c0)
-        lo0 = _M0 * c0
-        hi1 = _mulhi(_M1, c2)
-        lo1 = _M1 * c2
-        c0, c1, c2, c3 = hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0
-        k0 += _W0
-        k1 += _W1
-    return c0, c1, c2, c3
-
-
-@njit(inline="always")
-def _block(rng, c0, c1):
-    """The four words of counter (c0, c1, rng[2], rng[3]) under the key (rng[0], rng[1])."""
-    return philox4x64(np.uint64(c0), np.uint64(c1), rng[2], rng[3], rng[0], rng[1])
-
-
-@njit(inline="always")
-def proposal_pair(rng, k, nu, nm1):
-    """(i, j, u) of proposal k: a uniform ordered pair i != j of N = ``nu`` particles, u in [0, 1)."""
-    words = _block(rng, k >> 2, 0)
-    return _pair_word(words[k & 3], nu, nm1)
-
-
-@njit(inline="always")
-def _disk_try(w):
-    """A Marsaglia try from the two 32-bit halves of w: (x, y, x^2 + y^2), x, y uniform on (-1, 1)."""
-    x = 2.0 * (np.float64(w >> _S32) + 0.5) * _INV32 - 1.0
-    y = 2.0 * (np.float64(w & _MASK32) + 0.5) * _INV32 - 1.0
-    return x, y, x * x + y * y
-
-
-@njit
-def sphere_words(rng, k):
-    """(x, y, q): proposal k's point of the unit disk (Marsaglia 1972; its sphere point is
-    (2 sqrt(1-q) x, 2 sqrt(1-q) y, 1 - 2q)): the first try inside, over the words of the blocks
-    (k, 1), (k, 2), ..."""
-    t = 1
-    while True:
-        words = _block(rng, k, t)
-        for w in words:
-            x, y, q = _disk_try(w)
-            if q < 1.0:
-                return x, y, q
-        t += 1
-
-
-@njit(inline="always")
-def _direction(v, i, j, g2, rng, k, e):
-    """Proposal k's collision direction from the exact law p(e) ~ Theta(g.e) |g.e|, written into e;
-    returns g.e (> 0; 0 for a grazing point, weight 0).
-
-    d = 3: sigma uniform on the sphere, h = |g| sigma - g = -2 (g.e) e, so e = -h/|h|, g.e = |h|/2;
-    d = 2: e = cos(t) g^ + sin(t) g^perp with s = sin(t) uniform on (-1, 1), g.e = cos(t) |g|."""
-    g = math.sqrt(g2)
-    gx = v[i, 0] - v[j, 0]
-    gy = v[i, 1] - v[j, 1]
-    if v.shape[1] == 3:
-        x, y, q = sphere_words(rng, k)
-        f = 2.0 * math.sqrt(1.0 - q) * g
-        hx = f * x - gx
-        hy = f * y - gy
-        hz = g * (1.0 - 2.0 * q) - (v[i, 2] - v[j, 2])
-        hn = math.sqrt(hx * hx + hy * hy + hz * hz)
-        if hn == 0.0:
-            e[0] = 1.0
-            e[1] = 0.0
-            e[2] = 0.0
-            return 0.0
-        inv = -1.0 / hn
-        e[0] = hx * inv
-        e[1] = hy * inv
-        e[2] = hz * inv
-        return 0.5 * hn
-    w, _, _, _ = _block(rng, k, 1)
-    s = 2.0 * to_unit(w) - 1.0
-    c = math.sqrt(1.0 - s * s)
-    inv = 1.0 / g
-    e[0] = (c * gx - s * gy) * inv
-    e[1] = (c * gy + s * gx) * inv
-    return c * g
 
 
 @njit(inline="always")
@@ -378,6 +284,45 @@ def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
 
 
 @njit
+def close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate, counts):
+    """The end of a processed batch (counters k0 ..): in index order, the cut (after the first accepted
+    proposal, ``post`` >= 0, that raises the majorant or that is the ``need``-th accepted), then the
+    proposals processed after it undone from their saved rows, latest first; the counters advanced
+    (``phases``: the scheduler's rounds).  Returns (accepted up to the cut, the raised bound of
+    max|v|^2)."""
+    cut = batch - 1
+    raised = False
+    exc = 0
+    got = 0
+    for b in range(batch):
+        if post[b] < 0.0:
+            continue
+        got += 1
+        exc += 1 if over[b] else 0
+        vmax2 = max(vmax2, post[b])
+        raised = 2.0 * math.sqrt(post[b]) * SAFETY > gmax
+        if raised or got == need:
+            cut = b
+            break
+    undone = 0
+    for b in range(batch - 1, cut, -1):
+        if post[b] >= 0.0:
+            for a in range(v.shape[1]):
+                v[pi[b], a] = saved[b, 0, a]
+                v[pj[b], a] = saved[b, 1, a]
+            undone += 1
+    istate[COUNTER] = k0 + cut + 1
+    istate[RAISES] += 1 if raised else 0
+    istate[BATCHES] += 1
+    istate[ROUNDS] += phases
+    istate[UNDONE] += undone
+    counts[ACCEPTED] += got
+    counts[REJECTED] += cut + 1 - got
+    counts[EXCEEDED] += exc
+    return got, vmax2
+
+
+@njit
 def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margin):
     """Perform ``n_target`` accepted collisions of the jump chain (in place), ``batch`` proposals per
     batch processed in parallel rounds, the majorant 2 sqrt(vmax2) SAFETY (1 + ``margin``), margin >= 0
@@ -416,37 +361,9 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
                 _round_parallel(v, sched, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
             else:
                 _round_serial(v, sched, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
-        # in index order: the cut (a raise of the majorant, or the target reached), then undo what follows it
-        cut = batch - 1
-        raised = False
-        exc = 0
-        got = 0
-        for b in range(batch):
-            if post[b] < 0.0:
-                continue
-            got += 1
-            exc += 1 if over[b] else 0
-            vmax2 = max(vmax2, post[b])
-            raised = 2.0 * math.sqrt(post[b]) * SAFETY > gmax
-            if raised or acc + got == n_target:
-                cut = b
-                break
-        undone = 0
-        for b in range(batch - 1, cut, -1):
-            if post[b] >= 0.0:
-                for a in range(dc):
-                    v[pi[b], a] = saved[b, 0, a]
-                    v[pj[b], a] = saved[b, 1, a]
-                undone += 1
+        got, vmax2 = close_batch(v, k0, batch, n_target - acc, gmax, vmax2, pi, pj, post, over, saved, top, istate,
+                                 counts)
         acc += got
-        istate[COUNTER] = k0 + cut + 1
-        istate[RAISES] += 1 if raised else 0
-        istate[BATCHES] += 1
-        istate[ROUNDS] += top
-        istate[UNDONE] += undone
-        counts[ACCEPTED] += got
-        counts[REJECTED] += cut + 1 - got
-        counts[EXCEEDED] += exc
     aux[AUX_VMAX2] = vmax2
 
 
@@ -522,20 +439,3 @@ def _close_interval(v, temperature, aux, scratch, moments, hist_row):
                                            moments, hist_row, aux[AUX_INV_DC], scratch)
     aux[AUX_VMAX2] = vmax2
     aux[AUX_LOG_T] += math.log(t_old / temperature)
-
-
-@njit
-def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, counts, scratch, moments_out,
-                       hist_out, hist_row, sample, batch, margin, sequential=False):
-    """The parallel backend over ``len(per_interval)`` intervals of accepted collisions, renormalising
-    (and with ``sample`` taking snapshot k into ``moments_out[k]``, ``hist_out[hist_row[k]]``) after
-    each, as :func:`sonine.dsmc.kernels.reference_intervals` does."""
-    for k in range(per_interval.shape[0]):
-        if sequential:  # one thread: the same chain by its definition, without the rounds' overhead
-            collide_sequential(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
-        else:
-            collide_parallel(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
-        if sample:
-            _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]])
-        else:
-            _close_interval(v, temperature, aux, scratch, np.zeros(0), hist_out[0])

@@ -2,15 +2,19 @@ r"""The ``parallel`` backend: the exact free-cooling jump chain on several threa
 for every thread count.
 
 Proposals are counter-based (Philox4x64-10 of the run's seed words and the proposal's index)
-and processed in batches, each in parallel rounds of proposals that share no particle; the
-accepted collisions have the law of the ``fast`` and ``reference`` backends (pairs with
-probability ~ |g|, e from Theta(g.e) |g.e|, the model's rule ``along``).  The algorithm and
-the argument that it is exact are in :mod:`sonine.dsmc.kernels_parallel`.
+and processed in batches; the accepted collisions have the law of the ``fast`` and
+``reference`` backends (pairs with probability ~ |g|, e from Theta(g.e) |g.e|, the model's
+rule ``along``).  The chain and the argument that it is exact are in
+:mod:`sonine.dsmc.kernels_parallel`.
 
 The result depends on the batch size B (part of the chain's definition: other bits, the same
-law) and not on ``threads``; on one thread the chain is processed by its definition, one proposal
-after the other (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`, the same bits).  It is not the chain of ``fast`` or ``reference``: same law,
-other random numbers.  Renormalised runs only (the driven states have their noise kernels).
+law) and not on ``threads``.  Three schedulers process the same chain, with the same bits: on one
+thread one proposal after the other (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`),
+on two in two parts of each batch (:func:`~sonine.dsmc.kernels_halves.collide_halves`), on more
+in rounds of proposals that share no particle
+(:func:`~sonine.dsmc.kernels_parallel.collide_parallel`).  It is not the chain of ``fast`` or
+``reference``: same law, other random numbers.  Renormalised runs only (the driven states have
+their noise kernels).
 """
 
 from __future__ import annotations
@@ -22,20 +26,22 @@ import numpy as np
 
 from sonine._jit import specialise
 from sonine._validate import ParameterError
+from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc import rules
 from sonine.dsmc.state import TEMPERATURE, RunState
 
-__all__ = ["DEFAULT_BATCH", "Parallel", "default_batch", "parallel_kernel"]
+__all__ = ["DEFAULT_BATCH", "SCHEDULERS", "Parallel", "default_batch", "parallel_kernel", "scheduler_for"]
 
 #: Proposals per batch (see :func:`default_batch`).
 DEFAULT_BATCH = 16384
 
 
 def default_batch(n: int) -> int:
-    """The batch size B for N particles: :data:`DEFAULT_BATCH`, and at most N/4 (so that most
-    proposals of a batch touch particles no earlier one touched), at least 64."""
-    return int(max(64, min(DEFAULT_BATCH, n // 4)))
+    """The batch size B for N particles: :data:`DEFAULT_BATCH`, and at most N/16 (so that few
+    proposals of a batch touch a particle that an earlier one touched: about 2 B / N of them), at
+    least 64."""
+    return int(max(64, min(DEFAULT_BATCH, n // 16)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -43,12 +49,26 @@ def parallel_kernel(along):
     """The interval kernel of the parallel backend for the rule ``along``: the module's for the
     built-in smooth rule, else copies bound to ``along`` (:func:`sonine._jit.specialise`)."""
     if along is rules.smooth_along:
-        return kp.parallel_intervals
+        return kh.parallel_intervals
     process = specialise(kp._process, along=along)
     collide = specialise(kp.collide_parallel, _round_parallel=specialise(kp._round_parallel, _process=process),
                          _round_serial=specialise(kp._round_serial, _process=process))
-    return specialise(kp.parallel_intervals, collide_parallel=collide,
+    hit = specialise(kh._collide, along=along)
+    halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _part=specialise(kh._part, _collide=hit)),
+                        _deferred=specialise(kh._deferred, _collide=hit))
+    return specialise(kh.parallel_intervals, collide_parallel=collide, collide_halves=halves,
                       collide_sequential=specialise(kp.collide_sequential, along=along))
+
+
+#: The schedulers by name: ways of processing the same chain (the same bits).
+SCHEDULERS = {"one-by-one": kh.ONE_BY_ONE, "halves": kh.HALVES, "rounds": kh.ROUNDS_SCHEDULER}
+
+
+def scheduler_for(threads: int) -> int:
+    """How the chain is processed on ``threads`` threads by default: one by one on one, in two
+    halves of each batch on two (:mod:`~sonine.dsmc.kernels_halves`), in rounds on more
+    (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`)."""
+    return {1: kh.ONE_BY_ONE, 2: kh.HALVES}.get(threads, kh.ROUNDS_SCHEDULER)
 
 
 _NO_MOMENTS = np.zeros((1, 11))
@@ -62,13 +82,15 @@ class Parallel:
     ``threads``: the Numba threads it runs on (None: all that Numba was started with,
     ``numba.config.NUMBA_NUM_THREADS``); ``batch``: proposals per batch (None:
     :func:`default_batch` of N); ``margin``: the majorant's relative margin over 2 max|v|
-    (:data:`~sonine.dsmc.kernels_parallel.MARGIN`).  The result depends on ``batch`` and
-    ``margin``, never on ``threads``.
+    (:data:`~sonine.dsmc.kernels_parallel.MARGIN`); ``scheduler``: one of :data:`SCHEDULERS`
+    (None: :func:`scheduler_for` the thread count).  The result depends on ``batch`` and
+    ``margin``, never on ``threads`` or ``scheduler``.
     """
 
     name = "parallel"
 
-    def __init__(self, threads: int | None = None, batch: int | None = None, margin: float = kp.MARGIN):
+    def __init__(self, threads: int | None = None, batch: int | None = None, margin: float = kp.MARGIN,
+                 scheduler: str | None = None):
         limit = numba.config.NUMBA_NUM_THREADS
         if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
                                     or not 1 <= threads <= limit):
@@ -77,7 +99,10 @@ class Parallel:
             raise ParameterError(f"batch must be an integer in [1, {kp.MAX_BATCH}], got {batch!r}")
         if not (isinstance(margin, (int, float)) and 0.0 <= margin < 1.0):
             raise ParameterError(f"margin must be a number in [0, 1), got {margin!r}")
+        if scheduler is not None and scheduler not in SCHEDULERS:
+            raise ParameterError(f"scheduler must be one of {', '.join(SCHEDULERS)}, got {scheduler!r}")
         self.threads = None if threads is None else int(threads)
+        self.scheduler = scheduler
         self.margin = float(margin)
         self.batch = None if batch is None else int(batch)
 
@@ -101,6 +126,7 @@ class Parallel:
         try:
             run(state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate, state.aux,
                 state.counts, state.scratch, moments if sample else _NO_MOMENTS, hist if sample else _NO_HIST,
-                rows if sample else _NO_ROWS, sample, batch, self.margin, threads == 1)
+                rows if sample else _NO_ROWS, sample, batch, self.margin,
+                SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads))
         finally:
             numba.set_num_threads(previous)

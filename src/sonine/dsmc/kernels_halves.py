@@ -1,0 +1,259 @@
+r"""The chain of the ``parallel`` backend on two threads, in two halves of each batch, and the
+interval driver of the backend.
+
+The chain, its batches, majorants and cuts are those of :mod:`sonine.dsmc.kernels_parallel`;
+this module is one more way of processing them, for two threads, with the same bits.  The
+rounds of :func:`~sonine.dsmc.kernels_parallel.collide_parallel` pay, per batch, a screen and a
+serial level pass over every proposal before the first collision; here each thread runs the
+one-by-one loop of :func:`~sonine.dsmc.kernels_parallel.collide_sequential` over its own part of
+the batch, testing and colliding in one pass.
+
+Two halves
+----------
+The batch's pairs and variates are drawn first, in parallel (they do not depend on the state).
+The batch is then split at ``lo1``: the first part [0, lo1) and the second [lo1, B).  The split
+is the scheduler's choice (:data:`FIRST_SHARE`), not the chain's: the bits do not depend on it.
+
+* Thread 0 processes the first part one by one, in index order, exactly as the chain's
+  definition does; it stops after the first accepted proposal that raises the majorant or
+  that completes the interval's count (the cut, when it falls there).
+* Thread 1 first stamps both particles of every proposal of the first part
+  (``stamp[p] = mark``), then marks, in index order, the dependents of the second part: a
+  proposal with a stamped particle is one, and stamps its own particles ``mark + 1``, so that
+  every later proposal on them is one too.  It then processes the other proposals of the second
+  part one by one, in index order, saving the rows of each accepted one, and stops after its
+  first raise.
+
+The threads touch disjoint particles (thread 1 processes only proposals none of whose particles
+the first part touches), so they do not race, and every proposal that thread 1 processes sees
+the rows of the one-by-one order: no proposal of the first part touches its particles, and every
+earlier proposal of the second part that does is one that thread 1 processed before it (a
+dependent would have made it a dependent).  When the first part ran to its end, the dependents
+are then processed on one thread, in index order, up to the second part's stop: each after every
+earlier proposal on its particles (those of the first part are done; those of the second part
+were processed by thread 1 or are earlier dependents).  The cut is then found in index order (the
+first raise, or where the count is reached) and the proposals processed after it are undone,
+latest first, from their saved rows (:func:`~sonine.dsmc.kernels_parallel.close_batch`): the
+state is the one after the cut, bit for bit.  When the cut falls in the first part, thread 0
+stopped there and all that thread 1 did is undone.
+
+Cost: a proposal of the second part is a dependent with probability about 4 lo1 / N (about
+2.4 B / N); thread 1 also does the stamping, so the first part is made the larger.  Stamps are one
+byte per particle, prefetched with the rows, with a fresh mark per batch, so only every 126th
+batch clears them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from sonine._jit import njit
+from sonine.dsmc.kernels import AUX_VMAX2, SAFETY, _prefetch_row
+from sonine.dsmc.kernels_parallel import (
+    COUNTER,
+    PREFETCH,
+    _close_interval,
+    _direction,
+    _draw,
+    _gap2,
+    along,
+    close_batch,
+    collide_parallel,
+    collide_sequential,
+)
+
+__all__ = ["FIRST_SHARE", "collide_halves", "parallel_intervals"]
+
+#: Share of a batch that thread 0 processes (thread 1 also stamps that part's particles).
+FIRST_SHARE = 0.6
+# _part's summary slots: last proposal it looked at, proposals it deferred, accepted, a raise
+_STOP, _DEFERRED, _GOT, _RAISED = 0, 1, 2, 3
+# scheduler codes of parallel_intervals
+ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
+
+
+@njit
+def _stamp(lo, hi, pi, pj, stamp, mark):
+    """stamp[p] = mark for both particles of the proposals lo .. hi-1 (their lines prefetched ahead)."""
+    for b in range(lo, min(hi, lo + PREFETCH)):
+        _prefetch_row(stamp, pi[b])
+        _prefetch_row(stamp, pj[b])
+    for b in range(lo, hi):
+        if b + PREFETCH < hi:
+            _prefetch_row(stamp, pi[b + PREFETCH])
+            _prefetch_row(stamp, pj[b + PREFETCH])
+        stamp[pi[b], 0] = mark
+        stamp[pj[b], 0] = mark
+
+
+@njit(inline="always")
+def _collide(v, b, k, i, j, g2, gmax, params, rng, e, post, over, saved, save):
+    """Proposal b (counter k) accepted: saves its rows (with ``save``), collides, post[b] = the larger
+    new |v|^2; returns whether it raises the majorant."""
+    over[b] = g2 > gmax * gmax  # impossible while G bounds 2 max|v|: counted, never expected
+    if save:
+        for a in range(v.shape[1]):
+            saved[b, 0, a] = v[i, a]
+            saved[b, 1, a] = v[j, a]
+    ge = _direction(v, i, j, g2, rng, k, e)
+    vi2, vj2 = along(v, i, j, e, ge, params)
+    top = max(vi2, vj2)
+    post[b] = top
+    return 2.0 * math.sqrt(top) * SAFETY > gmax
+
+
+@njit
+def _dependents(lo, hi, pi, pj, stamp, mark, dep):
+    """dep[b] = 1 for the proposals b of lo .. hi-1 on a stamped particle (stamp >= mark), in index
+    order, each stamping its own particles mark + 1 (so that every later one on them is a dependent
+    too); returns their number."""
+    for b in range(lo, min(hi, lo + PREFETCH)):
+        _prefetch_row(stamp, pi[b])
+        _prefetch_row(stamp, pj[b])
+    nd = 0
+    for b in range(lo, hi):
+        if b + PREFETCH < hi:
+            _prefetch_row(stamp, pi[b + PREFETCH])
+            _prefetch_row(stamp, pj[b + PREFETCH])
+        i = pi[b]
+        j = pj[b]
+        d = stamp[i, 0] >= mark or stamp[j, 0] >= mark
+        if d:
+            stamp[i, 0] = mark + 1
+            stamp[j, 0] = mark + 1
+            nd += 1
+        dep[b] = d
+    return nd
+
+
+@njit
+def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, second, post, over, saved, summary):
+    """Proposals lo .. hi-1 of the batch at k0, one by one in index order on the calling thread (their
+    rows prefetched PREFETCH ahead), skipping the dependents (``dep``); stops after the first raise or
+    the ``need``-th accepted.  With ``second`` (the second part) the rows of the accepted are saved.
+    ``summary``: the last proposal looked at, the accepted, a raise (0/1)."""
+    dc = v.shape[1]
+    e = np.zeros(dc)
+    for b in range(lo, hi):
+        post[b] = -1.0
+    for b in range(lo, min(hi, lo + PREFETCH)):
+        _prefetch_row(v, pi[b])
+        _prefetch_row(v, pj[b])
+    got = 0
+    raised = False
+    b = lo
+    while b < hi:
+        if b + PREFETCH < hi:
+            _prefetch_row(v, pi[b + PREFETCH])
+            _prefetch_row(v, pj[b + PREFETCH])
+        if dep[b]:  # its rows may be another thread's just now: not even read
+            b += 1
+            continue
+        i = pi[b]
+        j = pj[b]
+        g2 = _gap2(v, i, j)
+        t = pu[b] * gmax
+        if t * t < g2:
+            got += 1
+            raised = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, e, post, over, saved, second)
+            if raised or got == need:
+                break
+        b += 1
+    summary[_STOP] = min(b, hi - 1)
+    summary[_GOT] = got
+    summary[_RAISED] = 1 if raised else 0
+
+
+@njit(parallel=True)
+def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved,
+                summaries):
+    """The two parts at once, iteration t of the loop part t (Numba gives each of the two iterations a
+    thread of its own; run one after the other, or in any order, they give the same result)."""
+    for t in prange(2):
+        if t == 0:
+            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, False, post, over, saved, summaries[0])
+        else:
+            _stamp(0, lo1, pi, pj, stamp, mark)
+            summaries[1, _DEFERRED] = _dependents(lo1, batch, pi, pj, stamp, mark, dep)
+            _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, True, post, over, saved, summaries[1])
+
+
+@njit
+def _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, stop, post, over, saved):
+    """The dependents of the second part up to ``stop``, in index order, on the calling thread; stops
+    after a raise."""
+    e = np.zeros(v.shape[1])
+    for b in range(lo1, stop + 1):
+        if not dep[b]:
+            continue
+        i = pi[b]
+        j = pj[b]
+        g2 = _gap2(v, i, j)
+        t = pu[b] * gmax
+        if t * t < g2 and _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, e, post, over, saved, True):
+            return
+
+
+@njit
+def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin, stamp):
+    """:func:`~sonine.dsmc.kernels_parallel.collide_parallel`'s chain on two threads, each batch in two
+    parts (see the module notes): the same bits.  ``stamp``: (N, 1) uint8 scratch, all below 252
+    (fresh zeros will do).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
+    deferred proposals when there are any)."""
+    n, dc = v.shape
+    post = np.empty(batch)
+    over = np.zeros(batch, np.bool_)
+    saved = np.empty((batch, 2, dc))
+    pi = np.empty(batch, np.int64)
+    pj = np.empty(batch, np.int64)
+    pu = np.empty(batch)
+    dep = np.zeros(batch, np.bool_)
+    summaries = np.zeros((2, 4), np.int64)
+    lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
+    vmax2 = aux[AUX_VMAX2]
+    mark = np.uint8(0)
+    acc = 0
+    while acc < n_target:
+        if mark >= np.uint8(252):  # a fresh start of the marks (between batches: harmless)
+            stamp[:] = 0
+            mark = np.uint8(0)
+        mark += np.uint8(2)
+        k0 = istate[COUNTER]
+        gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
+        need = n_target - acc
+        _draw(n, batch, k0, rng, pi, pj, pu)
+        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved,
+                    summaries)
+        first = summaries[0]
+        phases = 1
+        if first[_STOP] == lo1 - 1 and first[_GOT] < need and first[_RAISED] == 0 and summaries[1, _DEFERRED] > 0:
+            phases = 2
+            _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, summaries[1, _STOP], post, over, saved)
+        got, vmax2 = close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate, counts)
+        acc += got
+    aux[AUX_VMAX2] = vmax2
+
+
+@njit
+def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, counts, scratch, moments_out,
+                       hist_out, hist_row, sample, batch, margin, scheduler=ROUNDS_SCHEDULER):
+    """The parallel backend over ``len(per_interval)`` intervals of accepted collisions, renormalising
+    (and with ``sample`` taking snapshot k into ``moments_out[k]``, ``hist_out[hist_row[k]]``) after
+    each, as :func:`sonine.dsmc.kernels.reference_intervals` does.  ``scheduler``: ONE_BY_ONE (one
+    thread), HALVES (two threads, :func:`collide_halves`) or ROUNDS_SCHEDULER (any number,
+    :func:`~sonine.dsmc.kernels_parallel.collide_parallel`): the same bits."""
+    stamp = np.zeros((v.shape[0] if scheduler == HALVES else 0, 1), np.uint8)
+    for k in range(per_interval.shape[0]):
+        if scheduler == ONE_BY_ONE:
+            collide_sequential(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
+        elif scheduler == HALVES:
+            collide_halves(v, per_interval[k], params, rng, istate, aux, counts, batch, margin, stamp)
+        else:
+            collide_parallel(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
+        if sample:
+            _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]])
+        else:
+            _close_interval(v, temperature, aux, scratch, np.zeros(0), hist_out[0])
