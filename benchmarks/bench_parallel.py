@@ -15,7 +15,9 @@ The 2-core ceiling, measured in the same run at each N: two single-threaded ``fa
 (at least 1e7 collisions each) timed at once (both start their timed part on one signal) against
 one alone; the ratio of their aggregate rate to the single one (best of the rounds) is what two
 cores give to two independent jobs of this size (2.0 with two free cores and no shared-cache or memory-bandwidth limit), the
-number that parallel x2 / x1 is to be read against.  A control at the start and the end: how much
+number that parallel x2 / x1 is to be read against.  The threads' ceiling, in the same run: two
+Numba threads of this process, each running the one-by-one chain on a state of its own (nothing
+shared), against one (:func:`thread_ceiling`).  A control at the start and the end: how much
 faster a CPU-bound prange loop runs on 2 threads than on 1 (other jobs on the cores bring it down).
 Also the counters of the parallel runs: acceptance, rounds per batch, raises, proposals undone.
 
@@ -48,7 +50,7 @@ from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import Fast, kernels_for
 from sonine.dsmc.drive import intervals
 from sonine.dsmc.models import Smooth
-from sonine.dsmc.parallel import Parallel
+from sonine.dsmc.parallel import Parallel, default_batch
 from sonine.dsmc.state import maxwellian_state
 
 EPS = 0.5
@@ -174,6 +176,52 @@ def _together(n: int, jobs: int) -> list[float]:
     return rates
 
 
+@numba.njit(cache=True)
+def _one_by_one(v, intervals, per, params, rng, istate, aux, counts, scratch, batch):
+    """``intervals`` intervals of ``per`` accepted collisions of the one-by-one chain, renormalised after each."""
+    for _ in range(intervals):
+        kp.collide_sequential(v, per, params, rng, istate, aux, counts, batch, kp.MARGIN)
+        kp._close_interval(v, 1.0, aux, scratch, np.zeros(0), np.zeros(0, np.int64))
+
+
+@numba.njit(parallel=True, cache=True)
+def _twin(a, b, intervals, per, params, batch):
+    for t in numba.prange(2):
+        s = a if t == 0 else b
+        _one_by_one(s[0], intervals, per, params, s[1], s[2], s[3], s[4], s[5], batch)
+
+
+def thread_ceiling(n: int, rounds: int = 2) -> float:
+    """The threads' ceiling at N: two Numba threads of this process, each running the one-by-one chain
+    (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`) on a state of its own, against one
+    thread on one state: (aggregate rate of two) / (rate of one), best of ``rounds``.  Nothing is
+    shared between the two, so this is what two threads can give to this work here."""
+    per = n // 2
+    cycles = max(1, round(ceiling_cpp(n)))
+    batch = default_batch(n)
+    params = MODEL.params()
+    previous = numba.get_num_threads()
+    numba.set_num_threads(2)
+    one, two = [], []
+    try:
+        for _ in range(rounds):
+            runs = []
+            for seed in (1, 2):
+                s = maxwellian_state(np.random.SeedSequence(seed), n, D)
+                runs.append((s.v, s.rng, np.zeros(kp.N_PSTATE, np.int64), s.aux, s.counts, s.scratch))
+            a, b = runs
+            _twin(a, b, 1, per, params, batch)  # compile or load, and the warm-up
+            t0 = time.perf_counter()
+            _one_by_one(a[0], cycles, per, params, a[1], a[2], a[3], a[4], a[5], batch)
+            one.append(cycles * per / (time.perf_counter() - t0))
+            t0 = time.perf_counter()
+            _twin(a, b, cycles, per, params, batch)
+            two.append(2 * cycles * per / (time.perf_counter() - t0))
+    finally:
+        numba.set_num_threads(previous)
+    return max(two) / max(one)
+
+
 def ceiling(n: int, rounds: int = 2) -> dict:
     """The 2-core ceiling at N (see the module notes): best single rate, best aggregate of two, their ratio."""
     one, two = [], []
@@ -203,7 +251,8 @@ def throughput(sizes=SIZES, batch=None, rounds: int = 3, with_ceiling: bool = Tr
         row = {"particles": n, "cpp": cpp_at(n), "rates": best, "all": rates, "counters": counters,
                "x1_over_fast": best["parallel-x1"] / best["fast"],
                "x2_over_x1": best["parallel-x2"] / best["parallel-x1"],
-               "ceiling": ceiling(n) if with_ceiling else None}
+               "ceiling": ceiling(n) if with_ceiling else None,
+               "thread_ceiling": thread_ceiling(n) if with_ceiling else None}
         out["rows"].append(row)
         if progress is not None:
             progress(row)
@@ -216,15 +265,18 @@ def format_throughput(out: dict) -> str:
     """The table of :func:`throughput` (rates in 1e6 accepted collisions per wall second)."""
     lines = ["# parallel backend against fast, d = 3, eps = 0.5, free cooling renormalised every cpp, no sampling: "
              "accepted collisions per wall-clock second (1e6/s), best of 3 interleaved rounds; 2 jobs/1: aggregate "
-             "rate of two single-threaded fast processes at once over one (the machine's ceiling for x2/x1)",
+             "rate of two single-threaded fast processes at once over one (the machine's ceiling for x2/x1); "
+             "2 thr/1: two threads of one process, each on a state of its own, over one (the threads' ceiling)",
              f"# load average {out['load_start'][0]:.2f} at the start, {out['load_end'][0]:.2f} at the end; "
              f"a CPU-bound prange loop on 2 threads / 1: {out['control_start']:.2f} at the start, "
              f"{out['control_end']:.2f} at the end",
              f"{'N':>9} {'fast':>7} {'par_x1':>7} {'par_x2':>7} {'x1/fast':>8} {'x2/x1':>6} {'2 jobs/1':>8} "
+             f"{'2 thr/1':>7} "
              f"{'acc_par':>8} {'rounds/batch':>12} {'raises':>6} {'undone/coll':>11}"]
     for r in out["rows"]:
         c = r["counters"]["parallel-x2"]
         ceil = f"{r['ceiling']['ratio']:8.2f}" if r["ceiling"] else f"{'-':>8}"
+        ceil += f" {r['thread_ceiling']:7.2f}" if r.get("thread_ceiling") else f" {'-':>7}"
         lines.append(f"{r['particles']:9d} {r['rates']['fast'] / 1e6:7.2f} {r['rates']['parallel-x1'] / 1e6:7.2f} "
                      f"{r['rates']['parallel-x2'] / 1e6:7.2f} {r['x1_over_fast']:8.3f} {r['x2_over_x1']:6.2f} {ceil} "
                      f"{c['acceptance']:8.4f} {c['rounds_per_batch']:12.2f} {c['raises']:6d} "

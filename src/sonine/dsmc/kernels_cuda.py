@@ -365,7 +365,7 @@ def collide_device(kern: DeviceKernels, run: DeviceRun, n_target, params, istate
 def device_intervals(kern: DeviceKernels, v, per_interval, params, temperature, rng, istate, aux, counts, scratch,
                      moments_out, hist_out, hist_row, sample, batch, margin):
     """The ``cuda`` backend over ``len(per_interval)`` intervals, as
-    :func:`~sonine.dsmc.kernels_parallel.parallel_intervals`: the collisions on the device, then on the
+    :func:`~sonine.dsmc.kernels_halves.parallel_intervals`: the collisions on the device, then on the
     host (``v`` and the counters are host arrays) the renormalisation and, with ``sample``, snapshot k
     into ``moments_out[k]`` and ``hist_out[hist_row[k]]``."""
     run = DeviceRun(v, rng, batch)

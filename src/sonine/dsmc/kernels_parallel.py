@@ -67,7 +67,8 @@ interval's count is reached (the next interval starts a new batch after renormal
 counter continues from the last proposal consumed, so splitting the intervals over calls
 leaves the chain unchanged; B and MARGIN are part of the chain's definition (another B gives
 other bits with the same law).  On one thread :func:`collide_sequential` processes the chain so, by its
-definition (the same bits, without the screen, the rounds and the undo); on several,
+definition (the same bits, without the screen, the rounds and the undo); on two,
+:func:`sonine.dsmc.kernels_halves.collide_halves` in two parts of each batch; on more,
 :func:`collide_parallel` in rounds.
 
 What else fits the scheme
@@ -83,13 +84,19 @@ What else fits the scheme
   their noise per particle between collisions, and a kick is an event on one particle that
   must take its place in the dependency graph; the Fokker-Planck bath acts on every particle
   at once and so ends a batch.  Both fit, as one-particle proposals and as batch boundaries.
-* Speed classes (the acceptance of ``fast``, 0.30 against 0.17-0.19 here at eps = 0.5): the
-  proposals of a batch may depend on the state at the batch start (G already does), so classes
-  frozen at the batch start with their own majorants are exact, provided the batch is cut
-  wherever a particle leaves its frozen class (a slow particle made fast must be reachable by
-  the fast stream from then on), as at a raise.  Not written: such crossings come every few
-  hundred collisions, so the batches would be an order of magnitude shorter and their fixed
-  costs (the parallel launches) would eat most of the gain in acceptance.
+* Speed classes (the acceptance of ``fast``, 0.30 against 0.17-0.19 here at eps = 0.5): written,
+  measured and not kept.  The proposals of a batch may depend on the state at the batch start (G
+  already does), so two streams frozen at the batch start are exact: every pair at the rate
+  g1 = 2 V (V = 4 sqrt(T)) accepted with min(|g|, g1)/g1, and a listed particle (those past
+  2.8 sqrt(T), listed at each renormalisation and at each batch end) with any other at the rate
+  G - g1, accepted with (|g| - g1)_+ / (G - g1); a batch is cut where a particle not listed gets
+  past V (a crossing, as at a raise; 15 % of the batches at N = 1e6).  The acceptance rose from
+  0.155 to 0.246 at N = 1e6, and the rate did not: 4.65 against 4.52 1e6/s on one thread at
+  N = 1e5, 4.59 against 4.59 on two, 2.11 against 2.66 on one at N = 1e7 (interleaved, best of 5 and
+  of 2).  The cost is per accepted collision, not per proposal: 170 ns per collision on one thread
+  with the state in cache (N = 3000, 5.9e6/s), of which the direction's Philox block takes about
+  30 ns (11 ns per block in a throughput loop); and the class flags are two more random reads per
+  collision, which cost more than the saved proposals at N = 1e7.
 """
 
 from __future__ import annotations
