@@ -11,7 +11,7 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "sonine"
 LAYERS = [
     ("kernels", ["sonine._jit", "sonine._validate", "sonine._version", "sonine._json", "sonine._forkserver",
                  "sonine.dsmc.rng", "sonine.dsmc.rules", "sonine.dsmc.kernels", "sonine.dsmc.kernels_noise",
-                 "sonine.dsmc.kernels_parallel",
+                 "sonine.dsmc.kernels_parallel", "sonine.dsmc.kernels_halves", "sonine.dsmc.philox",
                  "sonine.theory.boltzmann._kernels"]),
     ("core", ["sonine.theory", "sonine.stats", "sonine.dsmc", "sonine.cache"]),
     ("public API", ["sonine.models", "sonine.analysis", "sonine"]),
