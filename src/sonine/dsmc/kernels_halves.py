@@ -20,7 +20,8 @@ is the scheduler's choice (:data:`FIRST_SHARE`), not the chain's: the bits do no
 * Thread 1 first stamps both particles of every proposal of the first part
   (``stamp[p] = mark``), then marks, in index order, the dependents of the second part: a
   proposal with a stamped particle is one, and stamps its own particles ``mark + 1``, so that
-  every later proposal on them is one too.  It then processes the other proposals of the second
+  every later proposal on them is one too (a stamp is per slot, see below: a particle sharing a
+  stamped slot counts as stamped).  It then processes the other proposals of the second
   part one by one, in index order, saving the rows of each accepted one, and stops after its
   first raise.
 
@@ -38,9 +39,11 @@ state is the one after the cut, bit for bit.  When the cut falls in the first pa
 stopped there and all that thread 1 did is undone.
 
 Cost: a proposal of the second part is a dependent with probability about 4 lo1 / N (about
-2.4 B / N); thread 1 also does the stamping, so the first part is made the larger.  Stamps are one
-byte per particle, prefetched with the rows, with a fresh mark per batch, so only every 126th
-batch clears them.
+2.4 B / N); thread 1 also does the stamping, so the first part is made the larger.  A stamp is a
+byte, prefetched with the rows, in slot p mod 2^20 (a particle sharing its slot with one of the
+first part is then deferred too, harmless: about 4 lo1 / 2^20 of the second part above N = 2^20,
+and the table stays in cache), with a fresh mark per batch, so only every 126th batch clears
+them.
 """
 
 from __future__ import annotations
@@ -71,22 +74,27 @@ __all__ = ["FIRST_SHARE", "collide_halves", "parallel_intervals"]
 FIRST_SHARE = 0.6
 # _part's summary slots: last proposal it looked at, proposals it deferred, accepted, a raise
 _STOP, _DEFERRED, _GOT, _RAISED = 0, 1, 2, 3
+#: The stamps of particle p live in slot p mod 2^20 (a megabyte that stays in cache; above
+#: N = 2^20 two particles may share a slot, which only defers a few more proposals).
+_SLOT_BITS = 20
+_SMASK = np.int64((1 << _SLOT_BITS) - 1)
 # scheduler codes of parallel_intervals
 ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
 
 
 @njit
 def _stamp(lo, hi, pi, pj, stamp, mark):
-    """stamp[p] = mark for both particles of the proposals lo .. hi-1 (their lines prefetched ahead)."""
+    """stamp[slot(p)] = mark for both particles p of the proposals lo .. hi-1 (their lines prefetched
+    ahead)."""
     for b in range(lo, min(hi, lo + PREFETCH)):
-        _prefetch_row(stamp, pi[b])
-        _prefetch_row(stamp, pj[b])
+        _prefetch_row(stamp, pi[b] & _SMASK)
+        _prefetch_row(stamp, pj[b] & _SMASK)
     for b in range(lo, hi):
         if b + PREFETCH < hi:
-            _prefetch_row(stamp, pi[b + PREFETCH])
-            _prefetch_row(stamp, pj[b + PREFETCH])
-        stamp[pi[b], 0] = mark
-        stamp[pj[b], 0] = mark
+            _prefetch_row(stamp, pi[b + PREFETCH] & _SMASK)
+            _prefetch_row(stamp, pj[b + PREFETCH] & _SMASK)
+        stamp[pi[b] & _SMASK, 0] = mark
+        stamp[pj[b] & _SMASK, 0] = mark
 
 
 @njit(inline="always")
@@ -107,19 +115,19 @@ def _collide(v, b, k, i, j, g2, gmax, params, rng, e, post, over, saved, save):
 
 @njit
 def _dependents(lo, hi, pi, pj, stamp, mark, dep):
-    """dep[b] = 1 for the proposals b of lo .. hi-1 on a stamped particle (stamp >= mark), in index
-    order, each stamping its own particles mark + 1 (so that every later one on them is a dependent
-    too); returns their number."""
+    """dep[b] = 1 for the proposals b of lo .. hi-1 on a stamped slot (stamp >= mark), in index order,
+    each stamping its own slots mark + 1 (so that every later one on them is a dependent too); returns
+    their number."""
     for b in range(lo, min(hi, lo + PREFETCH)):
-        _prefetch_row(stamp, pi[b])
-        _prefetch_row(stamp, pj[b])
+        _prefetch_row(stamp, pi[b] & _SMASK)
+        _prefetch_row(stamp, pj[b] & _SMASK)
     nd = 0
     for b in range(lo, hi):
         if b + PREFETCH < hi:
-            _prefetch_row(stamp, pi[b + PREFETCH])
-            _prefetch_row(stamp, pj[b + PREFETCH])
-        i = pi[b]
-        j = pj[b]
+            _prefetch_row(stamp, pi[b + PREFETCH] & _SMASK)
+            _prefetch_row(stamp, pj[b + PREFETCH] & _SMASK)
+        i = pi[b] & _SMASK
+        j = pj[b] & _SMASK
         d = stamp[i, 0] >= mark or stamp[j, 0] >= mark
         if d:
             stamp[i, 0] = mark + 1
@@ -200,8 +208,8 @@ def _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, stop, post, over, 
 @njit
 def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin, stamp):
     """:func:`~sonine.dsmc.kernels_parallel.collide_parallel`'s chain on two threads, each batch in two
-    parts (see the module notes): the same bits.  ``stamp``: (N, 1) uint8 scratch, all below 252
-    (fresh zeros will do).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
+    parts (see the module notes): the same bits.  ``stamp``: (min(N, 2^20), 1) uint8 scratch, all
+    below 252 (fresh zeros will do).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
     deferred proposals when there are any)."""
     n, dc = v.shape
     post = np.empty(batch)
@@ -245,7 +253,7 @@ def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, c
     each, as :func:`sonine.dsmc.kernels.reference_intervals` does.  ``scheduler``: ONE_BY_ONE (one
     thread), HALVES (two threads, :func:`collide_halves`) or ROUNDS_SCHEDULER (any number,
     :func:`~sonine.dsmc.kernels_parallel.collide_parallel`): the same bits."""
-    stamp = np.zeros((v.shape[0] if scheduler == HALVES else 0, 1), np.uint8)
+    stamp = np.zeros((min(v.shape[0], _SMASK + 1) if scheduler == HALVES else 0, 1), np.uint8)
     for k in range(per_interval.shape[0]):
         if scheduler == ONE_BY_ONE:
             collide_sequential(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
