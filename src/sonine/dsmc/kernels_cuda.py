@@ -338,7 +338,7 @@ def collide_device(kern: DeviceKernels, run: DeviceRun, n_target, params, istate
     acc = 0
     while acc < n_target:
         k0 = int(istate[kp.COUNTER])
-        gmax = 2.0 * math.sqrt(vmax2) * kernels.SAFETY * (1.0 + margin)
+        gmax = kp.majorant(vmax2, margin)
         rounds = _rounds(kern, run, batch, k0, gmax, params)
         run.post.copy_to_host(run.post_host)
         run.over.copy_to_host(run.over_host)

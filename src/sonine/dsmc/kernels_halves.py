@@ -48,24 +48,24 @@ them.
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import prange
 
 from sonine._jit import njit
-from sonine.dsmc.kernels import AUX_VMAX2, SAFETY, _prefetch_row
+from sonine.dsmc.kernels import AUX_VMAX2, _prefetch_row
 from sonine.dsmc.kernels_parallel import (
     COUNTER,
     PREFETCH,
     _close_interval,
-    _direction,
     _draw,
-    _gap2,
-    along,
+    _prefetch_pair,
+    _process,
     close_batch,
     collide_parallel,
     collide_sequential,
+    majorant,
+    raises,
 )
 
 __all__ = ["FIRST_SHARE", "collide_halves", "parallel_intervals"]
@@ -97,22 +97,6 @@ def _stamp(lo, hi, pi, pj, stamp, mark):
         stamp[pj[b] & _SMASK, 0] = mark
 
 
-@njit(inline="always")
-def _collide(v, b, k, i, j, g2, gmax, params, rng, e, post, over, saved, save):
-    """Proposal b (counter k) accepted: saves its rows (with ``save``), collides, post[b] = the larger
-    new |v|^2; returns whether it raises the majorant."""
-    over[b] = g2 > gmax * gmax  # impossible while G bounds 2 max|v|: counted, never expected
-    if save:
-        for a in range(v.shape[1]):
-            saved[b, 0, a] = v[i, a]
-            saved[b, 1, a] = v[j, a]
-    ge = _direction(v, i, j, g2, rng, k, e)
-    vi2, vj2 = along(v, i, j, e, ge, params)
-    top = max(vi2, vj2)
-    post[b] = top
-    return 2.0 * math.sqrt(top) * SAFETY > gmax
-
-
 @njit
 def _dependents(lo, hi, pi, pj, stamp, mark, dep):
     """dep[b] = 1 for the proposals b of lo .. hi-1 on a stamped slot (stamp >= mark), in index order,
@@ -138,35 +122,28 @@ def _dependents(lo, hi, pi, pj, stamp, mark, dep):
 
 
 @njit
-def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, second, post, over, saved, summary):
+def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, ebuf, summary):
     """Proposals lo .. hi-1 of the batch at k0, one by one in index order on the calling thread (their
-    rows prefetched PREFETCH ahead), skipping the dependents (``dep``); stops after the first raise or
-    the ``need``-th accepted.  With ``second`` (the second part) the rows of the accepted are saved.
+    rows prefetched PREFETCH ahead), each by :func:`~sonine.dsmc.kernels_parallel._process`,
+    skipping the dependents (``dep``); stops after the first raise or the ``need``-th accepted.
     ``summary``: the last proposal looked at, the accepted, a raise (0/1)."""
-    dc = v.shape[1]
-    e = np.zeros(dc)
     for b in range(lo, hi):
         post[b] = -1.0
     for b in range(lo, min(hi, lo + PREFETCH)):
-        _prefetch_row(v, pi[b])
-        _prefetch_row(v, pj[b])
+        _prefetch_pair(v, pi, pj, b)
     got = 0
     raised = False
     b = lo
     while b < hi:
         if b + PREFETCH < hi:
-            _prefetch_row(v, pi[b + PREFETCH])
-            _prefetch_row(v, pj[b + PREFETCH])
+            _prefetch_pair(v, pi, pj, b + PREFETCH)
         if dep[b]:  # its rows may be another thread's just now: not even read
             b += 1
             continue
-        i = pi[b]
-        j = pj[b]
-        g2 = _gap2(v, i, j)
-        t = pu[b] * gmax
-        if t * t < g2:
+        _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
+        if post[b] >= 0.0:
             got += 1
-            raised = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, e, post, over, saved, second)
+            raised = raises(post[b], gmax)
             if raised or got == need:
                 break
         b += 1
@@ -176,33 +153,28 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, second, post,
 
 
 @njit(parallel=True)
-def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved,
+def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved, ebuf,
                 summaries):
     """The two parts at once, iteration t of the loop part t (Numba gives each of the two iterations a
     thread of its own; run one after the other, or in any order, they give the same result)."""
     for t in prange(2):
         if t == 0:
-            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, False, post, over, saved, summaries[0])
+            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, ebuf, summaries[0])
         else:
             _stamp(0, lo1, pi, pj, stamp, mark)
             summaries[1, _DEFERRED] = _dependents(lo1, batch, pi, pj, stamp, mark, dep)
-            _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, True, post, over, saved, summaries[1])
+            _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, ebuf, summaries[1])
 
 
 @njit
-def _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, stop, post, over, saved):
+def _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, stop, post, over, saved, ebuf):
     """The dependents of the second part up to ``stop``, in index order, on the calling thread; stops
     after a raise."""
-    e = np.zeros(v.shape[1])
     for b in range(lo1, stop + 1):
-        if not dep[b]:
-            continue
-        i = pi[b]
-        j = pj[b]
-        g2 = _gap2(v, i, j)
-        t = pu[b] * gmax
-        if t * t < g2 and _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, e, post, over, saved, True):
-            return
+        if dep[b]:
+            _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
+            if post[b] >= 0.0 and raises(post[b], gmax):
+                return
 
 
 @njit
@@ -215,6 +187,7 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     post = np.empty(batch)
     over = np.zeros(batch, np.bool_)
     saved = np.empty((batch, 2, dc))
+    ebuf = np.zeros((batch, dc))
     pi = np.empty(batch, np.int64)
     pj = np.empty(batch, np.int64)
     pu = np.empty(batch)
@@ -230,16 +203,16 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
             mark = np.uint8(0)
         mark += np.uint8(2)
         k0 = istate[COUNTER]
-        gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
+        gmax = majorant(vmax2, margin)
         need = n_target - acc
         _draw(n, batch, k0, rng, pi, pj, pu)
-        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved,
+        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved, ebuf,
                     summaries)
-        first = summaries[0]
+        # the first part stops only at a cut: when it did not, the dependents come next
         phases = 1
-        if first[_STOP] == lo1 - 1 and first[_GOT] < need and first[_RAISED] == 0 and summaries[1, _DEFERRED] > 0:
+        if summaries[0, _RAISED] == 0 and summaries[0, _GOT] < need and summaries[1, _DEFERRED] > 0:
             phases = 2
-            _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, summaries[1, _STOP], post, over, saved)
+            _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, summaries[1, _STOP], post, over, saved, ebuf)
         got, vmax2 = close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate, counts)
         acc += got
     aux[AUX_VMAX2] = vmax2

@@ -135,8 +135,10 @@ __all__ = [
     "UNDONE",
     "collide_parallel",
     "collide_sequential",
+    "majorant",
     "philox4x64",
     "proposal_pair",
+    "raises",
     "sphere_words",
 ]
 
@@ -162,6 +164,18 @@ PREFETCH = 16
 MAX_BATCH = 65535
 #: Rounds with fewer proposals than this run on the calling thread (no parallel launch).
 SERIAL_ROUND = 64
+
+
+@njit(inline="always")
+def majorant(vmax2, margin):
+    """The batch's G = 2 sqrt(vmax2) SAFETY (1 + margin), vmax2 a bound of max|v|^2."""
+    return 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
+
+
+@njit(inline="always")
+def raises(speed2, gmax):
+    """Whether a new |v|^2 of ``speed2`` takes the bound of max|v| past G / (2 SAFETY) (a cut)."""
+    return 2.0 * math.sqrt(speed2) * SAFETY > gmax
 
 
 @njit(inline="always")
@@ -307,7 +321,7 @@ def close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phas
         got += 1
         exc += 1 if over[b] else 0
         vmax2 = max(vmax2, post[b])
-        raised = 2.0 * math.sqrt(post[b]) * SAFETY > gmax
+        raised = raises(post[b], gmax)
         if raised or got == need:
             cut = b
             break
@@ -357,7 +371,7 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
     acc = 0
     while acc < n_target:
         k0 = istate[COUNTER]
-        gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
+        gmax = majorant(vmax2, margin)
         _draw(n, batch, k0, rng, pi, pj, pu)
         _screen(v, batch, gmax, pi, pj, pu, hit, post)
         count, top = _levels(batch, pi, pj, hit, touched, table, level, sched, offsets)
@@ -399,7 +413,7 @@ def collide_sequential(v, n_target, params, rng, istate, aux, counts, batch, mar
     rej = 0
     exc = 0
     while acc < n_target:
-        gmax = 2.0 * math.sqrt(vmax2) * SAFETY * (1.0 + margin)
+        gmax = majorant(vmax2, margin)
         raised = False
         for _ in range(batch):
             slot = k % PREFETCH
@@ -424,7 +438,7 @@ def collide_sequential(v, n_target, params, rng, istate, aux, counts, batch, mar
             acc += 1
             post = max(vi2, vj2)
             vmax2 = max(vmax2, post)
-            if 2.0 * math.sqrt(post) * SAFETY > gmax:
+            if raises(post, gmax):
                 raised = True
                 break
             if acc == n_target:

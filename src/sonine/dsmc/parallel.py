@@ -53,9 +53,9 @@ def parallel_kernel(along):
     process = specialise(kp._process, along=along)
     collide = specialise(kp.collide_parallel, _round_parallel=specialise(kp._round_parallel, _process=process),
                          _round_serial=specialise(kp._round_serial, _process=process))
-    hit = specialise(kh._collide, along=along)
-    halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _part=specialise(kh._part, _collide=hit)),
-                        _deferred=specialise(kh._deferred, _collide=hit))
+    part = specialise(kh._part, _process=process)
+    halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _part=part),
+                        _deferred=specialise(kh._deferred, _process=process))
     return specialise(kh.parallel_intervals, collide_parallel=collide, collide_halves=halves,
                       collide_sequential=specialise(kp.collide_sequential, along=along))
 
