@@ -100,6 +100,18 @@ def test_philox_is_numpys_word_for_word(counter, key):
         np.testing.assert_array_equal(np.array(_philox(ctr, key), dtype=np.uint64), raw[4 * block: 4 * block + 4])
 
 
+@numba.njit(cache=True)
+def _halves(a, b):
+    return kernels._mulhilo(a, b)
+
+
+def test_both_halves_of_the_128_bit_product_are_pythons():
+    words = np.random.default_rng(5).integers(0, 2**64, size=(200, 2), dtype=np.uint64, endpoint=False)
+    for a, b in [*words, (np.uint64(2**64 - 1), np.uint64(2**64 - 1)), (np.uint64(0), np.uint64(7))]:
+        p = int(a) * int(b)
+        assert tuple(int(x) for x in _halves(a, b)) == (p >> 64, p % 2**64)
+
+
 def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     n = 4000
     steps = [n // 2] * 4

@@ -173,10 +173,25 @@ def _mulhi(typingctx, a, b):
     return sig, codegen
 
 
+@intrinsic
+def _mulhilo(typingctx, a, b):
+    """(floor(a b / 2^64), a b mod 2^64) for uint64 a, b: both halves of one 64x64 -> 128-bit multiply
+    (``_mulhi`` and ``a * b`` apart compile to two, and LLVM vectorises the low one badly)."""
+    sig = types.UniTuple(types.uint64, 2)(types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        i128 = ir.IntType(128)
+        p = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
+        hi = builder.trunc(builder.lshr(p, ir.Constant(i128, 64)), ir.IntType(64))
+        return context.make_tuple(builder, signature.return_type, [hi, builder.trunc(p, ir.IntType(64))])
+
+    return sig, codegen
+
+
 @njit(inline="always")
 def _mul_index(w, n):
     """:func:`sonine.dsmc.rng.mul_index` (the same values) with a native 128-bit product."""
-    return _mulhi(w, n), w * n
+    return _mulhilo(w, n)
 
 
 @njit(inline="always")

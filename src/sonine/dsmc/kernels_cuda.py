@@ -122,6 +122,17 @@ def _mulhi_python(a, b):
     return np.uint64((int(a) * int(b)) >> 64)
 
 
+def _mulhilo_device(a, b):
+    """(floor(a b / 2^64), a b mod 2^64) of uint64 a, b on the GPU."""
+    return np.uint64(cuda.libdevice.umul64hi(np.int64(a), np.int64(b))), a * b
+
+
+def _mulhilo_python(a, b):
+    """(floor(a b / 2^64), a b mod 2^64) of uint64 a, b in Python integers (the simulator)."""
+    p = int(a) * int(b)
+    return np.uint64(p >> 64), np.uint64(p & 0xFFFFFFFFFFFFFFFF)
+
+
 def device_function(func, wrap, leaves, memo=None, **bindings):
     """The engine's jitted ``func`` retargeted: a copy of its Python function whose globals that are
     jitted functions are retargeted in turn (``memo`` shares them), the intrinsics replaced by
@@ -234,10 +245,10 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
     if simulator:
         def wrap(f):
             return f
-        leaves = {id(kernels._mulhi): _mulhi_python}
+        leaves = {id(kernels._mulhi): _mulhi_python, id(kernels._mulhilo): _mulhilo_python}
     else:
         wrap = cuda.jit(device=True, forceinline=True)
-        leaves = {id(kernels._mulhi): wrap(_mulhi_device)}
+        leaves = {id(kernels._mulhi): wrap(_mulhi_device), id(kernels._mulhilo): wrap(_mulhilo_device)}
     memo: dict = {}
     bound = {"proposal_pair": device_function(kp.proposal_pair, wrap, leaves, memo),
              "process": device_function(kp._process, wrap, leaves, memo, along=along)}

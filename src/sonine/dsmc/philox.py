@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from sonine._jit import njit
-from sonine.dsmc.kernels import _mulhi, _pair_word
+from sonine.dsmc.kernels import _mulhilo, _pair_word
 from sonine.dsmc.rng import to_unit
 
 __all__ = ["block", "direction", "philox4x64", "proposal_pair", "sphere_words"]
@@ -31,10 +31,8 @@ def philox4x64(c0, c1, c2, c3, k0, k1):
     c <- (hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0); the key is bumped by the Weyl constants
     (W0, W1) between rounds."""
     for _ in range(10):
-        hi0 = _mulhi(_M0, c0)
-        lo0 = _M0 * c0
-        hi1 = _mulhi(_M1, c2)
-        lo1 = _M1 * c2
+        hi0, lo0 = _mulhilo(_M0, c0)
+        hi1, lo1 = _mulhilo(_M1, c2)
         c0, c1, c2, c3 = hi1 ^ c1 ^ k0, lo1, hi0 ^ c3 ^ k1, lo0
         k0 += _W0
         k1 += _W1
@@ -62,18 +60,27 @@ def _disk_try(w):
     return x, y, x * x + y * y
 
 
-@njit
+@njit(inline="always")
 def sphere_words(rng, k):
     """(x, y, q): proposal k's point of the unit disk (Marsaglia 1972; its sphere point is
     (2 sqrt(1-q) x, 2 sqrt(1-q) y, 1 - 2q)): the first try inside, over the words of the blocks
-    (k, 1), (k, 2), ..."""
+    (k, 1), (k, 2), ...  The four tries of a block are written out: a loop over the block's
+    tuple compiled to twice the time."""
     t = 1
     while True:
-        words = block(rng, k, t)
-        for w in words:
-            x, y, q = _disk_try(w)
-            if q < 1.0:
-                return x, y, q
+        w0, w1, w2, w3 = block(rng, k, t)
+        x, y, q = _disk_try(w0)
+        if q < 1.0:
+            return x, y, q
+        x, y, q = _disk_try(w1)
+        if q < 1.0:
+            return x, y, q
+        x, y, q = _disk_try(w2)
+        if q < 1.0:
+            return x, y, q
+        x, y, q = _disk_try(w3)
+        if q < 1.0:
+            return x, y, q
         t += 1
 
 
