@@ -205,7 +205,7 @@ def _commit(v, size, queue, k0, pi, pj, pu, gmax, params, rng, post, over, saved
         b = queue[t]
         key = base + b
         if res[pi[b]] == key and res[pj[b]] == key:
-            process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)  # noqa: F821
+            process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf[b])  # noqa: F821
         else:
             left[cuda.atomic.add(count, slot, 1)] = b
 

@@ -30,13 +30,16 @@ the first part touches), so they do not race, and every proposal that thread 1 p
 the rows of the one-by-one order: no proposal of the first part touches its particles, and every
 earlier proposal of the second part that does is one that thread 1 processed before it (a
 dependent would have made it a dependent).  When the first part ran to its end, the dependents
-are then processed on one thread, in index order, up to the second part's stop: each after every
-earlier proposal on its particles (those of the first part are done; those of the second part
-were processed by thread 1 or are earlier dependents).  The cut is then found in index order (the
+(thread 1 lists them as it marks them) are then processed on one thread, in index order, up to
+the second part's stop: each after every earlier proposal on its particles (those of the first
+part are done; those of the second part were processed by thread 1 or are earlier dependents).  The cut is then found in index order (the
 first raise, or where the count is reached) and the proposals processed after it are undone,
 latest first, from their saved rows (:func:`~sonine.dsmc.kernels_parallel.close_batch`): the
 state is the one after the cut, bit for bit.  When the cut falls in the first part, thread 0
-stopped there and all that thread 1 did is undone.
+stopped there and all that thread 1 did is undone (so the first part saves no rows).  When
+nothing raised the majorant and the count was not reached, no proposal is cut and none undone:
+the parts' own tallies (accepted, exceedances, the largest new |v|^2) are what that scan would
+find, and stand in for it.
 
 Cost: a proposal of the second part is a dependent with probability about 4 lo1 / N (about
 2.4 B / N); thread 1 also does the stamping, so the first part is made the larger.  A stamp is a
@@ -53,12 +56,16 @@ import numpy as np
 from numba import prange
 
 from sonine._jit import njit
-from sonine.dsmc.kernels import AUX_VMAX2, _prefetch_row
+from sonine.dsmc.kernels import ACCEPTED, AUX_VMAX2, EXCEEDED, REJECTED, _prefetch_row
 from sonine.dsmc.kernels_parallel import (
+    BATCHES,
     COUNTER,
     PREFETCH,
+    ROUNDS,
     _close_interval,
+    _collide,
     _draw,
+    _gap2,
     _prefetch_pair,
     _process,
     close_batch,
@@ -72,8 +79,8 @@ __all__ = ["FIRST_SHARE", "collide_halves", "parallel_intervals"]
 
 #: Share of a batch that thread 0 processes (thread 1 also stamps that part's particles).
 FIRST_SHARE = 0.6
-# _part's summary slots: last proposal it looked at, proposals it deferred, accepted, a raise
-_STOP, _DEFERRED, _GOT, _RAISED = 0, 1, 2, 3
+# _part's summary slots: last proposal it looked at, proposals it deferred, accepted, a raise, exceedances
+_STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
 #: The stamps of particle p live in slot p mod 2^20 (a megabyte that stays in cache; above
 #: N = 2^20 two particles may share a slot, which only defers a few more proposals).
 _SLOT_BITS = 20
@@ -98,10 +105,10 @@ def _stamp(lo, hi, pi, pj, stamp, mark):
 
 
 @njit
-def _dependents(lo, hi, pi, pj, stamp, mark, dep):
+def _dependents(lo, hi, pi, pj, stamp, mark, dep, dlist):
     """dep[b] = 1 for the proposals b of lo .. hi-1 on a stamped slot (stamp >= mark), in index order,
-    each stamping its own slots mark + 1 (so that every later one on them is a dependent too); returns
-    their number."""
+    each stamping its own slots mark + 1 (so that every later one on them is a dependent too); their
+    indices go to ``dlist`` in order; returns their number."""
     for b in range(lo, min(hi, lo + PREFETCH)):
         _prefetch_row(stamp, pi[b] & _SMASK)
         _prefetch_row(stamp, pj[b] & _SMASK)
@@ -116,22 +123,28 @@ def _dependents(lo, hi, pi, pj, stamp, mark, dep):
         if d:
             stamp[i, 0] = mark + 1
             stamp[j, 0] = mark + 1
+            dlist[nd] = b
             nd += 1
         dep[b] = d
     return nd
 
 
 @njit
-def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, ebuf, summary):
+def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summary, peaks, t):
     """Proposals lo .. hi-1 of the batch at k0, one by one in index order on the calling thread (their
-    rows prefetched PREFETCH ahead), each by :func:`~sonine.dsmc.kernels_parallel._process`,
+    rows prefetched PREFETCH ahead), each as :func:`~sonine.dsmc.kernels_parallel._process` does,
     skipping the dependents (``dep``); stops after the first raise or the ``need``-th accepted.
-    ``summary``: the last proposal looked at, the accepted, a raise (0/1)."""
+    ``summary``: the last proposal looked at, the accepted, a raise (0/1), the exceedances;
+    ``peaks[t]``: the largest new |v|^2.  Part ``t`` = 1 saves the rows of its accepted proposals for
+    an undo; part 0 need not (a cut there stops it, and nothing before a cut is undone)."""
+    e = np.zeros(v.shape[1])
     for b in range(lo, hi):
         post[b] = -1.0
     for b in range(lo, min(hi, lo + PREFETCH)):
         _prefetch_pair(v, pi, pj, b)
     got = 0
+    exc = 0
+    peak = 0.0
     raised = False
     b = lo
     while b < hi:
@@ -140,41 +153,70 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
         if dep[b]:  # its rows may be another thread's just now: not even read
             b += 1
             continue
-        _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
-        if post[b] >= 0.0:
+        i = pi[b]
+        j = pj[b]
+        g2 = _gap2(v, i, j)
+        u = pu[b] * gmax
+        if u * u < g2:  # _process's test, written out: through _process the loop ran 1.4x slower
             got += 1
-            raised = raises(post[b], gmax)
+            top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, t == 1)
+            exc += 1 if over[b] else 0
+            peak = max(peak, top)
+            raised = raises(top, gmax)
             if raised or got == need:
                 break
         b += 1
     summary[_STOP] = min(b, hi - 1)
     summary[_GOT] = got
     summary[_RAISED] = 1 if raised else 0
+    summary[_EXC] = exc
+    peaks[t] = peak
 
 
 @njit(parallel=True)
-def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved, ebuf,
-                summaries):
+def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
+                summaries, peaks):
     """The two parts at once, iteration t of the loop part t (Numba gives each of the two iterations a
     thread of its own; run one after the other, or in any order, they give the same result)."""
     for t in prange(2):
         if t == 0:
-            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, ebuf, summaries[0])
+            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[0], peaks, 0)
         else:
             _stamp(0, lo1, pi, pj, stamp, mark)
-            summaries[1, _DEFERRED] = _dependents(lo1, batch, pi, pj, stamp, mark, dep)
-            _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, ebuf, summaries[1])
+            summaries[1, _DEFERRED] = _dependents(lo1, batch, pi, pj, stamp, mark, dep, dlist)
+            _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[1], peaks,
+                  1)
 
 
 @njit
-def _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, stop, post, over, saved, ebuf):
-    """The dependents of the second part up to ``stop``, in index order, on the calling thread; stops
-    after a raise."""
-    for b in range(lo1, stop + 1):
-        if dep[b]:
-            _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
-            if post[b] >= 0.0 and raises(post[b], gmax):
-                return
+def _deferred(v, k0, nd, dlist, gmax, params, rng, pi, pj, pu, stop, post, over, saved, summary, peaks):
+    """The dependents ``dlist[:nd]`` up to proposal ``stop``, in index order, on the calling thread (their
+    rows prefetched ahead); stops after a raise.  ``summary`` and ``peaks[2]`` as :func:`_part`'s."""
+    e = np.zeros(v.shape[1])
+    for q in range(min(nd, PREFETCH)):
+        _prefetch_pair(v, pi, pj, dlist[q])
+    got = 0
+    exc = 0
+    peak = 0.0
+    raised = False
+    for q in range(nd):
+        b = dlist[q]
+        if b > stop:
+            break
+        if q + PREFETCH < nd:
+            _prefetch_pair(v, pi, pj, dlist[q + PREFETCH])
+        _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e)
+        if post[b] >= 0.0:
+            got += 1
+            exc += 1 if over[b] else 0
+            peak = max(peak, post[b])
+            if raises(post[b], gmax):
+                raised = True
+                break
+    summary[_GOT] = got
+    summary[_RAISED] = 1 if raised else 0
+    summary[_EXC] = exc
+    peaks[2] = peak
 
 
 @njit
@@ -187,12 +229,13 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     post = np.empty(batch)
     over = np.zeros(batch, np.bool_)
     saved = np.empty((batch, 2, dc))
-    ebuf = np.zeros((batch, dc))
     pi = np.empty(batch, np.int64)
     pj = np.empty(batch, np.int64)
     pu = np.empty(batch)
     dep = np.zeros(batch, np.bool_)
-    summaries = np.zeros((2, 4), np.int64)
+    dlist = np.empty(batch, np.int64)
+    summaries = np.zeros((3, 5), np.int64)
+    peaks = np.zeros(3)
     lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
     vmax2 = aux[AUX_VMAX2]
     mark = np.uint8(0)
@@ -206,14 +249,30 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
         gmax = majorant(vmax2, margin)
         need = n_target - acc
         _draw(n, batch, k0, rng, pi, pj, pu)
-        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, post, over, saved, ebuf,
-                    summaries)
+        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
+                    summaries, peaks)
         # the first part stops only at a cut: when it did not, the dependents come next
         phases = 1
+        summaries[2, :] = 0
+        peaks[2] = 0.0
         if summaries[0, _RAISED] == 0 and summaries[0, _GOT] < need and summaries[1, _DEFERRED] > 0:
             phases = 2
-            _deferred(v, k0, lo1, gmax, params, rng, pi, pj, pu, dep, summaries[1, _STOP], post, over, saved, ebuf)
-        got, vmax2 = close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate, counts)
+            _deferred(v, k0, summaries[1, _DEFERRED], dlist, gmax, params, rng, pi, pj, pu, summaries[1, _STOP], post,
+                      over, saved, summaries[2], peaks)
+        got = summaries[0, _GOT] + summaries[1, _GOT] + summaries[2, _GOT]
+        if summaries[0, _RAISED] + summaries[1, _RAISED] + summaries[2, _RAISED] == 0 and got < need:
+            # no cut: every proposal of the batch stands, and close_batch's scan would find what the
+            # parts counted (the same counters and bound)
+            vmax2 = max(vmax2, peaks[0], peaks[1], peaks[2])
+            istate[COUNTER] = k0 + batch
+            istate[BATCHES] += 1
+            istate[ROUNDS] += phases
+            counts[ACCEPTED] += got
+            counts[REJECTED] += batch - got
+            counts[EXCEEDED] += summaries[0, _EXC] + summaries[1, _EXC] + summaries[2, _EXC]
+        else:
+            got, vmax2 = close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate,
+                                     counts)
         acc += got
     aux[AUX_VMAX2] = vmax2
 

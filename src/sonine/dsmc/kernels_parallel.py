@@ -164,6 +164,8 @@ PREFETCH = 16
 MAX_BATCH = 65535
 #: Rounds with fewer proposals than this run on the calling thread (no parallel launch).
 SERIAL_ROUND = 64
+# A parallel round runs in this many contiguous chunks (Numba spreads them over its threads).
+_CHUNKS = 64
 
 
 @njit(inline="always")
@@ -189,24 +191,34 @@ def _gap2(v, i, j):
 
 
 @njit(inline="always")
-def _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf):
+def _collide(v, b, k, i, j, g2, gmax, params, rng, post, over, saved, e, save=True):
+    """Proposal b (counter k, pair (i, j), |g|^2 = ``g2``), accepted: its rows saved (with ``save``: a
+    proposal that no cut can undo need not be), e drawn and the rule ``along`` applied; returns post[b] =
+    the larger new |v|^2.  ``e``: the calling thread's own buffer for the direction."""
+    over[b] = g2 > gmax * gmax  # impossible while G bounds 2 max|v|: counted, never expected
+    if save:
+        for a in range(v.shape[1]):
+            saved[b, 0, a] = v[i, a]
+            saved[b, 1, a] = v[j, a]
+    ge = _direction(v, i, j, g2, rng, k, e)
+    vi2, vj2 = along(v, i, j, e, ge, params)
+    top = max(vi2, vj2)
+    post[b] = top
+    return top
+
+
+@njit(inline="always")
+def _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e):
     """Proposal b of the batch (counter k0 + b) on the velocities it sees: accepted if (u G)^2 < |g|^2,
-    then its rows are saved and the rule ``along`` applied; post[b] = the larger new |v|^2 (-1: rejected)."""
+    then :func:`_collide`; post[b] = the larger new |v|^2 (-1: rejected)."""
     i = pi[b]
     j = pj[b]
     g2 = _gap2(v, i, j)
     t = pu[b] * gmax
-    if t * t >= g2:
+    if t * t < g2:
+        _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e)
+    else:
         post[b] = -1.0
-        return
-    over[b] = g2 > gmax * gmax  # impossible while G bounds 2 max|v|: counted, never expected
-    for a in range(v.shape[1]):
-        saved[b, 0, a] = v[i, a]
-        saved[b, 1, a] = v[j, a]
-    e = ebuf[b]
-    ge = _direction(v, i, j, g2, rng, k0 + b, e)
-    vi2, vj2 = along(v, i, j, e, ge, params)
-    post[b] = max(vi2, vj2)
 
 
 @njit(inline="always")
@@ -244,18 +256,22 @@ def _screen(v, m, gmax, pi, pj, pu, hit, post):
 
 @njit(parallel=True)
 def _round_parallel(v, order, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf):
-    """One round: the proposals order[lo:hi] (no two share a particle), in parallel."""
-    for p in prange(lo, hi):
-        _prefetch_pair(v, pi, pj, order[min(p + PREFETCH, hi - 1)])
-        _process(v, order[p], k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
+    """One round: the proposals order[lo:hi] (no two share a particle), in parallel, in one contiguous
+    chunk per row of ``ebuf`` (a thread's direction buffer)."""
+    chunks = ebuf.shape[0]
+    size = (hi - lo + chunks - 1) // chunks
+    for c in prange(chunks):
+        _round_serial(v, order, lo + c * size, min(hi, lo + (c + 1) * size), k0, pi, pj, pu, gmax, params, rng, post,
+                      over, saved, ebuf[c])
 
 
 @njit
-def _round_serial(v, order, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf):
-    """One round on the calling thread (a round too small to be worth a parallel launch)."""
+def _round_serial(v, order, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e):
+    """The proposals order[lo:hi] on the calling thread (a round too small to be worth a parallel launch,
+    or a thread's chunk of one), ``e`` its direction buffer."""
     for p in range(lo, hi):
         _prefetch_pair(v, pi, pj, order[min(p + PREFETCH, hi - 1)])
-        _process(v, order[p], k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
+        _process(v, order[p], k0, pi, pj, pu, gmax, params, rng, post, over, saved, e)
 
 
 @njit
@@ -364,7 +380,7 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
     sched = np.empty(batch, np.int32)
     offsets = np.empty(batch + 2, np.int64)
     saved = np.empty((batch, 2, dc))
-    ebuf = np.zeros((batch, dc))
+    ebuf = np.zeros((_CHUNKS, dc))
     touched = np.zeros((_TMASK + 1) >> 6, np.uint64)
     table = np.zeros(_TMASK + 1, np.uint16)
     vmax2 = aux[AUX_VMAX2]
@@ -381,7 +397,7 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
             if hi - lo >= SERIAL_ROUND:
                 _round_parallel(v, sched, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
             else:
-                _round_serial(v, sched, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf)
+                _round_serial(v, sched, lo, hi, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf[0])
         got, vmax2 = close_batch(v, k0, batch, n_target - acc, gmax, vmax2, pi, pj, post, over, saved, top, istate,
                                  counts)
         acc += got

@@ -50,10 +50,12 @@ def parallel_kernel(along):
     built-in smooth rule, else copies bound to ``along`` (:func:`sonine._jit.specialise`)."""
     if along is rules.smooth_along:
         return kh.parallel_intervals
-    process = specialise(kp._process, along=along)
-    collide = specialise(kp.collide_parallel, _round_parallel=specialise(kp._round_parallel, _process=process),
-                         _round_serial=specialise(kp._round_serial, _process=process))
-    part = specialise(kh._part, _process=process)
+    accepted = specialise(kp._collide, along=along)
+    process = specialise(kp._process, _collide=accepted)
+    serial = specialise(kp._round_serial, _process=process)
+    collide = specialise(kp.collide_parallel, _round_parallel=specialise(kp._round_parallel, _round_serial=serial),
+                         _round_serial=serial)
+    part = specialise(kh._part, _collide=accepted)
     halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _part=part),
                         _deferred=specialise(kh._deferred, _process=process))
     return specialise(kh.parallel_intervals, collide_parallel=collide, collide_halves=halves,
