@@ -14,7 +14,9 @@ import numba
 import numpy as np
 import pytest
 
+from sonine._jit import specialise
 from sonine.dsmc import kernels
+from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import BACKENDS, kernels_for
 from sonine.dsmc.models import Cooling, Smooth
@@ -119,10 +121,12 @@ def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     one = _run(_start(n), steps, threads=1)
     two = _run(_start(n), steps, threads=two_threads)
     rounds = _run(_start(n), steps, threads=two_threads, scheduler="rounds")
+    # the two parts on one thread run one after the other (part 1 first): nothing waits for a thread that is not there
+    halves_alone = _run(_start(n), steps, threads=1, scheduler="halves")
     ref = _start(n)
     consumed, raises, vmax2 = _one_by_one(ref.v, np.array(steps), MODEL.params(), ref.rng, default_batch(n), ref.aux,
                                          kp.MARGIN)
-    for state in (one, two, rounds):
+    for state in (one, two, rounds, halves_alone):
         np.testing.assert_array_equal(state.v, ref.v)
         # the chain's counters (proposals consumed, raises, batches); rounds and undone proposals are the
         # scheduler's (one thread processes the chain one by one: no rounds, nothing undone)
@@ -291,3 +295,28 @@ def test_two_threads_above_a_million_particles_share_stamp_slots_and_give_the_sa
     two = _run(_start(n, seed=9), steps, threads=min(2, numba.config.NUMBA_NUM_THREADS), batch=8192)
     np.testing.assert_array_equal(one.v, two.v)
     np.testing.assert_array_equal(one.istate[: kp.ROUNDS], two.istate[: kp.ROUNDS])
+
+
+def test_dependents_left_to_the_serial_pass_give_the_same_bits():
+    # thread 0 processes the dependents behind thread 1 as far as it has got; with no polls at all
+    # (SPIN_LIMIT = 0) most are left to the serial pass after the two parts: the same bits
+    behind = specialise(kh._deferred_behind, SPIN_LIMIT=0)
+    halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _deferred_behind=behind),
+                        _deferred_behind=behind)
+    run = specialise(kh.parallel_intervals, collide_halves=halves)
+    n = 4000
+    steps = np.array([n // 2] * 4, dtype=np.int64)
+    state = _start(n)
+    Parallel().prepare(state)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        run(state.v, steps, MODEL.params(), 1.0, state.rng, state.istate, state.aux, state.counts, state.scratch,
+            np.zeros((1, 11)), np.zeros((1, 0), dtype=np.int64), np.zeros(1, dtype=np.int64), False, default_batch(n),
+            kp.MARGIN, kh.HALVES)
+    finally:
+        numba.set_num_threads(previous)
+    one = _run(_start(n), steps, threads=1)
+    np.testing.assert_array_equal(state.v, one.v)
+    np.testing.assert_array_equal(state.istate[: kp.ROUNDS], one.istate[: kp.ROUNDS])
+    np.testing.assert_array_equal(state.counts, one.counts)

@@ -160,6 +160,41 @@ def _prefetch_row(typingctx, arr, idx):
     return sig, codegen
 
 
+def _element_pointer(context, builder, aryty, ary_value, idx):
+    ary = context.make_array(aryty)(context, builder, ary_value)
+    return cgutils.get_item_pointer2(context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
+                                     strides=cgutils.unpack_tuple(builder, ary.strides), layout=aryty.layout,
+                                     inds=[idx])
+
+
+@intrinsic
+def _load_acquire(typingctx, arr, idx):
+    """arr[idx] of a 1-D int64 array, read with acquire order: the writes that another thread made
+    before it stored this value with :func:`_store_release` are seen after it (and the load is not
+    hoisted out of a loop that polls it)."""
+    sig = types.int64(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        ptr = _element_pointer(context, builder, signature.args[0], args[0], args[1])
+        return builder.load_atomic(ptr, "acquire", 8)
+
+    return sig, codegen
+
+
+@intrinsic
+def _store_release(typingctx, arr, idx, value):
+    """arr[idx] = value (int64) with release order: every earlier write of this thread is seen by a
+    thread that reads the value with :func:`_load_acquire`."""
+    sig = types.void(arr, idx, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ptr = _element_pointer(context, builder, signature.args[0], args[0], args[1])
+        builder.store_atomic(args[2], ptr, "release", 8)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 @intrinsic
 def _mulhi(typingctx, a, b):
     """floor(a b / 2^64) for uint64 a, b (one 64x64 -> 128-bit multiply)."""

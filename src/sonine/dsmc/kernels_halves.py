@@ -29,10 +29,19 @@ The threads touch disjoint particles (thread 1 processes only proposals none of 
 the first part touches), so they do not race, and every proposal that thread 1 processes sees
 the rows of the one-by-one order: no proposal of the first part touches its particles, and every
 earlier proposal of the second part that does is one that thread 1 processed before it (a
-dependent would have made it a dependent).  When the first part ran to its end, the dependents
-(thread 1 lists them as it marks them) are then processed on one thread, in index order, up to
-the second part's stop: each after every earlier proposal on its particles (those of the first
-part are done; those of the second part were processed by thread 1 or are earlier dependents).  The cut is then found in index order (the
+dependent would have made it a dependent).
+
+When the first part ran to its end, thread 0 goes on with the dependents (thread 1 lists them as
+it marks them), in index order, each once thread 1 has passed it, up to the second part's stop:
+each comes after every earlier proposal on its particles (those of the first part are done;
+those of the second part were processed by thread 1, which has passed them, or are earlier
+dependents), and no later proposal of thread 1 touches its particles (they made it a dependent,
+so they make every later proposal on them one too).  Thread 1 publishes its progress (the
+proposals before index p are done) with a release store and thread 0 reads it with an acquire
+load, so the rows that thread 1 wrote are the ones thread 0 reads.  Thread 0 never makes thread 1
+wait; what it has not reached when thread 1 is done, or after :data:`SPIN_LIMIT` polls, it
+processes after the two parts in the same way, so the loop of the two parts may also run one after
+the other (the second part first: then nothing waits).  The cut is then found in index order (the
 first raise, or where the count is reached) and the proposals processed after it are undone,
 latest first, from their saved rows (:func:`~sonine.dsmc.kernels_parallel.close_batch`): the
 state is the one after the cut, bit for bit.  When the cut falls in the first part, thread 0
@@ -42,7 +51,8 @@ the parts' own tallies (accepted, exceedances, the largest new |v|^2) are what t
 find, and stand in for it.
 
 Cost: a proposal of the second part is a dependent with probability about 4 lo1 / N (about
-2.4 B / N); thread 1 also does the stamping, so the first part is made the larger.  A stamp is a
+2.4 B / N); thread 1 also does the stamping, so the first part is made the larger; the
+dependents, processed behind thread 1, overlap with the rest of its part.  A stamp is a
 byte, prefetched with the rows, in slot p mod 2^20 (a particle sharing its slot with one of the
 first part is then deferred too, harmless: about 4 lo1 / 2^20 of the second part above N = 2^20,
 and the table stays in cache), with a fresh mark per batch, so only every 126th batch clears
@@ -56,7 +66,7 @@ import numpy as np
 from numba import prange
 
 from sonine._jit import njit
-from sonine.dsmc.kernels import ACCEPTED, AUX_VMAX2, EXCEEDED, REJECTED, _prefetch_row
+from sonine.dsmc.kernels import ACCEPTED, AUX_VMAX2, EXCEEDED, REJECTED, _load_acquire, _prefetch_row, _store_release
 from sonine.dsmc.kernels_parallel import (
     BATCHES,
     COUNTER,
@@ -85,6 +95,11 @@ _STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
 #: N = 2^20 two particles may share a slot, which only defers a few more proposals).
 _SLOT_BITS = 20
 _SMASK = np.int64((1 << _SLOT_BITS) - 1)
+# slots of collide_halves' sync array: thread 1's progress, whether it is done, its dependents listed
+_PROGRESS, _DONE, _LISTED = 0, 1, 2
+#: Polls of thread 1's progress before thread 0 leaves the rest of the dependents to the serial pass
+#: (a bound for a thread 1 that does not run: the result is the same either way).
+SPIN_LIMIT = 1 << 24
 # scheduler codes of parallel_intervals
 ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
 
@@ -130,13 +145,15 @@ def _dependents(lo, hi, pi, pj, stamp, mark, dep, dlist):
 
 
 @njit
-def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summary, peaks, t):
+def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summary, peaks, t, sync):
     """Proposals lo .. hi-1 of the batch at k0, one by one in index order on the calling thread (their
     rows prefetched PREFETCH ahead), each as :func:`~sonine.dsmc.kernels_parallel._process` does,
     skipping the dependents (``dep``); stops after the first raise or the ``need``-th accepted.
     ``summary``: the last proposal looked at, the accepted, a raise (0/1), the exceedances;
     ``peaks[t]``: the largest new |v|^2.  Part ``t`` = 1 saves the rows of its accepted proposals for
-    an undo; part 0 need not (a cut there stops it, and nothing before a cut is undone)."""
+    an undo (part 0 need not: a cut there stops it, and nothing before a cut is undone), and
+    publishes its progress in ``sync`` (:func:`_deferred_behind`)."""
+    second = t == 1
     e = np.zeros(v.shape[1])
     for b in range(lo, hi):
         post[b] = -1.0
@@ -148,6 +165,8 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
     raised = False
     b = lo
     while b < hi:
+        if second:
+            _store_release(sync, _PROGRESS, b)  # every proposal before b is done
         if b + PREFETCH < hi:
             _prefetch_pair(v, pi, pj, b + PREFETCH)
         if dep[b]:  # its rows may be another thread's just now: not even read
@@ -159,64 +178,81 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
         u = pu[b] * gmax
         if u * u < g2:  # _process's test, written out: through _process the loop ran 1.4x slower
             got += 1
-            top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, t == 1)
+            top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, second)
             exc += 1 if over[b] else 0
             peak = max(peak, top)
             raised = raises(top, gmax)
             if raised or got == need:
                 break
         b += 1
-    summary[_STOP] = min(b, hi - 1)
+    stop = min(b, hi - 1)
+    summary[_STOP] = stop
     summary[_GOT] = got
     summary[_RAISED] = 1 if raised else 0
     summary[_EXC] = exc
     peaks[t] = peak
+    if second:
+        _store_release(sync, _PROGRESS, stop + 1)
+        _store_release(sync, _DONE, 1)
+
+
+@njit
+def _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over, saved, sync, wait, summary, peaks):
+    """The dependents dlist[q], dlist[q+1], ... in index order on the calling thread (their rows
+    prefetched ahead), each once thread 1 has passed it (``sync[_PROGRESS]``, read with acquire order);
+    stops at the first it has not passed when it is done (``sync[_DONE]``: the rest are past its stop),
+    after a raise, or, with ``wait`` (the overlap), after SPIN_LIMIT polls.  Adds to ``summary`` (the
+    accepted, a raise, the exceedances) and ``peaks[2]``; returns the next q."""
+    nd = _load_acquire(sync, _LISTED)
+    spins = 0
+    while nd < 0 and wait and spins < SPIN_LIMIT:
+        spins += 1
+        nd = _load_acquire(sync, _LISTED)
+    e = np.zeros(v.shape[1])
+    for r in range(q, min(nd, q + PREFETCH)):
+        _prefetch_pair(v, pi, pj, dlist[r])
+    while q < nd:
+        b = dlist[q]
+        if b >= _load_acquire(sync, _PROGRESS):
+            if not wait or _load_acquire(sync, _DONE) == 1 or spins >= SPIN_LIMIT:
+                break
+            spins += 1
+            continue
+        if q + PREFETCH < nd:
+            _prefetch_pair(v, pi, pj, dlist[q + PREFETCH])
+        _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e)
+        q += 1
+        if post[b] >= 0.0:
+            summary[_GOT] += 1
+            summary[_EXC] += 1 if over[b] else 0
+            peaks[2] = max(peaks[2], post[b])
+            if raises(post[b], gmax):
+                summary[_RAISED] = 1
+                break
+    return q
 
 
 @njit(parallel=True)
 def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
-                summaries, peaks):
-    """The two parts at once, iteration t of the loop part t (Numba gives each of the two iterations a
-    thread of its own; run one after the other, or in any order, they give the same result)."""
-    for t in prange(2):
-        if t == 0:
-            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[0], peaks, 0)
-        else:
+                summaries, peaks, sync):
+    """The two parts at once, iteration 1 - t of the loop part t (Numba gives each of the two
+    iterations a thread of its own), then, on thread 0 and unless its part was cut, the dependents
+    behind thread 1.  Run one after the other in loop order, or in any order, they give the same
+    result: part 1 first then never waits."""
+    for it in prange(2):
+        if it == 0:
             _stamp(0, lo1, pi, pj, stamp, mark)
-            summaries[1, _DEFERRED] = _dependents(lo1, batch, pi, pj, stamp, mark, dep, dlist)
+            nd = _dependents(lo1, batch, pi, pj, stamp, mark, dep, dlist)
+            summaries[1, _DEFERRED] = nd
+            _store_release(sync, _LISTED, nd)
             _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[1], peaks,
-                  1)
-
-
-@njit
-def _deferred(v, k0, nd, dlist, gmax, params, rng, pi, pj, pu, stop, post, over, saved, summary, peaks):
-    """The dependents ``dlist[:nd]`` up to proposal ``stop``, in index order, on the calling thread (their
-    rows prefetched ahead); stops after a raise.  ``summary`` and ``peaks[2]`` as :func:`_part`'s."""
-    e = np.zeros(v.shape[1])
-    for q in range(min(nd, PREFETCH)):
-        _prefetch_pair(v, pi, pj, dlist[q])
-    got = 0
-    exc = 0
-    peak = 0.0
-    raised = False
-    for q in range(nd):
-        b = dlist[q]
-        if b > stop:
-            break
-        if q + PREFETCH < nd:
-            _prefetch_pair(v, pi, pj, dlist[q + PREFETCH])
-        _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e)
-        if post[b] >= 0.0:
-            got += 1
-            exc += 1 if over[b] else 0
-            peak = max(peak, post[b])
-            if raises(post[b], gmax):
-                raised = True
-                break
-    summary[_GOT] = got
-    summary[_RAISED] = 1 if raised else 0
-    summary[_EXC] = exc
-    peaks[2] = peak
+                  1, sync)
+        else:
+            _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[0], peaks, 0,
+                  sync)
+            if summaries[0, _RAISED] == 0 and summaries[0, _GOT] < need:
+                summaries[2, _STOP] = _deferred_behind(v, k0, 0, dlist, gmax, params, rng, pi, pj, pu, post, over,
+                                                       saved, sync, True, summaries[2], peaks)
 
 
 @njit
@@ -224,7 +260,7 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     """:func:`~sonine.dsmc.kernels_parallel.collide_parallel`'s chain on two threads, each batch in two
     parts (see the module notes): the same bits.  ``stamp``: (min(N, 2^20), 1) uint8 scratch, all
     below 252 (fresh zeros will do).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
-    deferred proposals when there are any)."""
+    dependents when there were any, wherever they were processed)."""
     n, dc = v.shape
     post = np.empty(batch)
     over = np.zeros(batch, np.bool_)
@@ -236,6 +272,8 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     dlist = np.empty(batch, np.int64)
     summaries = np.zeros((3, 5), np.int64)
     peaks = np.zeros(3)
+    # thread 1's progress (every proposal before it done), whether it is done, its dependents (-1: not yet listed)
+    sync = np.zeros(3, np.int64)
     lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
     vmax2 = aux[AUX_VMAX2]
     mark = np.uint8(0)
@@ -248,17 +286,21 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
         k0 = istate[COUNTER]
         gmax = majorant(vmax2, margin)
         need = n_target - acc
+        summaries[:, :] = 0
+        peaks[:] = 0.0
+        sync[_PROGRESS] = lo1
+        sync[_DONE] = 0
+        sync[_LISTED] = -1
         _draw(n, batch, k0, rng, pi, pj, pu)
         _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
-                    summaries, peaks)
-        # the first part stops only at a cut: when it did not, the dependents come next
-        phases = 1
-        summaries[2, :] = 0
-        peaks[2] = 0.0
-        if summaries[0, _RAISED] == 0 and summaries[0, _GOT] < need and summaries[1, _DEFERRED] > 0:
-            phases = 2
-            _deferred(v, k0, summaries[1, _DEFERRED], dlist, gmax, params, rng, pi, pj, pu, summaries[1, _STOP], post,
-                      over, saved, summaries[2], peaks)
+                    summaries, peaks, sync)
+        # the first part stops only at a cut: when it did not, the dependents not yet processed come next
+        phases = 1 if summaries[1, _DEFERRED] == 0 else 2
+        q = summaries[2, _STOP]
+        if (summaries[0, _RAISED] + summaries[2, _RAISED] == 0 and summaries[0, _GOT] < need
+                and q < summaries[1, _DEFERRED]):
+            _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over, saved, sync, False,
+                             summaries[2], peaks)
         got = summaries[0, _GOT] + summaries[1, _GOT] + summaries[2, _GOT]
         if summaries[0, _RAISED] + summaries[1, _RAISED] + summaries[2, _RAISED] == 0 and got < need:
             # no cut: every proposal of the batch stands, and close_batch's scan would find what the

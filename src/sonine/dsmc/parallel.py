@@ -56,8 +56,9 @@ def parallel_kernel(along):
     collide = specialise(kp.collide_parallel, _round_parallel=specialise(kp._round_parallel, _round_serial=serial),
                          _round_serial=serial)
     part = specialise(kh._part, _collide=accepted)
-    halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _part=part),
-                        _deferred=specialise(kh._deferred, _process=process))
+    behind = specialise(kh._deferred_behind, _process=process)
+    halves = specialise(kh.collide_halves, _both_parts=specialise(kh._both_parts, _part=part, _deferred_behind=behind),
+                        _deferred_behind=behind)
     return specialise(kh.parallel_intervals, collide_parallel=collide, collide_halves=halves,
                       collide_sequential=specialise(kp.collide_sequential, along=along))
 
