@@ -95,6 +95,8 @@ _STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
 #: N = 2^20 two particles may share a slot, which only defers a few more proposals).
 _SLOT_BITS = 20
 _SMASK = np.int64((1 << _SLOT_BITS) - 1)
+# thread 1 publishes its progress every _PUBLISH + 1 proposals
+_PUBLISH = 15
 # slots of collide_halves' sync array: thread 1's progress, whether it is done, its dependents listed
 _PROGRESS, _DONE, _LISTED = 0, 1, 2
 #: Polls of thread 1's progress before thread 0 leaves the rest of the dependents to the serial pass
@@ -165,8 +167,10 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
     raised = False
     b = lo
     while b < hi:
-        if second:
-            _store_release(sync, _PROGRESS, b)  # every proposal before b is done
+        if second and b & _PUBLISH == 0:
+            # every proposal before b is done (not at every b: while thread 0 polls, each store costs a
+            # cache-line transfer)
+            _store_release(sync, _PROGRESS, b)
         if b + PREFETCH < hi:
             _prefetch_pair(v, pi, pj, b + PREFETCH)
         if dep[b]:  # its rows may be another thread's just now: not even read
