@@ -3,6 +3,7 @@
     .venv/bin/python benchmarks/bench_parallel.py [--quick | --big] [--sizes N ...] [--batch B] [--json]
     .venv/bin/python benchmarks/bench_parallel.py --memory-only [--memory-particles N]
     .venv/bin/python benchmarks/bench_parallel.py --time-run [--run-particles N] [--run-collisions CPP]
+    .venv/bin/python benchmarks/bench_parallel.py --units
 
 Throughput.  Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no
 sampling, from the Maxwellian start after a warm-up (2 cpp; 1 cpp from N = 1e7).  At each N
@@ -27,6 +28,8 @@ of the run's process from ``resource.getrusage(RUSAGE_CHILDREN).ru_maxrss`` in t
 warm-up, with ``parallel`` on 2 threads and with ``fast``, and the same at N = 1000 (the
 interpreter, Numba and the kernels) for the part that grows with N.
 
+``--units``: the unit costs of the chain on one thread (:func:`units`).
+
 ``--time-run``: the wall time of ``sonine run --eps 0.5 --particles 2e7 --collisions 2000
 --backend parallel --threads 2 --json`` (``--run-particles``, ``--run-collisions``,
 ``--run-backend``, ``--run-threads``) in a child process, its own ``wall_seconds`` and rate and its
@@ -49,6 +52,8 @@ import numpy as np
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import Fast, kernels_for
 from sonine.dsmc.drive import intervals
+from sonine.dsmc.kernels import _pair_word as kernels_pair_word
+from sonine.dsmc.kernels import max_speed2
 from sonine.dsmc.models import Smooth
 from sonine.dsmc.parallel import Parallel, default_batch
 from sonine.dsmc.state import maxwellian_state
@@ -345,6 +350,66 @@ def time_run(particles: str, collisions: str, backend: str = "parallel", threads
             "a2_err": summary.get("a2_err")}
 
 
+@numba.njit(cache=True)
+def _philox_blocks(rng, blocks):
+    x = np.uint64(0)
+    for q in range(blocks):
+        w = kp._block(rng, q, 0)
+        x ^= w[0] ^ w[1] ^ w[2] ^ w[3]
+    return x
+
+
+@numba.njit(cache=True)
+def _sphere_points(rng, points):
+    s = 0.0
+    for k in range(points):
+        x, y, q = kp.sphere_words(rng, k)
+        s += x + y + q
+    return s
+
+
+@numba.njit(cache=True)
+def _proposals(v, rng, count, gmax):
+    """``count`` proposals drawn as the chain draws them (one Philox block for four) and tested (|g|
+    against u G), none collided: the accepted ones."""
+    nu = np.uint64(v.shape[0])
+    nm1 = np.uint64(v.shape[0] - 1)
+    got = 0
+    for q in range(count // 4):
+        words = kp._block(rng, q, 0)
+        for w in words:
+            i, j, u = kernels_pair_word(w, nu, nm1)
+            t = u * gmax
+            got += t * t < kp._gap2(v, i, j)
+    return got
+
+
+def units(rounds: int = 5) -> dict:
+    """Unit costs of the parallel chain on one thread, in ns (best of ``rounds``): a Philox4x64-10 block
+    (four words, a throughput loop), a direction's point of the unit disk (``sphere_words``), a
+    proposal drawn (a quarter of a block) and tested at N = 3000 (in cache), and a whole accepted collision of the one-by-one
+    chain at N = 3000 (all its proposals included)."""
+    rng = np.array([1, 2, 3, 4], dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+    state = maxwellian_state(np.random.SeedSequence(1), 3000, D)
+    gmax = kp.majorant(max_speed2(state.v), kp.MARGIN)
+    out = {}
+    for name, call, count in (("philox_block", lambda m: _philox_blocks(rng, m), 2_000_000),
+                              ("sphere_point", lambda m: _sphere_points(rng, m), 2_000_000),
+                              ("proposal_in_cache", lambda m: _proposals(state.v, rng, m, gmax), 4_000_000)):
+        call(16)
+        best = min(_seconds(call, count) for _ in range(rounds))
+        out[name] = 1e9 * best / count
+    backend, st = prepared("par_x1", 3000)
+    out["collision_in_cache"] = 1e9 / max(timed_advance(backend, st, 400.0) for _ in range(rounds))
+    return out
+
+
+def _seconds(call, count) -> float:
+    t0 = time.perf_counter()
+    call(count)
+    return time.perf_counter() - t0
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="N = 1e5 only")
@@ -360,16 +425,20 @@ def main(argv=None) -> None:
     parser.add_argument("--run-collisions", default="2000")
     parser.add_argument("--run-backend", default="parallel", choices=("parallel", "fast"))
     parser.add_argument("--run-threads", type=int, default=2)
+    parser.add_argument("--units", action="store_true", help="only the unit costs on one thread (units())")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}
-    if args.time_run:
+    if args.units:
+        numba.set_num_threads(1)
+        out["units"] = units()
+    elif args.time_run:
         out["run"] = time_run(args.run_particles, args.run_collisions, args.run_backend, args.run_threads)
     elif not args.memory_only:
         sizes = ([int(n) for n in args.sizes] if args.sizes else SIZES[:1] if args.quick else
                  SIZES + BIG_SIZES if args.big else SIZES)
         out["throughput"] = throughput(sizes, args.batch, with_ceiling=not args.no_ceiling)
-    if args.memory_only or (args.big and not args.time_run):
+    if args.memory_only or (args.big and not args.time_run and not args.units):
         out["memory"] = memory(int(args.memory_particles))
     if args.json:
         print(json.dumps(out, indent=1, default=float))
@@ -378,6 +447,12 @@ def main(argv=None) -> None:
         print(format_throughput(out["throughput"]))
     if "memory" in out:
         print(format_memory(out["memory"]))
+    if "units" in out:
+        u = out["units"]
+        print(f"# unit costs on one thread (ns, best of 5): Philox4x64-10 block {u['philox_block']:.1f}, "
+              f"a direction's disk point {u['sphere_point']:.1f}, a proposal drawn and tested at N = 3000 "
+              f"{u['proposal_in_cache']:.1f}, an accepted collision of the one-by-one chain at N = 3000 "
+              f"{u['collision_in_cache']:.1f}")
     if "run" in out:
         r = out["run"]
         print(f"# {r['command']}: {r['process_seconds']:.1f} s in all (start and compile or load included), "

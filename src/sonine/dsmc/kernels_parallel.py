@@ -96,7 +96,9 @@ What else fits the scheme
   of 2).  The cost is per accepted collision, not per proposal: 170 ns per collision on one thread
   with the state in cache (N = 3000, 5.9e6/s), of which the direction's Philox block takes about
   30 ns (11 ns per block in a throughput loop); and the class flags are two more random reads per
-  collision, which cost more than the saved proposals at N = 1e7.
+  collision, which cost more than the saved proposals at N = 1e7.  (Measured before Philox's
+  products took one multiply each; since, 153 ns per collision, ``benchmarks/bench_parallel.py
+  --units``: the classes were not measured again.)
 """
 
 from __future__ import annotations
