@@ -180,10 +180,16 @@ def test_lock_of_a_killed_holder_is_not_stale(tmp_path):
     assert summary["tasks_run"] == 1
 
 
+# the Ctrl-C test's sweep: 80 tasks, so that it cannot end while the test waits for its first row (a read of
+# the store may wait up to its 5 s lock timeout on a loaded machine); it is interrupted after the first
+CTRL_C_REPLICAS = 40
+
+
 def test_ctrl_c_stops_workers_at_once_and_keeps_finished_tasks(tmp_path):
     store = tmp_path / "interrupted.sqlite"
     log = open(tmp_path / "sweep.log", "w+")
-    proc = subprocess.Popen([SONINE, "sweep", *ARGS, "--store", str(store), "--workers", "2"],
+    args = [*ARGS[:ARGS.index("--replicas")], "--replicas", str(CTRL_C_REPLICAS), *ARGS[ARGS.index("--replicas") + 2:]]
+    proc = subprocess.Popen([SONINE, "sweep", *args, "--store", str(store), "--workers", "2"],
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
@@ -205,4 +211,4 @@ def test_ctrl_c_stops_workers_at_once_and_keeps_finished_tasks(tmp_path):
     with open_store(store) as db:
         done = len(db)
         statuses = [tuple(r) for r in db._db().execute("SELECT status, tasks_run FROM invocations")]
-    assert 1 <= done < REPLICAS * 2 and statuses == [("interrupted", done)]
+    assert 1 <= done < CTRL_C_REPLICAS * 2 and statuses == [("interrupted", done)]

@@ -101,7 +101,7 @@ _PUBLISH = 15
 _PROGRESS, _DONE, _LISTED = 0, 1, 2
 #: Polls of thread 1's progress before thread 0 leaves the rest of the dependents to the serial pass
 #: (a bound for a thread 1 that does not run: the result is the same either way).
-SPIN_LIMIT = 1 << 24
+SPIN_LIMIT = 1 << 20
 # scheduler codes of parallel_intervals
 ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
 
