@@ -51,11 +51,12 @@ from sonine.models import Smooth
 
 @numba.njit(inline="always")
 def _renamed_along(v, i, j, e, ge, params):
-    return smooth_along(v, i, j, e, ge, params)
+    return smooth_along(v, i, j, e, 0.5 * ge, params)
 
 class Renamed(Smooth):
-    # the smooth rule under another name: the kernels compiled, and retargeted, against it
-    name: ClassVar[str] = "renamed-smooth"
+    # a rule of its own (the smooth one with half the kick): the kernels compiled, and retargeted, against
+    # it; a backend that fell back on the built-in rule would give other bits
+    name: ClassVar[str] = "half-kick-smooth"
     along: ClassVar = _renamed_along
 
 def start(c):
@@ -184,3 +185,12 @@ def test_the_cli_without_a_visible_gpu_exits_2():
                           env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [f"sonine: error: {NO_GPU}"]
+
+
+def test_a_binding_that_the_function_does_not_use_is_an_error():
+    # a rule bound on a function that no longer calls it would be dropped without a word
+    from sonine.dsmc import kernels_cuda
+    from sonine.dsmc import kernels_parallel as kp
+    from sonine.dsmc.rules import smooth_along
+    with pytest.raises(ValueError, match="refers to no global named along"):
+        kernels_cuda.device_function(kp._process, lambda f: f, {}, along=smooth_along)

@@ -196,22 +196,9 @@ def _store_release(typingctx, arr, idx, value):
 
 
 @intrinsic
-def _mulhi(typingctx, a, b):
-    """floor(a b / 2^64) for uint64 a, b (one 64x64 -> 128-bit multiply)."""
-    sig = types.uint64(types.uint64, types.uint64)
-
-    def codegen(context, builder, signature, args):
-        i128 = ir.IntType(128)
-        p = builder.mul(builder.zext(args[0], i128), builder.zext(args[1], i128))
-        return builder.trunc(builder.lshr(p, ir.Constant(i128, 64)), ir.IntType(64))
-
-    return sig, codegen
-
-
-@intrinsic
 def _mulhilo(typingctx, a, b):
     """(floor(a b / 2^64), a b mod 2^64) for uint64 a, b: both halves of one 64x64 -> 128-bit multiply
-    (``_mulhi`` and ``a * b`` apart compile to two, and LLVM vectorises the low one badly)."""
+    (the high half and ``a * b`` apart compile to two, and LLVM vectorises the low one badly)."""
     sig = types.UniTuple(types.uint64, 2)(types.uint64, types.uint64)
 
     def codegen(context, builder, signature, args):

@@ -111,17 +111,6 @@ def reservation_base(r: int) -> int:
     return (_KEY_TOP - r) << 16
 
 
-def _mulhi_device(a, b):
-    """floor(a b / 2^64) of uint64 a, b on the GPU (libdevice __nv_umul64hi, declared on int64: the same
-    64 bits reinterpreted)."""
-    return np.uint64(cuda.libdevice.umul64hi(np.int64(a), np.int64(b)))
-
-
-def _mulhi_python(a, b):
-    """floor(a b / 2^64) of uint64 a, b in Python integers (the simulator)."""
-    return np.uint64((int(a) * int(b)) >> 64)
-
-
 def _mulhilo_device(a, b):
     """(floor(a b / 2^64), a b mod 2^64) of uint64 a, b on the GPU."""
     return np.uint64(cuda.libdevice.umul64hi(np.int64(a), np.int64(b))), a * b
@@ -145,6 +134,9 @@ def device_function(func, wrap, leaves, memo=None, **bindings):
     if not bindings and id(func) in memo:
         return memo[id(func)]
     py = getattr(func, "py_func", func)
+    unused = sorted(set(bindings) - set(py.__code__.co_names))
+    if unused:  # a rule bound where it is no longer called would be dropped without a word
+        raise ValueError(f"{py.__qualname__} refers to no global named {', '.join(unused)}")
     scope = dict(py.__globals__)
     for name in py.__code__.co_names:
         obj = scope.get(name)
@@ -245,13 +237,14 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
     if simulator:
         def wrap(f):
             return f
-        leaves = {id(kernels._mulhi): _mulhi_python, id(kernels._mulhilo): _mulhilo_python}
+        leaves = {id(kernels._mulhilo): _mulhilo_python}
     else:
         wrap = cuda.jit(device=True, forceinline=True)
-        leaves = {id(kernels._mulhi): wrap(_mulhi_device), id(kernels._mulhilo): wrap(_mulhilo_device)}
+        leaves = {id(kernels._mulhilo): wrap(_mulhilo_device)}
     memo: dict = {}
+    accepted = device_function(kp._collide, wrap, leaves, memo, along=along)
     bound = {"proposal_pair": device_function(kp.proposal_pair, wrap, leaves, memo),
-             "process": device_function(kp._process, wrap, leaves, memo, along=along)}
+             "process": device_function(kp._process, wrap, leaves, memo, _collide=accepted)}
 
     def kernel(body):
         scope = {**body.__globals__, **bound}

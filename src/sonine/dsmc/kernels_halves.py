@@ -23,7 +23,7 @@ is the scheduler's choice (:data:`FIRST_SHARE`), not the chain's: the bits do no
   every later proposal on them is one too (a stamp is per slot, see below: a particle sharing a
   stamped slot counts as stamped).  It then processes the other proposals of the second
   part one by one, in index order, saving the rows of each accepted one, and stops after its
-  first raise.
+  first raise or its own ``need``-th accepted proposal (the count, when it falls there).
 
 The threads touch disjoint particles (thread 1 processes only proposals none of whose particles
 the first part touches), so they do not race, and every proposal that thread 1 processes sees
@@ -55,8 +55,10 @@ Cost: a proposal of the second part is a dependent with probability about 4 lo1 
 dependents, processed behind thread 1, overlap with the rest of its part.  A stamp is a
 byte, prefetched with the rows, in slot p mod 2^20 (a particle sharing its slot with one of the
 first part is then deferred too, harmless: about 4 lo1 / 2^20 of the second part above N = 2^20,
-and the table stays in cache), with a fresh mark per batch, so only every 126th batch clears
-them.
+and the table stays in cache), with a fresh mark per batch, so only every 126th batch of a call,
+and the start of each call, clears them.  (Until the start of a call cleared them, the marks of an
+earlier interval's batches counted in the next: most of the second part looked dependent, which
+cost time, not exactness.)
 """
 
 from __future__ import annotations
@@ -204,9 +206,10 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
 def _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over, saved, sync, wait, summary, peaks):
     """The dependents dlist[q], dlist[q+1], ... in index order on the calling thread (their rows
     prefetched ahead), each once thread 1 has passed it (``sync[_PROGRESS]``, read with acquire order);
-    stops at the first it has not passed when it is done (``sync[_DONE]``: the rest are past its stop),
-    after a raise, or, with ``wait`` (the overlap), after SPIN_LIMIT polls.  Adds to ``summary`` (the
-    accepted, a raise, the exceedances) and ``peaks[2]``; returns the next q."""
+    stops at the first that thread 1 has not passed when it is done (``sync[_DONE]``: that one and the
+    rest are past its stop), after a raise, or, with ``wait`` (the overlap), after SPIN_LIMIT polls
+    (the rest then wait for the serial pass).  Adds to ``summary`` (the accepted, a raise, the
+    exceedances) and ``peaks[2]``; returns the next q."""
     nd = _load_acquire(sync, _LISTED)
     spins = 0
     while nd < 0 and wait and spins < SPIN_LIMIT:
@@ -215,10 +218,17 @@ def _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over,
     e = np.zeros(v.shape[1])
     for r in range(q, min(nd, q + PREFETCH)):
         _prefetch_pair(v, pi, pj, dlist[r])
+    got = 0
+    exc = 0
+    peak = 0.0
+    raised = False
     while q < nd:
         b = dlist[q]
         if b >= _load_acquire(sync, _PROGRESS):
-            if not wait or _load_acquire(sync, _DONE) == 1 or spins >= SPIN_LIMIT:
+            if not wait or spins >= SPIN_LIMIT:
+                break
+            # thread 1 stores its last progress before it says it is done: read again after that
+            if _load_acquire(sync, _DONE) == 1 and b >= _load_acquire(sync, _PROGRESS):
                 break
             spins += 1
             continue
@@ -227,12 +237,17 @@ def _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over,
         _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e)
         q += 1
         if post[b] >= 0.0:
-            summary[_GOT] += 1
-            summary[_EXC] += 1 if over[b] else 0
-            peaks[2] = max(peaks[2], post[b])
+            got += 1
+            exc += 1 if over[b] else 0
+            peak = max(peak, post[b])
             if raises(post[b], gmax):
-                summary[_RAISED] = 1
+                raised = True
                 break
+    # the tallies are written once (these small arrays may share a line with ``sync``)
+    summary[_GOT] += got
+    summary[_EXC] += exc
+    summary[_RAISED] = 1 if raised or summary[_RAISED] == 1 else 0
+    peaks[2] = max(peaks[2], peak)
     return q
 
 
@@ -262,8 +277,8 @@ def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, m
 @njit
 def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin, stamp):
     """:func:`~sonine.dsmc.kernels_parallel.collide_parallel`'s chain on two threads, each batch in two
-    parts (see the module notes): the same bits.  ``stamp``: (min(N, 2^20), 1) uint8 scratch, all
-    below 252 (fresh zeros will do).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
+    parts (see the module notes): the same bits.  ``stamp``: (min(N, 2^20), 1) uint8 scratch (cleared
+    here).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
     dependents when there were any, wherever they were processed)."""
     n, dc = v.shape
     post = np.empty(batch)
@@ -280,6 +295,7 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     sync = np.zeros(3, np.int64)
     lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
     vmax2 = aux[AUX_VMAX2]
+    stamp[:] = 0  # the marks start again at every call: an earlier call's would count as this one's
     mark = np.uint8(0)
     acc = 0
     while acc < n_target:
@@ -298,7 +314,8 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
         _draw(n, batch, k0, rng, pi, pj, pu)
         _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
                     summaries, peaks, sync)
-        # the first part stops only at a cut: when it did not, the dependents not yet processed come next
+        # a phase for the dependents when there are any (processed or not); when the first part was
+        # not cut, those that thread 0 did not reach behind thread 1 come next
         phases = 1 if summaries[1, _DEFERRED] == 0 else 2
         q = summaries[2, _STOP]
         if (summaries[0, _RAISED] + summaries[2, _RAISED] == 0 and summaries[0, _GOT] < need

@@ -193,7 +193,7 @@ def _gap2(v, i, j):
 
 
 @njit(inline="always")
-def _collide(v, b, k, i, j, g2, gmax, params, rng, post, over, saved, e, save=True):
+def _collide(v, b, k, i, j, g2, gmax, params, rng, post, over, saved, e, save):
     """Proposal b (counter k, pair (i, j), |g|^2 = ``g2``), accepted: its rows saved (with ``save``: a
     proposal that no cut can undo need not be), e drawn and the rule ``along`` applied; returns post[b] =
     the larger new |v|^2.  ``e``: the calling thread's own buffer for the direction."""
@@ -218,7 +218,7 @@ def _process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, e):
     g2 = _gap2(v, i, j)
     t = pu[b] * gmax
     if t * t < g2:
-        _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e)
+        _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, True)
     else:
         post[b] = -1.0
 
