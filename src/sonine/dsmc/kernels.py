@@ -160,6 +160,10 @@ def _prefetch_row(typingctx, arr, idx):
     return sig, codegen
 
 
+def _int64_vector(arr) -> bool:
+    return isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64
+
+
 def _element_pointer(context, builder, aryty, ary_value, idx):
     ary = context.make_array(aryty)(context, builder, ary_value)
     return cgutils.get_item_pointer2(context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
@@ -172,6 +176,8 @@ def _load_acquire(typingctx, arr, idx):
     """arr[idx] of a 1-D int64 array, read with acquire order: the writes that another thread made
     before it stored this value with :func:`_store_release` are seen after it (and the load is not
     hoisted out of a loop that polls it)."""
+    if not _int64_vector(arr):
+        return None  # a typing error where it is called
     sig = types.int64(arr, idx)
 
     def codegen(context, builder, signature, args):
@@ -185,6 +191,8 @@ def _load_acquire(typingctx, arr, idx):
 def _store_release(typingctx, arr, idx, value):
     """arr[idx] = value (int64) with release order: every earlier write of this thread is seen by a
     thread that reads the value with :func:`_load_acquire`."""
+    if not _int64_vector(arr):
+        return None
     sig = types.void(arr, idx, types.int64)
 
     def codegen(context, builder, signature, args):
