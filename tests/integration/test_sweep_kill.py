@@ -180,9 +180,17 @@ def test_lock_of_a_killed_holder_is_not_stale(tmp_path):
     assert summary["tasks_run"] == 1
 
 
-# the Ctrl-C test's sweep: 80 tasks, so that it cannot end while the test waits for its first row (a read of
-# the store may wait up to its 5 s lock timeout on a loaded machine); it is interrupted after the first
+# the Ctrl-C test's sweep: 80 tasks, more than it can run in the test's 30 s wait after the signal (it is
+# interrupted after the first)
 CTRL_C_REPLICAS = 40
+
+
+def _as_from_a_terminal():
+    """In the child before it runs sonine: Ctrl-C as a terminal leaves it (default, not blocked).  Both are
+    inherited from the pytest worker, where another test's libraries may have left them otherwise: the
+    sweep then ignored the signal and ran to its end (exit 0), twice in the full suite."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
 
 def test_ctrl_c_stops_workers_at_once_and_keeps_finished_tasks(tmp_path):
@@ -190,7 +198,8 @@ def test_ctrl_c_stops_workers_at_once_and_keeps_finished_tasks(tmp_path):
     log = open(tmp_path / "sweep.log", "w+")
     args = [*ARGS[:ARGS.index("--replicas")], "--replicas", str(CTRL_C_REPLICAS), *ARGS[ARGS.index("--replicas") + 2:]]
     proc = subprocess.Popen([SONINE, "sweep", *args, "--store", str(store), "--workers", "2"],
-                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+                            stdout=log, stderr=subprocess.STDOUT, start_new_session=True,
+                            preexec_fn=_as_from_a_terminal)
     try:
         deadline = time.monotonic() + 120
         while _rows(store) < 1:
