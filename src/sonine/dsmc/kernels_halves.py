@@ -182,7 +182,7 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
         j = pj[b]
         g2 = _gap2(v, i, j)
         u = pu[b] * gmax
-        if u * u < g2:  # _process's test, written out: through _process the loop ran 1.4x slower
+        if u * u < g2:  # _process's test, written out: _part needs the new |v|^2, and saves only on part 1
             got += 1
             top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, second)
             exc += 1 if over[b] else 0
@@ -246,7 +246,8 @@ def _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over,
     # the tallies are written once (these small arrays may share a line with ``sync``)
     summary[_GOT] += got
     summary[_EXC] += exc
-    summary[_RAISED] = 1 if raised or summary[_RAISED] == 1 else 0
+    if raised:
+        summary[_RAISED] = 1
     peaks[2] = max(peaks[2], peak)
     return q
 
