@@ -114,6 +114,30 @@ def test_both_halves_of_the_128_bit_product_are_pythons():
         assert tuple(int(x) for x in _halves(a, b)) == (p >> 64, p % 2**64)
 
 
+@numba.njit(parallel=True, cache=True)
+def _take_all(counter, taken):
+    """Two threads each take values of ``counter`` with the atomic fetch-and-add until they reach len(taken)."""
+    for _ in numba.prange(2):
+        while True:
+            k = kernels._fetch_add(counter, 0, 1)
+            if k >= taken.shape[0]:
+                break
+            taken[k] += 1
+
+
+def test_the_atomic_fetch_and_add_gives_each_value_once_across_threads():
+    counter = np.zeros(1, dtype=np.int64)
+    taken = np.zeros(200_000, dtype=np.int64)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        _take_all(counter, taken)
+    finally:
+        numba.set_num_threads(previous)
+    assert np.all(taken == 1)  # a plain read-add-write would hand some values out twice
+    assert counter[0] == taken.shape[0] + 2  # each thread's last try is past the end
+
+
 def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     n = 4000
     steps = [n // 2] * 4

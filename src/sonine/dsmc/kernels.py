@@ -204,6 +204,21 @@ def _store_release(typingctx, arr, idx, value):
 
 
 @intrinsic
+def _fetch_add(typingctx, arr, idx, value):
+    """arr[idx] += value (int64) as one atomic step (sequentially consistent); returns the value before:
+    threads that share a counter so each take a different value."""
+    if not _int64_vector(arr):
+        return None
+    sig = types.int64(arr, idx, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ptr = _element_pointer(context, builder, signature.args[0], args[0], args[1])
+        return builder.atomic_rmw("add", ptr, args[2], "seq_cst")
+
+    return sig, codegen
+
+
+@intrinsic
 def _mulhilo(typingctx, a, b):
     """(floor(a b / 2^64), a b mod 2^64) for uint64 a, b: both halves of one 64x64 -> 128-bit multiply
     (the high half and ``a * b`` apart compile to two, and LLVM vectorises the low one badly)."""

@@ -10,8 +10,9 @@ the batch, testing and colliding in one pass.
 
 Two halves
 ----------
-The batch's pairs and variates are drawn first, in parallel (they do not depend on the state).
-The batch is then split at ``lo1``: the first part [0, lo1) and the second [lo1, B).  The split
+The batch's pairs and variates do not depend on the state, so they are drawn during the batch
+before (below); the first batch of a call, and a batch after a cut, draws its own first, in
+parallel.  The batch is then split at ``lo1``: the first part [0, lo1) and the second [lo1, B).  The split
 is the scheduler's choice (:data:`FIRST_SHARE`), not the chain's: the bits do not depend on it.
 
 * Thread 0 processes the first part one by one, in index order, exactly as the chain's
@@ -50,6 +51,18 @@ nothing raised the majorant and the count was not reached, no proposal is cut an
 the parts' own tallies (accepted, exceedances, the largest new |v|^2) are what that scan would
 find, and stand in for it.
 
+The next batch's draw
+---------------------
+Each thread, done with its share of the batch, draws the pairs and variates of the next batch
+(counters k0 + B .., the next batch's when this one is not cut) into the second of two buffers, in
+chunks of :data:`_AHEAD_CHUNK` proposals that the threads take in turn with an atomic
+fetch-and-add (:func:`~sonine.dsmc.kernels._fetch_add`): the thread done first does most of
+them, in the time it would have waited for the other.  A proposal's numbers are a pure function
+of its counter, so who draws them changes nothing; after a cut the next batch starts elsewhere
+and draws its own (at N = 1e5 over 10 intervals, 10 of 459 batches: the first of each call).  This
+took the draw's parallel launch, and most of its time, off each batch (same-process A/B of the
+two versions at N = 1e5 and 1e6, two threads: 1.10-1.16x).
+
 Cost: a proposal of the second part is a dependent with probability about 4 lo1 / N (about
 2.4 B / N); thread 1 also does the stamping, so the first part is made the larger; the
 dependents, processed behind thread 1, overlap with the rest of its part.  A stamp is a
@@ -68,7 +81,16 @@ import numpy as np
 from numba import prange
 
 from sonine._jit import njit
-from sonine.dsmc.kernels import ACCEPTED, AUX_VMAX2, EXCEEDED, REJECTED, _load_acquire, _prefetch_row, _store_release
+from sonine.dsmc.kernels import (
+    ACCEPTED,
+    AUX_VMAX2,
+    EXCEEDED,
+    REJECTED,
+    _fetch_add,
+    _load_acquire,
+    _prefetch_row,
+    _store_release,
+)
 from sonine.dsmc.kernels_parallel import (
     BATCHES,
     COUNTER,
@@ -77,6 +99,7 @@ from sonine.dsmc.kernels_parallel import (
     _close_interval,
     _collide,
     _draw,
+    _draw_range,
     _gap2,
     _prefetch_pair,
     _process,
@@ -97,10 +120,13 @@ _STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
 #: N = 2^20 two particles may share a slot, which only defers a few more proposals).
 _SLOT_BITS = 20
 _SMASK = np.int64((1 << _SLOT_BITS) - 1)
+# slots of collide_halves' sync array: thread 1's progress, whether it is done, its dependents listed, the
+# next chunk of the next batch to draw
+_PROGRESS, _DONE, _LISTED, _AHEAD = 0, 1, 2, 3
+# proposals in a chunk of the next batch's draw
+_AHEAD_CHUNK = 256
 # thread 1 publishes its progress every _PUBLISH + 1 proposals
 _PUBLISH = 15
-# slots of collide_halves' sync array: thread 1's progress, whether it is done, its dependents listed
-_PROGRESS, _DONE, _LISTED = 0, 1, 2
 #: Polls of thread 1's progress before thread 0 leaves the rest of the dependents to the serial pass
 #: (a bound for a thread 1 that does not run: the result is the same either way).
 SPIN_LIMIT = 1 << 20
@@ -252,13 +278,26 @@ def _deferred_behind(v, k0, q, dlist, gmax, params, rng, pi, pj, pu, post, over,
     return q
 
 
+@njit
+def _draw_ahead(n, k0, batch, rng, pi, pj, pu, sync):
+    """The pairs and variates of the next batch if it starts at counter k0 (no cut in this one), in
+    chunks of _AHEAD_CHUNK proposals, each taken by the one of the threads that asks first
+    (``sync[_AHEAD]``, the next chunk): the thread done first does most of them."""
+    while True:
+        lo = _fetch_add(sync, _AHEAD, 1) * _AHEAD_CHUNK
+        if lo >= batch:
+            return
+        _draw_range(n, lo, min(batch, lo + _AHEAD_CHUNK), k0, rng, pi, pj, pu)
+
+
 @njit(parallel=True)
 def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
-                summaries, peaks, sync):
+                summaries, peaks, sync, npi, npj, npu):
     """The two parts at once, iteration 1 - t of the loop part t (Numba gives each of the two
     iterations a thread of its own), then, on thread 0 and unless its part was cut, the dependents
-    behind thread 1.  Run one after the other in loop order, or in any order, they give the same
-    result: part 1 first then never waits."""
+    behind thread 1; then each thread draws chunks of the next batch (npi, npj, npu: its proposals
+    from counter k0 + batch on) until none is left.  Run one after the other in loop order, or in
+    any order, they give the same result: part 1 first then never waits."""
     for it in prange(2):
         if it == 0:
             _stamp(0, lo1, pi, pj, stamp, mark)
@@ -267,12 +306,14 @@ def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, m
             _store_release(sync, _LISTED, nd)
             _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[1], peaks,
                   1, sync)
+            _draw_ahead(v.shape[0], k0 + batch, batch, rng, npi, npj, npu, sync)
         else:
             _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[0], peaks, 0,
                   sync)
             if summaries[0, _RAISED] == 0 and summaries[0, _GOT] < need:
                 summaries[2, _STOP] = _deferred_behind(v, k0, 0, dlist, gmax, params, rng, pi, pj, pu, post, over,
                                                        saved, sync, True, summaries[2], peaks)
+            _draw_ahead(v.shape[0], k0 + batch, batch, rng, npi, npj, npu, sync)
 
 
 @njit
@@ -285,15 +326,18 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     post = np.empty(batch)
     over = np.zeros(batch, np.bool_)
     saved = np.empty((batch, 2, dc))
-    pi = np.empty(batch, np.int64)
-    pj = np.empty(batch, np.int64)
-    pu = np.empty(batch)
+    # the pairs and variates of this batch and of the next, drawn during this one (row 1 - cur)
+    pairs_i = np.empty((2, batch), np.int64)
+    pairs_j = np.empty((2, batch), np.int64)
+    pairs_u = np.empty((2, batch))
+    cur = 0
+    ahead = np.int64(-1)  # the counter from which row 1 - cur holds a batch's proposals (-1: none)
     dep = np.zeros(batch, np.bool_)
     dlist = np.empty(batch, np.int64)
     summaries = np.zeros((3, 5), np.int64)
     peaks = np.zeros(3)
     # thread 1's progress (every proposal before it done), whether it is done, its dependents (-1: not yet listed)
-    sync = np.zeros(3, np.int64)
+    sync = np.zeros(4, np.int64)
     lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
     vmax2 = aux[AUX_VMAX2]
     stamp[:] = 0  # the marks start again at every call: an earlier call's would count as this one's
@@ -312,9 +356,17 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
         sync[_PROGRESS] = lo1
         sync[_DONE] = 0
         sync[_LISTED] = -1
-        _draw(n, batch, k0, rng, pi, pj, pu)
+        sync[_AHEAD] = 0
+        if ahead == k0:  # the last batch was not cut: this one was drawn during it
+            cur = 1 - cur
+        pi = pairs_i[cur]
+        pj = pairs_j[cur]
+        pu = pairs_u[cur]
+        if ahead != k0:
+            _draw(n, batch, k0, rng, pi, pj, pu)
         _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
-                    summaries, peaks, sync)
+                    summaries, peaks, sync, pairs_i[1 - cur], pairs_j[1 - cur], pairs_u[1 - cur])
+        ahead = k0 + batch
         # a phase for the dependents when there are any (processed or not); when the first part was
         # not cut, those that thread 0 did not reach behind thread 1 come next
         phases = 1 if summaries[1, _DEFERRED] == 0 else 2

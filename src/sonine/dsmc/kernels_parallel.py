@@ -230,18 +230,30 @@ def _prefetch_pair(v, pi, pj, b):
     _prefetch_row(v, pj[b])
 
 
+@njit(inline="always")
+def _draw_block(nu, nm1, lo, hi, k0, rng, pi, pj, pu, q):
+    """The pairs and variates of the proposals of Philox block q (counters 4q .. 4q+3) that are the batch's
+    lo .. hi-1 (the batch's proposal b has the counter k0 + b)."""
+    words = _block(rng, q, 0)
+    for r in range(4):
+        b = 4 * q + r - k0
+        if lo <= b < hi:
+            pi[b], pj[b], pu[b] = _pair_word(words[r], nu, nm1)
+
+
+@njit(inline="always")
+def _draw_range(n, lo, hi, k0, rng, pi, pj, pu):
+    """The pairs and variates of the batch's proposals lo .. hi-1 (counters k0 + lo ..) on the calling thread."""
+    for q in range((k0 + lo) >> 2, ((k0 + hi - 1) >> 2) + 1):
+        _draw_block(np.uint64(n), np.uint64(n - 1), lo, hi, k0, rng, pi, pj, pu, q)
+
+
 @njit(parallel=True)
 def _draw(n, m, k0, rng, pi, pj, pu):
     """The pairs and variates of the batch's proposals k0 .. k0+m-1 (one Philox block per four)."""
-    nu = np.uint64(n)
-    nm1 = np.uint64(n - 1)
     first = k0 >> 2
     for q in prange(((k0 + m - 1) >> 2) - first + 1):
-        words = _block(rng, first + q, 0)
-        for r in range(4):
-            b = 4 * (first + q) + r - k0
-            if 0 <= b < m:
-                pi[b], pj[b], pu[b] = _pair_word(words[r], nu, nm1)
+        _draw_block(np.uint64(n), np.uint64(n - 1), 0, m, k0, rng, pi, pj, pu, first + q)
 
 
 @njit(parallel=True)
