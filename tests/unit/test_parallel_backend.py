@@ -311,8 +311,8 @@ def test_simulate_with_the_parallel_backend_gives_the_same_bits_for_1_and_2_thre
         sonine.simulate(0.5, 3, 100, 1, threads=2)
 
 
-def test_two_threads_above_a_million_particles_share_stamp_slots_and_give_the_same_bits():
-    # above N = 2^20 two particles may share a stamp slot of the two-part scheduler (a few more deferred)
+def test_two_threads_above_a_million_particles_share_mark_slots_and_give_the_same_bits():
+    # above N = 2^20 two particles may share a mark bit of the two-part scheduler (a few more deferred)
     n = (1 << 20) + 4096
     steps = [20000, 20000]
     one = _run(_start(n, seed=9), steps, threads=1, batch=8192)

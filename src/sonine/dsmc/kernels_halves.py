@@ -18,11 +18,11 @@ is the scheduler's choice (:data:`FIRST_SHARE`), not the chain's: the bits do no
 * Thread 0 processes the first part one by one, in index order, exactly as the chain's
   definition does; it stops after the first accepted proposal that raises the majorant or
   that completes the interval's count (the cut, when it falls there).
-* Thread 1 first stamps both particles of every proposal of the first part
-  (``stamp[p] = mark``), then marks, in index order, the dependents of the second part: a
-  proposal with a stamped particle is one, and stamps its own particles ``mark + 1``, so that
-  every later proposal on them is one too (a stamp is per slot, see below: a particle sharing a
-  stamped slot counts as stamped).  It then processes the other proposals of the second
+* Thread 1 first marks both particles of every proposal of the first part (a bit per particle
+  in ``touched``), then finds, in index order, the dependents of the second part: a proposal
+  with a marked particle is one, and marks its own particles, so that every later proposal on
+  them is one too (a bit is per slot, see below: a particle sharing a marked slot counts as
+  marked).  It then processes the other proposals of the second
   part one by one, in index order, saving the rows of each accepted one, and stops after its
   first raise or its own ``need``-th accepted proposal (the count, when it falls there).
 
@@ -64,14 +64,13 @@ took the draw's parallel launch, and most of its time, off each batch (same-proc
 two versions at N = 1e5 and 1e6, two threads: 1.10-1.16x).
 
 Cost: a proposal of the second part is a dependent with probability about 4 lo1 / N (about
-2.4 B / N); thread 1 also does the stamping, so the first part is made the larger; the
-dependents, processed behind thread 1, overlap with the rest of its part.  A stamp is a
-byte, prefetched with the rows, in slot p mod 2^20 (a particle sharing its slot with one of the
-first part is then deferred too, harmless: about 4 lo1 / 2^20 of the second part above N = 2^20,
-and the table stays in cache), with a fresh mark per batch, so only every 126th batch of a call,
-and the start of each call, clears them.  (Until the start of a call cleared them, the marks of an
-earlier interval's batches counted in the next: most of the second part looked dependent, which
-cost time, not exactness.)
+2.4 B / N); thread 1 also does the marking, so the first part is made the larger; the
+dependents, processed behind thread 1, overlap with the rest of its part.  A mark is a bit,
+in slot p mod 2^20 (a particle sharing its slot with one of the first part is then deferred too,
+harmless: about 4 lo1 / 2^20 of the second part above N = 2^20), so the bits take at most 128 KiB
+and stay in the L1 or L2 cache; they are cleared at each batch (a byte per slot with a fresh
+mark per batch, prefetched with the rows, took 10-15 cycles per proposal marked or checked, in
+cycle counts of each phase at N = 1e5; the bits ...).
 """
 
 from __future__ import annotations
@@ -88,7 +87,6 @@ from sonine.dsmc.kernels import (
     REJECTED,
     _fetch_add,
     _load_acquire,
-    _prefetch_row,
     _store_release,
 )
 from sonine.dsmc.kernels_parallel import (
@@ -112,12 +110,12 @@ from sonine.dsmc.kernels_parallel import (
 
 __all__ = ["FIRST_SHARE", "collide_halves", "parallel_intervals"]
 
-#: Share of a batch that thread 0 processes (thread 1 also stamps that part's particles).
+#: Share of a batch that thread 0 processes (thread 1 also marks that part's particles).
 FIRST_SHARE = 0.6
 # _part's summary slots: last proposal it looked at, proposals it deferred, accepted, a raise, exceedances
 _STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
-#: The stamps of particle p live in slot p mod 2^20 (a megabyte that stays in cache; above
-#: N = 2^20 two particles may share a slot, which only defers a few more proposals).
+#: The mark of particle p is bit p mod 2^20 (128 KiB at most, in cache; above N = 2^20 two particles
+#: may share a bit, which only defers a few more proposals).
 _SLOT_BITS = 20
 _SMASK = np.int64((1 << _SLOT_BITS) - 1)
 # slots of collide_halves' sync array: thread 1's progress, whether it is done, its dependents listed, the
@@ -135,39 +133,34 @@ ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
 
 
 @njit
-def _stamp(lo, hi, pi, pj, stamp, mark):
-    """stamp[slot(p)] = mark for both particles p of the proposals lo .. hi-1 (their lines prefetched
-    ahead)."""
-    for b in range(lo, min(hi, lo + PREFETCH)):
-        _prefetch_row(stamp, pi[b] & _SMASK)
-        _prefetch_row(stamp, pj[b] & _SMASK)
+def _stamp(lo, hi, pi, pj, touched):
+    """The bits of both particles' slots of the proposals lo .. hi-1 set in ``touched`` (a bit per slot,
+    cleared first)."""
+    touched[:] = 0
+    one = np.uint64(1)
     for b in range(lo, hi):
-        if b + PREFETCH < hi:
-            _prefetch_row(stamp, pi[b + PREFETCH] & _SMASK)
-            _prefetch_row(stamp, pj[b + PREFETCH] & _SMASK)
-        stamp[pi[b] & _SMASK, 0] = mark
-        stamp[pj[b] & _SMASK, 0] = mark
+        si = pi[b] & _SMASK
+        sj = pj[b] & _SMASK
+        touched[si >> 6] |= one << np.uint64(si & 63)
+        touched[sj >> 6] |= one << np.uint64(sj & 63)
 
 
 @njit
-def _dependents(lo, hi, pi, pj, stamp, mark, dep, dlist):
-    """dep[b] = 1 for the proposals b of lo .. hi-1 on a stamped slot (stamp >= mark), in index order,
-    each stamping its own slots mark + 1 (so that every later one on them is a dependent too); their
+def _dependents(lo, hi, pi, pj, touched, dep, dlist):
+    """dep[b] = 1 for the proposals b of lo .. hi-1 on a slot whose bit is set in ``touched``, in index
+    order, each setting its own slots' bits (so that every later one on them is a dependent too); their
     indices go to ``dlist`` in order; returns their number."""
-    for b in range(lo, min(hi, lo + PREFETCH)):
-        _prefetch_row(stamp, pi[b] & _SMASK)
-        _prefetch_row(stamp, pj[b] & _SMASK)
+    one = np.uint64(1)
     nd = 0
     for b in range(lo, hi):
-        if b + PREFETCH < hi:
-            _prefetch_row(stamp, pi[b + PREFETCH] & _SMASK)
-            _prefetch_row(stamp, pj[b + PREFETCH] & _SMASK)
-        i = pi[b] & _SMASK
-        j = pj[b] & _SMASK
-        d = stamp[i, 0] >= mark or stamp[j, 0] >= mark
+        si = pi[b] & _SMASK
+        sj = pj[b] & _SMASK
+        wi = touched[si >> 6] >> np.uint64(si & 63)
+        wj = touched[sj >> 6] >> np.uint64(sj & 63)
+        d = ((wi | wj) & one) != 0
         if d:
-            stamp[i, 0] = mark + 1
-            stamp[j, 0] = mark + 1
+            touched[si >> 6] |= one << np.uint64(si & 63)
+            touched[sj >> 6] |= one << np.uint64(sj & 63)
             dlist[nd] = b
             nd += 1
         dep[b] = d
@@ -291,7 +284,7 @@ def _draw_ahead(n, k0, batch, rng, pi, pj, pu, sync):
 
 
 @njit(parallel=True)
-def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
+def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, touched, dep, dlist, post, over, saved,
                 summaries, peaks, sync, npi, npj, npu):
     """The two parts at once, iteration 1 - t of the loop part t (Numba gives each of the two
     iterations a thread of its own), then, on thread 0 and unless its part was cut, the dependents
@@ -300,8 +293,8 @@ def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, m
     any order, they give the same result: part 1 first then never waits."""
     for it in prange(2):
         if it == 0:
-            _stamp(0, lo1, pi, pj, stamp, mark)
-            nd = _dependents(lo1, batch, pi, pj, stamp, mark, dep, dlist)
+            _stamp(0, lo1, pi, pj, touched)
+            nd = _dependents(lo1, batch, pi, pj, touched, dep, dlist)
             summaries[1, _DEFERRED] = nd
             _store_release(sync, _LISTED, nd)
             _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[1], peaks,
@@ -317,10 +310,10 @@ def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, m
 
 
 @njit
-def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin, stamp):
+def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin, touched):
     """:func:`~sonine.dsmc.kernels_parallel.collide_parallel`'s chain on two threads, each batch in two
-    parts (see the module notes): the same bits.  ``stamp``: (min(N, 2^20), 1) uint8 scratch (cleared
-    here).  ``istate[ROUNDS]`` counts the phases (the two parts, and the
+    parts (see the module notes): the same bits.  ``touched``: ceil(min(N, 2^20) / 64) uint64 scratch, a bit
+    per slot.  ``istate[ROUNDS]`` counts the phases (the two parts, and the
     dependents when there were any, wherever they were processed)."""
     n, dc = v.shape
     post = np.empty(batch)
@@ -340,14 +333,8 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     sync = np.zeros(4, np.int64)
     lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
     vmax2 = aux[AUX_VMAX2]
-    stamp[:] = 0  # the marks start again at every call: an earlier call's would count as this one's
-    mark = np.uint8(0)
     acc = 0
     while acc < n_target:
-        if mark >= np.uint8(252):  # a fresh start of the marks (between batches: harmless)
-            stamp[:] = 0
-            mark = np.uint8(0)
-        mark += np.uint8(2)
         k0 = istate[COUNTER]
         gmax = majorant(vmax2, margin)
         need = n_target - acc
@@ -364,7 +351,7 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
         pu = pairs_u[cur]
         if ahead != k0:
             _draw(n, batch, k0, rng, pi, pj, pu)
-        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, stamp, mark, dep, dlist, post, over, saved,
+        _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, touched, dep, dlist, post, over, saved,
                     summaries, peaks, sync, pairs_i[1 - cur], pairs_j[1 - cur], pairs_u[1 - cur])
         ahead = k0 + batch
         # a phase for the dependents when there are any (processed or not); when the first part was
@@ -401,12 +388,12 @@ def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, c
     each, as :func:`sonine.dsmc.kernels.reference_intervals` does.  ``scheduler``: ONE_BY_ONE (one
     thread), HALVES (two threads, :func:`collide_halves`) or ROUNDS_SCHEDULER (any number,
     :func:`~sonine.dsmc.kernels_parallel.collide_parallel`): the same bits."""
-    stamp = np.zeros((min(v.shape[0], _SMASK + 1) if scheduler == HALVES else 0, 1), np.uint8)
+    touched = np.zeros((min(v.shape[0], _SMASK + 1) + 63) // 64 if scheduler == HALVES else 0, np.uint64)
     for k in range(per_interval.shape[0]):
         if scheduler == ONE_BY_ONE:
             collide_sequential(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
         elif scheduler == HALVES:
-            collide_halves(v, per_interval[k], params, rng, istate, aux, counts, batch, margin, stamp)
+            collide_halves(v, per_interval[k], params, rng, istate, aux, counts, batch, margin, touched)
         else:
             collide_parallel(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
         if sample:
