@@ -49,6 +49,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from sonine._jit import specialise
+from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import Fast, kernels_for
 from sonine.dsmc.drive import intervals
@@ -384,11 +386,68 @@ def _proposals(v, rng, count, gmax):
     return got
 
 
+@numba.njit(cache=True)
+def _speeds_kept(v, i, j, e, ge, params):
+    """A rule that changes nothing (returns |v_i|^2, |v_j|^2): the chain's cost without its rule."""
+    return v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2, v[j, 0] ** 2 + v[j, 1] ** 2 + v[j, 2] ** 2
+
+
+@numba.njit(cache=True)
+def _no_direction(v, i, j, g2, rng, k, e):
+    """No direction drawn (g.e = 0): with :func:`_speeds_kept`, the chain's cost without its collisions."""
+    return 0.0
+
+
+#: The one-by-one chain with the rule left out, and with the direction left out too (the state never
+#: changes: the proposals and their acceptance as at the start).
+_WITHOUT_RULE = specialise(kp.collide_sequential, along=_speeds_kept)
+_PROPOSALS_ONLY = specialise(kp.collide_sequential, along=_speeds_kept, _direction=_no_direction)
+
+
+def _chain_ns(kernel, n: int, cpp: float, rounds: int) -> float:
+    """ns per accepted collision of ``kernel`` (collide_sequential's signature) at N = ``n`` over ``cpp``
+    cpp (renormalised every cpp), best of ``rounds``."""
+    state = maxwellian_state(np.random.SeedSequence(1), n, D)
+    Parallel(threads=1).prepare(state)
+    per = n // 2
+    params = MODEL.params()
+
+    def run(count):
+        for _ in range(count):
+            kernel(state.v, per, params, state.rng, state.istate, state.aux, state.counts, default_batch(n), kp.MARGIN)
+            kp._close_interval(state.v, 1.0, state.aux, state.scratch, np.zeros(0), np.zeros(0, np.int64))
+
+    run(2)
+    return 1e9 * min(_seconds(run, int(cpp)) for _ in range(rounds)) / (int(cpp) * per)
+
+
+def _marking_ns(n: int, rounds: int) -> float:
+    """ns per proposal of the two-part scheduler's marking (the first part's particles marked, the second
+    part's dependents found: ``kernels_halves._stamp`` and ``_dependents``) on random pairs at N = ``n``,
+    the batch of :func:`default_batch`, the split of ``FIRST_SHARE``."""
+    batch = default_batch(n)
+    lo1 = int(batch * kh.FIRST_SHARE)
+    pairs = np.random.default_rng(1).integers(0, n, size=(2, batch))
+    touched = np.zeros((min(n, kh._SMASK + 1) + 63) // 64, np.uint64)
+    dep = np.zeros(batch, np.bool_)
+    dlist = np.empty(batch, np.int64)
+
+    def run(count):
+        for _ in range(count):
+            kh._stamp(0, lo1, pairs[0], pairs[1], touched)
+            kh._dependents(lo1, batch, pairs[0], pairs[1], touched, dep, dlist)
+
+    run(2)
+    return 1e9 * min(_seconds(run, 200) for _ in range(rounds)) / (200 * batch)
+
+
 def units(rounds: int = 5) -> dict:
     """Unit costs of the parallel chain on one thread, in ns (best of ``rounds``): a Philox4x64-10 block
     (four words, a throughput loop), a direction's point of the unit disk (``sphere_words``), a
-    proposal drawn (a quarter of a block) and tested at N = 3000 (in cache), and a whole accepted collision of the one-by-one
-    chain at N = 3000 (all its proposals included)."""
+    proposal drawn (a quarter of a block) and tested at N = 3000 (in cache); a whole accepted collision
+    of the one-by-one chain at N = 3000 (all its proposals included), and the same chain per accepted
+    collision without its rule, and without its rule and direction (the proposals alone); and the
+    two-part scheduler's marking per proposal at N = 1e5 and 1e6."""
     rng = np.array([1, 2, 3, 4], dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
     state = maxwellian_state(np.random.SeedSequence(1), 3000, D)
     gmax = kp.majorant(max_speed2(state.v), kp.MARGIN)
@@ -401,6 +460,10 @@ def units(rounds: int = 5) -> dict:
         out[name] = 1e9 * best / count
     backend, st = prepared("par_x1", 3000)
     out["collision_in_cache"] = 1e9 / max(timed_advance(backend, st, 400.0) for _ in range(rounds))
+    out["collision_without_rule"] = _chain_ns(_WITHOUT_RULE, 3000, 400.0, rounds)
+    out["proposals_per_collision"] = _chain_ns(_PROPOSALS_ONLY, 3000, 400.0, rounds)
+    out["marking_1e5"] = _marking_ns(100_000, rounds)
+    out["marking_1e6"] = _marking_ns(1_000_000, rounds)
     return out
 
 
@@ -452,7 +515,9 @@ def main(argv=None) -> None:
         print(f"# unit costs on one thread (ns, best of 5): Philox4x64-10 block {u['philox_block']:.1f}, "
               f"a direction's disk point {u['sphere_point']:.1f}, a proposal drawn and tested at N = 3000 "
               f"{u['proposal_in_cache']:.1f}, an accepted collision of the one-by-one chain at N = 3000 "
-              f"{u['collision_in_cache']:.1f}")
+              f"{u['collision_in_cache']:.1f} (without its rule {u['collision_without_rule']:.1f}, its proposals "
+              f"alone {u['proposals_per_collision']:.1f}); the two-part marking per proposal at N = 1e5 "
+              f"{u['marking_1e5']:.1f}, at N = 1e6 {u['marking_1e6']:.1f}")
     if "run" in out:
         r = out["run"]
         print(f"# {r['command']}: {r['process_seconds']:.1f} s in all (start and compile or load included), "

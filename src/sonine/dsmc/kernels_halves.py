@@ -68,9 +68,10 @@ Cost: a proposal of the second part is a dependent with probability about 4 lo1 
 dependents, processed behind thread 1, overlap with the rest of its part.  A mark is a bit,
 in slot p mod 2^20 (a particle sharing its slot with one of the first part is then deferred too,
 harmless: about 4 lo1 / 2^20 of the second part above N = 2^20), so the bits take at most 128 KiB
-and stay in the L1 or L2 cache; they are cleared at each batch (a byte per slot with a fresh
-mark per batch, prefetched with the rows, took 10-15 cycles per proposal marked or checked, in
-cycle counts of each phase at N = 1e5; the bits ...).
+and stay in the L1 or L2 cache; they are cleared at each batch.  (A byte per slot, with a fresh
+mark per batch and prefetched with the rows, took 1.9 times as long in an A/B of the
+two versions' marking alone at N = 1e5 and 1e6; the bits take about 2 ns a proposal,
+``benchmarks/bench_parallel.py --units``.)
 """
 
 from __future__ import annotations
