@@ -404,9 +404,9 @@ _WITHOUT_RULE = specialise(kp.collide_sequential, along=_speeds_kept)
 _PROPOSALS_ONLY = specialise(kp.collide_sequential, along=_speeds_kept, _direction=_no_direction)
 
 
-def _chain_ns(kernel, n: int, cpp: float, rounds: int) -> float:
-    """ns per accepted collision of ``kernel`` (collide_sequential's signature) at N = ``n`` over ``cpp``
-    cpp (renormalised every cpp), best of ``rounds``."""
+def _chain_ns(kernel, n: int, cpp: float, rounds: int) -> tuple[float, float]:
+    """(ns per accepted collision, proposals per accepted collision) of ``kernel`` (collide_sequential's
+    signature) at N = ``n`` over ``cpp`` cpp (renormalised every cpp), best of ``rounds``."""
     state = maxwellian_state(np.random.SeedSequence(1), n, D)
     Parallel(threads=1).prepare(state)
     per = n // 2
@@ -418,7 +418,8 @@ def _chain_ns(kernel, n: int, cpp: float, rounds: int) -> float:
             kp._close_interval(state.v, 1.0, state.aux, state.scratch, np.zeros(0), np.zeros(0, np.int64))
 
     run(2)
-    return 1e9 * min(_seconds(run, int(cpp)) for _ in range(rounds)) / (int(cpp) * per)
+    best = min(_seconds(run, int(cpp)) for _ in range(rounds))
+    return 1e9 * best / (int(cpp) * per), float(state.counts[0] + state.counts[1]) / state.counts[0]
 
 
 def _marking_ns(n: int, rounds: int) -> float:
@@ -446,8 +447,9 @@ def units(rounds: int = 5) -> dict:
     (four words, a throughput loop), a direction's point of the unit disk (``sphere_words``), a
     proposal drawn (a quarter of a block) and tested at N = 3000 (in cache); a whole accepted collision
     of the one-by-one chain at N = 3000 (all its proposals included), and the same chain per accepted
-    collision without its rule, and without its rule and direction (the proposals alone); and the
-    two-part scheduler's marking per proposal at N = 1e5 and 1e6."""
+    collision without its rule, and without its rule and direction (the proposals alone; both on the
+    Maxwellian start, which they leave as it is), each with its proposals per accepted collision; and
+    the two-part scheduler's marking per proposal at N = 1e5 and 1e6."""
     rng = np.array([1, 2, 3, 4], dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
     state = maxwellian_state(np.random.SeedSequence(1), 3000, D)
     gmax = kp.majorant(max_speed2(state.v), kp.MARGIN)
@@ -460,8 +462,10 @@ def units(rounds: int = 5) -> dict:
         out[name] = 1e9 * best / count
     backend, st = prepared("par_x1", 3000)
     out["collision_in_cache"] = 1e9 / max(timed_advance(backend, st, 400.0) for _ in range(rounds))
-    out["collision_without_rule"] = _chain_ns(_WITHOUT_RULE, 3000, 400.0, rounds)
-    out["proposals_per_collision"] = _chain_ns(_PROPOSALS_ONLY, 3000, 400.0, rounds)
+    out["proposals_per_collision"] = float(st.counts[0] + st.counts[1]) / st.counts[0]
+    # left out, the rule leaves the Maxwellian start as it is: its acceptance, not the cooled state's
+    out["collision_without_rule"], out["proposals_without_rule"] = _chain_ns(_WITHOUT_RULE, 3000, 400.0, rounds)
+    out["proposals_alone"], out["proposals_alone_per_collision"] = _chain_ns(_PROPOSALS_ONLY, 3000, 400.0, rounds)
     out["marking_1e5"] = _marking_ns(100_000, rounds)
     out["marking_1e6"] = _marking_ns(1_000_000, rounds)
     return out
@@ -515,8 +519,10 @@ def main(argv=None) -> None:
         print(f"# unit costs on one thread (ns, best of 5): Philox4x64-10 block {u['philox_block']:.1f}, "
               f"a direction's disk point {u['sphere_point']:.1f}, a proposal drawn and tested at N = 3000 "
               f"{u['proposal_in_cache']:.1f}, an accepted collision of the one-by-one chain at N = 3000 "
-              f"{u['collision_in_cache']:.1f} (without its rule {u['collision_without_rule']:.1f}, its proposals "
-              f"alone {u['proposals_per_collision']:.1f}); the two-part marking per proposal at N = 1e5 "
+              f"{u['collision_in_cache']:.1f} at {u['proposals_per_collision']:.2f} proposals per collision (on the "
+              f"Maxwellian start: without its rule {u['collision_without_rule']:.1f} at "
+              f"{u['proposals_without_rule']:.2f}, its proposals alone {u['proposals_alone']:.1f} at "
+              f"{u['proposals_alone_per_collision']:.2f}); the two-part marking per proposal at N = 1e5 "
               f"{u['marking_1e5']:.1f}, at N = 1e6 {u['marking_1e6']:.1f}")
     if "run" in out:
         r = out["run"]
