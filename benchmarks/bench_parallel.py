@@ -4,6 +4,7 @@
     .venv/bin/python benchmarks/bench_parallel.py --memory-only [--memory-particles N]
     .venv/bin/python benchmarks/bench_parallel.py --time-run [--run-particles N] [--run-collisions CPP]
     .venv/bin/python benchmarks/bench_parallel.py --units
+    .venv/bin/python benchmarks/bench_parallel.py --shared-lines [--sizes N ...]
 
 Throughput.  Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no
 sampling, from the Maxwellian start after a warm-up (2 cpp; 1 cpp from N = 1e7).  At each N
@@ -29,6 +30,10 @@ warm-up, with ``parallel`` on 2 threads and with ``fast``, and the same at N = 1
 interpreter, Numba and the kernels) for the part that grows with N.
 
 ``--units``: the unit costs of the chain on one thread (:func:`units`).
+
+``--shared-lines``: the threads' ceiling at each N (1e5, 1e6), with the two states on two arrays
+and on the even and odd rows of one (:func:`thread_ceiling`): what two threads lose to rows of
+both sharing cache lines, as the two threads of ``parallel`` do.
 
 ``--time-run``: the wall time of ``sonine run --eps 0.5 --particles 2e7 --collisions 2000
 --backend parallel --threads 2 --json`` (``--run-particles``, ``--run-collisions``,
@@ -198,11 +203,13 @@ def _twin(a, b, intervals, per, params, batch):
         _one_by_one(s[0], intervals, per, params, s[1], s[2], s[3], s[4], s[5], batch)
 
 
-def thread_ceiling(n: int, rounds: int = 2) -> float:
+def thread_ceiling(n: int, rounds: int = 2, shared_lines: bool = False) -> float:
     """The threads' ceiling at N: two Numba threads of this process, each running the one-by-one chain
     (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`) on a state of its own, against one
     thread on one state: (aggregate rate of two) / (rate of one), best of ``rounds``.  Nothing is
-    shared between the two, so this is what two threads can give to this work here."""
+    shared between the two, so this is what two threads can give to this work here.  With
+    ``shared_lines`` the two states are the even and the odd rows of one array, so that each cache
+    line holds rows of both (as the rows of one state do for the two threads of ``parallel``)."""
     per = n // 2
     cycles = max(1, round(ceiling_cpp(n)))
     batch = default_batch(n)
@@ -216,6 +223,10 @@ def thread_ceiling(n: int, rounds: int = 2) -> float:
             for seed in (1, 2):
                 s = maxwellian_state(np.random.SeedSequence(seed), n, D)
                 runs.append((s.v, s.rng, np.zeros(kp.N_PSTATE, np.int64), s.aux, s.counts, s.scratch))
+            if shared_lines:
+                rows = np.empty((2 * n, D))
+                rows[0::2], rows[1::2] = runs[0][0], runs[1][0]
+                runs = [(rows[t::2], *runs[t][1:]) for t in (0, 1)]
             a, b = runs
             _twin(a, b, 1, per, params, batch)  # compile or load, and the warm-up
             t0 = time.perf_counter()
@@ -493,12 +504,18 @@ def main(argv=None) -> None:
     parser.add_argument("--run-backend", default="parallel", choices=("parallel", "fast"))
     parser.add_argument("--run-threads", type=int, default=2)
     parser.add_argument("--units", action="store_true", help="only the unit costs on one thread (units())")
+    parser.add_argument("--shared-lines", action="store_true",
+                        help="only the threads' ceiling at each N, on two arrays and on one array's even and odd rows")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}
     if args.units:
         numba.set_num_threads(1)
         out["units"] = units()
+    elif args.shared_lines:
+        sizes = [int(n) for n in args.sizes] if args.sizes else SIZES
+        out["shared_lines"] = [{"n": n, "separate": thread_ceiling(n, 3), "shared_lines": thread_ceiling(n, 3, True)}
+                               for n in sizes]
     elif args.time_run:
         out["run"] = time_run(args.run_particles, args.run_collisions, args.run_backend, args.run_threads)
     elif not args.memory_only:
@@ -524,6 +541,11 @@ def main(argv=None) -> None:
               f"{u['proposals_without_rule']:.2f}, its proposals alone {u['proposals_alone']:.1f} at "
               f"{u['proposals_alone_per_collision']:.2f}); the two-part marking per proposal at N = 1e5 "
               f"{u['marking_1e5']:.1f}, at N = 1e6 {u['marking_1e6']:.1f}")
+    if "shared_lines" in out:
+        print("# the threads' ceiling (two threads, each its own one-by-one chain, over one; best of 3): on two "
+              "arrays, and on the even and odd rows of one array (cache lines shared)")
+        for row in out["shared_lines"]:
+            print(f"  N = {row['n']:>9}: separate {row['separate']:.2f}, shared lines {row['shared_lines']:.2f}")
     if "run" in out:
         r = out["run"]
         print(f"# {r['command']}: {r['process_seconds']:.1f} s in all (start and compile or load included), "
