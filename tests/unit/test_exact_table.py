@@ -17,6 +17,11 @@ GRID = parse_eps("0.1:1.0:0.01")
 #: tail fit that the table reached by 20 continuation steps and a fresh solve reaches in two
 RESOLVED = ((3, 0.99), (2, 0.97), (3, 0.8))
 AGREE = 1e-9
+#: absolute floor of that agreement for the coefficients: Newton stops once its step is below 1e-13
+#: (1e-11 after a few iterations) of max|h|, so the last digits of a tiny a_p (a9, a10 ~ 1e-7 .. 1e-6)
+#: follow the BLAS kernels the CPU gets (an AVX-512 host re-solved a10 at eps = 0.99 to 2.7e-14 of
+#: the table's); a change of the solver moves them by far more.
+AGREE_ABS = 1e-12
 
 
 def test_header_records_version_and_settings():
@@ -50,7 +55,7 @@ def test_resolving_an_entry_reproduces_it(dim, eps):
     table = tabulated(eps, dim)
     assert fresh.converged and fresh.resolution == table.resolution
     for p in range(2, 11):
-        assert fresh.a(p) == pytest.approx(table.a(p), rel=AGREE, abs=1e-15), p
+        assert fresh.a(p) == pytest.approx(table.a(p), rel=AGREE, abs=AGREE_ABS), p
     for name in ("mu2", "lam"):
         assert getattr(fresh, name) == pytest.approx(getattr(table, name), rel=AGREE, abs=1e-15), name
     if table.tail_window is None:
