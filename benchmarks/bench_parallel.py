@@ -5,6 +5,7 @@
     .venv/bin/python benchmarks/bench_parallel.py --time-run [--run-particles N] [--run-collisions CPP]
     .venv/bin/python benchmarks/bench_parallel.py --units
     .venv/bin/python benchmarks/bench_parallel.py --shared-lines [--sizes N ...]
+    .venv/bin/python benchmarks/bench_parallel.py --work [--sizes N ...]
 
 Throughput.  Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no
 sampling, from the Maxwellian start after a warm-up (2 cpp; 1 cpp from N = 1e7).  At each N
@@ -30,6 +31,13 @@ warm-up, with ``parallel`` on 2 threads and with ``fast``, and the same at N = 1
 interpreter, Numba and the kernels) for the part that grows with N.
 
 ``--units``: the unit costs of the chain on one thread (:func:`units`).
+
+``--work``: at each N (1e5, 1e6), the two parts' scheduler run on one thread (its two loop
+iterations one after the other) against the one-by-one chain on one thread, interleaved rounds,
+medians: W, the work the two parts do for the chain's, and 2 / W, what two threads could give at
+most over one with the parts balanced and two cores that give 2.0 (:func:`work`); and per proposal
+on one thread, the one-by-one chain's loop (which draws each proposal in it), the parts' loop over
+whole batches and the draw of their pairs before it (:func:`loop_costs`).
 
 ``--shared-lines``: the threads' ceiling at each N (1e5, 1e6), with the two states on two arrays
 and on the even and odd rows of one (:func:`thread_ceiling`): what two threads lose to rows of
@@ -482,6 +490,76 @@ def units(rounds: int = 5) -> dict:
     return out
 
 
+def loop_costs(n: int, batches: int = 100, rounds: int = 3) -> dict:
+    """ns per proposal on one thread at N = ``n``, the best of ``rounds``: the one-by-one chain
+    (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`, which draws each proposal in its loop),
+    the two parts' loop over whole batches (:func:`~sonine.dsmc.kernels_halves._part` on pairs drawn
+    before, no dependents) and that draw (:func:`~sonine.dsmc.kernels_parallel._draw`), each over
+    ``batches`` batches of :func:`default_batch` on one evolving state (the Maxwellian start)."""
+    batch = default_batch(n)
+    state = maxwellian_state(np.random.SeedSequence(1), n, D)
+    Parallel(threads=1).prepare(state)
+    params = MODEL.params()
+    pi, pj, pu = np.empty(batch, np.int64), np.empty(batch, np.int64), np.empty(batch)
+    dep, post, over = np.zeros(batch, np.bool_), np.empty(batch), np.zeros(batch, np.bool_)
+    saved, summary, peaks, sync = np.empty((batch, 2, D)), np.zeros(5, np.int64), np.zeros(3), np.zeros(4, np.int64)
+
+    def parts(count):
+        drawing = looping = 0.0
+        proposals = 0
+        for _ in range(count):
+            k0 = state.istate[kp.COUNTER]
+            gmax = kp.majorant(state.aux[kp.AUX_VMAX2], kp.MARGIN)
+            t0 = time.perf_counter()
+            kp._draw(n, batch, k0, state.rng, pi, pj, pu)
+            t1 = time.perf_counter()
+            kh._part(state.v, k0, 0, batch, 1 << 40, params, state.rng, gmax, pi, pj, pu, dep, post, over, saved,
+                     summary, peaks, 0, sync)
+            looping += time.perf_counter() - t1
+            drawing += t1 - t0
+            state.istate[kp.COUNTER] = k0 + summary[0] + 1  # stopped after a raise: the next batch there
+            proposals += summary[0] + 1
+        return 1e9 * drawing / proposals, 1e9 * looping / proposals
+
+    def one_by_one(count):
+        before = state.counts[0] + state.counts[1]
+        t0 = time.perf_counter()
+        kp.collide_sequential(state.v, int(count * batch * 0.17), params, state.rng, state.istate, state.aux,
+                              state.counts, batch, kp.MARGIN)
+        return 1e9 * (time.perf_counter() - t0) / (state.counts[0] + state.counts[1] - before)
+
+    previous = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        parts(2), one_by_one(2)
+        runs = [(one_by_one(batches), *parts(batches)) for _ in range(rounds)]
+    finally:
+        numba.set_num_threads(previous)
+    return {"one_by_one_ns": min(r[0] for r in runs), "draw_ns": min(r[1] for r in runs),
+            "parts_loop_ns": min(r[2] for r in runs)}
+
+
+def work(n: int, rounds: int = 5) -> dict:
+    """The rates (1e6/s, medians of ``rounds`` interleaved) of the one-by-one chain on one thread, of
+    the two parts' scheduler on one thread and on two, and W = one-by-one / two parts on one thread;
+    and :func:`loop_costs`."""
+    cpp = 20.0 if n <= 100_000 else 4.0
+    cases = {"one_by_one": (1, "one-by-one"), "halves_x1": (1, "halves"), "halves_x2": (2, "halves")}
+    rates = {name: [] for name in cases}
+    for _ in range(rounds):
+        for name, (threads, scheduler) in cases.items():
+            state = maxwellian_state(np.random.SeedSequence(1), n, D)
+            backend = Parallel(threads=threads, scheduler=scheduler)
+            backend.prepare(state)
+            backend.advance(KERN, state, MODEL.params(), intervals(round(warm_at(n) * n / 2), n // 2))
+            rates[name].append(timed_advance(backend, state, cpp) / 1e6)
+    out = {name: float(np.median(r)) for name, r in rates.items()}
+    out["n"] = n
+    out["work"] = out["one_by_one"] / out["halves_x1"]
+    out.update(loop_costs(n))
+    return out
+
+
 def _seconds(call, count) -> float:
     t0 = time.perf_counter()
     call(count)
@@ -506,6 +584,8 @@ def main(argv=None) -> None:
     parser.add_argument("--units", action="store_true", help="only the unit costs on one thread (units())")
     parser.add_argument("--shared-lines", action="store_true",
                         help="only the threads' ceiling at each N, on two arrays and on one array's even and odd rows")
+    parser.add_argument("--work", action="store_true",
+                        help="only the two parts' work on one thread against the one-by-one chain (work())")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}
@@ -516,6 +596,8 @@ def main(argv=None) -> None:
         sizes = [int(n) for n in args.sizes] if args.sizes else SIZES
         out["shared_lines"] = [{"n": n, "separate": thread_ceiling(n, 3), "shared_lines": thread_ceiling(n, 3, True)}
                                for n in sizes]
+    elif args.work:
+        out["work"] = [work(int(n)) for n in (args.sizes or SIZES)]
     elif args.time_run:
         out["run"] = time_run(args.run_particles, args.run_collisions, args.run_backend, args.run_threads)
     elif not args.memory_only:
@@ -546,6 +628,16 @@ def main(argv=None) -> None:
               "arrays, and on the even and odd rows of one array (cache lines shared)")
         for row in out["shared_lines"]:
             print(f"  N = {row['n']:>9}: separate {row['separate']:.2f}, shared lines {row['shared_lines']:.2f}")
+    if "work" in out:
+        print("# one thread: the one-by-one chain, and the two parts' scheduler (its iterations in turn); two threads: "
+              "the two parts (1e6 collisions/s, medians of 5 interleaved rounds); W = one-by-one / two parts on one "
+              "thread, 2 / W the most two threads can give over one")
+        for row in out["work"]:
+            print(f"  N = {row['n']:>9}: one-by-one {row['one_by_one']:.2f}, two parts on 1 thread "
+                  f"{row['halves_x1']:.2f}, on 2 threads {row['halves_x2']:.2f}; W = {row['work']:.2f}, "
+                  f"2 / W = {2 / row['work']:.2f}, two threads / one-by-one {row['halves_x2'] / row['one_by_one']:.2f}; "
+                  f"ns per proposal on one thread: one-by-one {row['one_by_one_ns']:.1f}, the parts' loop "
+                  f"{row['parts_loop_ns']:.1f} and the draw before it {row['draw_ns']:.1f}")
     if "run" in out:
         r = out["run"]
         print(f"# {r['command']}: {r['process_seconds']:.1f} s in all (start and compile or load included), "
