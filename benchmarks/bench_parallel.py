@@ -126,16 +126,17 @@ def control() -> float:
     return times[0] / times[1]
 
 
-def _backend(name: str, batch):
+def _backend(name: str, batch, scheduler=None):
     if name == "fast":
         return Fast()
-    return Parallel(threads=int(name[-1]), batch=batch)
+    return Parallel(threads=int(name[-1]), batch=batch, scheduler=scheduler)
 
 
-def prepared(name: str, n: int, batch=None, seed: int = 1):
-    """(backend, state): the Maxwellian start of ``n`` particles after the warm-up of :func:`warm_at`."""
+def prepared(name: str, n: int, batch=None, seed: int = 1, scheduler=None):
+    """(backend, state): the Maxwellian start of ``n`` particles after the warm-up of :func:`warm_at`
+    (``scheduler``: the parallel backend's, default its choice for the thread count)."""
     state = maxwellian_state(np.random.SeedSequence(seed), n, D)
-    backend = _backend(name, batch)
+    backend = _backend(name, batch, scheduler)
     backend.prepare(state)
     backend.advance(KERN, state, MODEL.params(), intervals(round(warm_at(n) * n / 2), n // 2))
     return backend, state
@@ -448,7 +449,7 @@ def _marking_ns(n: int, rounds: int) -> float:
     batch = default_batch(n)
     lo1 = int(batch * kh.FIRST_SHARE)
     pairs = np.random.default_rng(1).integers(0, n, size=(2, batch))
-    touched = np.zeros((min(n, kh._SMASK + 1) + 63) // 64, np.uint64)
+    touched = np.zeros((min(n, kp._TMASK + 1) + 63) // 64, np.uint64)
     dep = np.zeros(batch, np.bool_)
     dlist = np.empty(batch, np.int64)
 
@@ -524,6 +525,7 @@ def loop_costs(n: int, batches: int = 100, rounds: int = 3) -> dict:
     def one_by_one(count):
         before = state.counts[0] + state.counts[1]
         t0 = time.perf_counter()
+        # about ``count`` batches of proposals (acceptance about 0.17); the cost is per proposal consumed
         kp.collide_sequential(state.v, int(count * batch * 0.17), params, state.rng, state.istate, state.aux,
                               state.counts, batch, kp.MARGIN)
         return 1e9 * (time.perf_counter() - t0) / (state.counts[0] + state.counts[1] - before)
@@ -544,15 +546,12 @@ def work(n: int, rounds: int = 5) -> dict:
     the two parts' scheduler on one thread and on two, and W = one-by-one / two parts on one thread;
     and :func:`loop_costs`."""
     cpp = 20.0 if n <= 100_000 else 4.0
-    cases = {"one_by_one": (1, "one-by-one"), "halves_x1": (1, "halves"), "halves_x2": (2, "halves")}
+    cases = {"one_by_one": ("parallel-x1", "one-by-one"), "halves_x1": ("parallel-x1", "halves"),
+             "halves_x2": ("parallel-x2", "halves")}
     rates = {name: [] for name in cases}
     for _ in range(rounds):
-        for name, (threads, scheduler) in cases.items():
-            state = maxwellian_state(np.random.SeedSequence(1), n, D)
-            backend = Parallel(threads=threads, scheduler=scheduler)
-            backend.prepare(state)
-            backend.advance(KERN, state, MODEL.params(), intervals(round(warm_at(n) * n / 2), n // 2))
-            rates[name].append(timed_advance(backend, state, cpp) / 1e6)
+        for name, (backend_name, scheduler) in cases.items():
+            rates[name].append(timed_advance(*prepared(backend_name, n, scheduler=scheduler), cpp) / 1e6)
     out = {name: float(np.median(r)) for name, r in rates.items()}
     out["n"] = n
     out["work"] = out["one_by_one"] / out["halves_x1"]

@@ -20,7 +20,7 @@ AGREE = 1e-9
 #: absolute floor of that agreement for the coefficients: Newton stops once its step is below 1e-13
 #: (1e-11 after a few iterations) of max|h|, so the last digits of a tiny a_p (a9, a10 ~ 1e-7 .. 1e-6)
 #: follow the BLAS kernels the CPU gets (an AVX-512 host re-solved a10 at eps = 0.99 to 2.7e-14 of
-#: the table's); a change of the solver moves them by far more.
+#: the table's, a9 at 0.8 to 1.4e-15).  A re-solve that moves any a_p by more than 1e-12 still fails.
 AGREE_ABS = 1e-12
 
 

@@ -95,11 +95,14 @@ from sonine.dsmc.kernels_parallel import (
     COUNTER,
     PREFETCH,
     ROUNDS,
+    _TMASK,
     _close_interval,
     _collide,
     _draw,
     _draw_range,
     _gap2,
+    _mark,
+    _marked,
     _prefetch_pair,
     _process,
     close_batch,
@@ -115,10 +118,6 @@ __all__ = ["FIRST_SHARE", "collide_halves", "parallel_intervals"]
 FIRST_SHARE = 0.6
 # _part's summary slots: last proposal it looked at, proposals it deferred, accepted, a raise, exceedances
 _STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
-#: The mark of particle p is bit p mod 2^20 (128 KiB at most, in cache; above N = 2^20 two particles
-#: may share a bit, which only defers a few more proposals).
-_SLOT_BITS = 20
-_SMASK = np.int64((1 << _SLOT_BITS) - 1)
 # slots of collide_halves' sync array: thread 1's progress, whether it is done, its dependents listed, the
 # next chunk of the next batch to draw
 _PROGRESS, _DONE, _LISTED, _AHEAD = 0, 1, 2, 3
@@ -136,14 +135,12 @@ ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
 @njit
 def _stamp(lo, hi, pi, pj, touched):
     """The bits of both particles' slots of the proposals lo .. hi-1 set in ``touched`` (a bit per slot,
-    cleared first)."""
+    p & _TMASK, as in the rounds' level pass: 128 KiB at most, in cache; above N = 2^20 two particles
+    may share a bit, which only defers a few more proposals), cleared first."""
     touched[:] = 0
-    one = np.uint64(1)
     for b in range(lo, hi):
-        si = pi[b] & _SMASK
-        sj = pj[b] & _SMASK
-        touched[si >> 6] |= one << np.uint64(si & 63)
-        touched[sj >> 6] |= one << np.uint64(sj & 63)
+        _mark(touched, pi[b] & _TMASK)
+        _mark(touched, pj[b] & _TMASK)
 
 
 @njit
@@ -151,17 +148,14 @@ def _dependents(lo, hi, pi, pj, touched, dep, dlist):
     """dep[b] = 1 for the proposals b of lo .. hi-1 on a slot whose bit is set in ``touched``, in index
     order, each setting its own slots' bits (so that every later one on them is a dependent too); their
     indices go to ``dlist`` in order; returns their number."""
-    one = np.uint64(1)
     nd = 0
     for b in range(lo, hi):
-        si = pi[b] & _SMASK
-        sj = pj[b] & _SMASK
-        wi = touched[si >> 6] >> np.uint64(si & 63)
-        wj = touched[sj >> 6] >> np.uint64(sj & 63)
-        d = ((wi | wj) & one) != 0
+        si = pi[b] & _TMASK
+        sj = pj[b] & _TMASK
+        d = (_marked(touched, si) | _marked(touched, sj)) != 0
         if d:
-            touched[si >> 6] |= one << np.uint64(si & 63)
-            touched[sj >> 6] |= one << np.uint64(sj & 63)
+            _mark(touched, si)
+            _mark(touched, sj)
             dlist[nd] = b
             nd += 1
         dep[b] = d
@@ -330,7 +324,8 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
     dlist = np.empty(batch, np.int64)
     summaries = np.zeros((3, 5), np.int64)
     peaks = np.zeros(3)
-    # thread 1's progress (every proposal before it done), whether it is done, its dependents (-1: not yet listed)
+    # thread 1's progress (every proposal before it done), whether it is done, its dependents (-1: not yet
+    # listed), the next chunk of the next batch's draw
     sync = np.zeros(4, np.int64)
     lo1 = max(1, min(batch - 1, int(batch * FIRST_SHARE)))
     vmax2 = aux[AUX_VMAX2]
@@ -389,7 +384,7 @@ def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, c
     each, as :func:`sonine.dsmc.kernels.reference_intervals` does.  ``scheduler``: ONE_BY_ONE (one
     thread), HALVES (two threads, :func:`collide_halves`) or ROUNDS_SCHEDULER (any number,
     :func:`~sonine.dsmc.kernels_parallel.collide_parallel`): the same bits."""
-    touched = np.zeros((min(v.shape[0], _SMASK + 1) + 63) // 64 if scheduler == HALVES else 0, np.uint64)
+    touched = np.zeros((min(v.shape[0], _TMASK + 1) + 63) // 64 if scheduler == HALVES else 0, np.uint64)
     for k in range(per_interval.shape[0]):
         if scheduler == ONE_BY_ONE:
             collide_sequential(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)

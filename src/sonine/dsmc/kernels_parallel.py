@@ -160,6 +160,18 @@ N_PSTATE = 5
 #: order proposals that need not be ordered: harmless, and rare with this many slots).
 _SLOT_BITS = 20
 _TMASK = np.int64((1 << _SLOT_BITS) - 1)
+
+
+@njit(inline="always")
+def _marked(touched, s):
+    """1 if bit ``s`` (a slot, p & _TMASK) of the uint64 bitmap ``touched`` is set, else 0 (uint64)."""
+    return (touched[s >> 6] >> np.uint64(s & 63)) & np.uint64(1)
+
+
+@njit(inline="always")
+def _mark(touched, s):
+    """Set bit ``s`` of the uint64 bitmap ``touched``."""
+    touched[s >> 6] |= np.uint64(1) << np.uint64(s & 63)
 #: Proposals ahead whose rows the screen and the rounds prefetch.
 PREFETCH = 16
 #: Largest batch (its rounds are numbered in 16 bits).
@@ -299,14 +311,13 @@ def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
     index order) and offsets (round r, r = 0, 1, ..., is sched[offsets[r]:offsets[r+1]]); returns
     (count, rounds)."""
     touched[:] = 0
-    one = np.uint64(1)
     top = 0
     count = 0
     for b in range(m):
         si = pi[b] & _TMASK
         sj = pj[b] & _TMASK
-        wi = (touched[si >> 6] >> np.uint64(si & 63)) & one
-        wj = (touched[sj >> 6] >> np.uint64(sj & 63)) & one
+        wi = _marked(touched, si)
+        wj = _marked(touched, sj)
         if (np.uint64(hit[b]) | wi | wj) == 0:
             continue  # a final rejection (level 1, failed at the batch start): not scheduled
         li = np.int32(table[si]) if wi else 0
@@ -314,8 +325,8 @@ def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
         lvl = max(li, lj) + 1
         table[si] = lvl
         table[sj] = lvl
-        touched[si >> 6] |= one << np.uint64(si & 63)
-        touched[sj >> 6] |= one << np.uint64(sj & 63)
+        _mark(touched, si)
+        _mark(touched, sj)
         level[count] = lvl
         sched[count] = b
         top = max(top, lvl)
