@@ -126,7 +126,7 @@ def test_bad_driven_input():
         sonine.simulate(0.5, 3, 100, 5, state="heated")
     with pytest.raises(ParameterError, match="friction applies only"):
         sonine.simulate(0.5, 3, 100, 5, state="white-noise", friction=1.0)
-    with pytest.raises(ParameterError, match="backend must be 'fast'"):
+    with pytest.raises(ParameterError, match="backend must be 'fast' or 'parallel'"):
         sonine.simulate(0.5, 3, 100, 5, state="white-noise", backend="reference")
 
 

@@ -154,7 +154,7 @@ def test_a_store_of_one_kind_refuses_the_tasks_of_another(store, tmp_path, capsy
     (["--collisions", "10"], "--collisions does not apply to --model rough"),
     (["--evolve", "--times", "0,1"], "a transient sweep"),
     (["--state", "white-noise"], "does not apply to --model rough"),
-    (["--backend", "parallel"], "--backend parallel runs the stationary cooling state of smooth particles"),
+    (["--backend", "parallel"], "--backend parallel runs the stationary states of smooth particles"),
     (["--backend", "reference"], "--backend reference does not apply to --model rough"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, extra, message):

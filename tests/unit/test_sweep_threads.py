@@ -79,7 +79,6 @@ def test_a_resume_keeps_the_backend_and_takes_any_thread_count(stores, tmp_path,
     (["--threads-per-task", "2", "--backend", "fast"], "--threads-per-task goes with --backend parallel"),
     (["--threads-per-task", "2"], "threads_per_task goes with backend 'parallel', got backend 'fast'"),
     (["--backend", "parallel", "--threads-per-task", "1000"], "threads must be an integer in"),
-    (["--backend", "parallel", "--state", "white-noise"], "not --state white-noise"),
     (["--backend", "parallel", "--evolve", "--times", "0,1"], "not --evolve"),
 ])
 def test_bad_combinations_are_one_line_and_write_nothing(tmp_path, capsys, extra, message):
@@ -97,9 +96,21 @@ def test_the_api_refuses_threads_without_the_parallel_backend(tmp_path):
 
     with pytest.raises(ParameterError, match="threads_per_task must be an integer >= 1"):
         run_sweep(store=tmp_path / "a.sqlite", threads_per_task=0, workers=1, **KW)
-    with pytest.raises(ParameterError, match="the white-noise state runs its noise kernel"):
-        run_sweep(store=tmp_path / "b.sqlite", state="white-noise", workers=1, **KW)
+    with pytest.raises(ParameterError, match="threads_per_task goes with backend 'parallel'"):
+        run_sweep(store=tmp_path / "b.sqlite", state="white-noise", threads_per_task=2, workers=1,
+                  **{**KW, "backend": "fast"})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_driven_sweep_on_the_parallel_backend_stores_the_same_bits_for_one_and_two_threads(tmp_path):
+    kw = {**KW, "eps": "0.5", "collisions_per_particle": 4, "warmup_cpp": 2}
+    paths = [tmp_path / f"w{t}.sqlite" for t in (1, TWO)]
+    for path, threads in zip(paths, (1, TWO)):
+        run_sweep(store=path, state="white-noise", threads_per_task=threads, workers=1, **kw)
+    with open_store(paths[0]) as a, open_store(paths[1]) as b:
+        assert len(a) == 1 and a.result_texts() == b.result_texts()
+        assert a.params["backend"] == "parallel" and a.params["state"] == "white-noise"
+        assert {r["backend"] for r in a.rows()} == {"parallel"}
 
 
 def test_the_parallel_backend_runs_one_thread_per_task_unless_told(tmp_path):

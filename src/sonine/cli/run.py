@@ -143,7 +143,8 @@ _FLAG_NAMES = {"collisions": "collisions", "warmup": "warmup", "interval": "inte
               show_default=True,
               help="fast: the exact law of the collision direction; reference: plain random pairs with the "
                    "2 max speed majorant; parallel: the same chain on several threads, the same bits for any "
-                   "--threads; cuda: the chain of parallel on an NVIDIA GPU (pip install 'sonine[gpu]').")
+                   "--threads (also the driven --state, on its own counter-based chain); cuda: the chain of "
+                   "parallel on an NVIDIA GPU (pip install 'sonine[gpu]').")
 @click.option("--threads", type=int, default=None,
               help="With --backend parallel: threads >= 1 (default all cores); the result does not depend on it.")
 @state_options

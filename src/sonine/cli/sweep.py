@@ -80,8 +80,8 @@ class _Roughness(click.ParamType):
               help="Adaptive: at most R replicas per eps [default: 64]; --replicas is the first round's count.")
 @click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default=None,
               help="Collision backend of every task, recorded in the store [default: the store's own when it "
-                   "exists (a resume continues with it), else fast].  parallel: the cooling state of smooth "
-                   "particles on --threads-per-task threads per task.")
+                   "exists (a resume continues with it), else fast].  parallel: the cooling and driven states of "
+                   "smooth particles on --threads-per-task threads per task.")
 @click.option("--threads-per-task", "threads_per_task", type=click.IntRange(min=1), default=None, metavar="T",
               help="With --backend parallel: threads of each task [default: 1] (the same bits for every T; recorded "
                    "with each result); the pool then runs cores // T workers unless --workers is given.")
@@ -137,8 +137,8 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     --model rough --roughness LIST runs the cooling state of rough particles: task (eps, beta, r)
     cools freely from theta = T_rot/T_tr of the two-temperature theory to --s-end and averages
     theta, a20, a02, a11, the cooling rates of T_tr and T_rot and a2..a6 over s >= --s-from (see
-    sonine.sweep.rough).  --backend parallel --threads-per-task T runs the cooling state of smooth
-    particles on T threads per task.
+    sonine.sweep.rough).  --backend parallel --threads-per-task T runs the cooling state (or, with
+    --state, the driven state) of smooth particles on T threads per task.
     """
     from sonine.sweep import run_sweep
     from sonine.theory.states import as_state
@@ -219,10 +219,10 @@ def _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads
         raise ParameterError(f"--threads-per-task goes with --backend parallel, got --backend {backend}")
     if backend == "parallel" or threads_per_task is not None:
         what = ("--model rough (its spins run on the physical-clock kernels)" if rough else "--evolve" if evolve
-                else None if st.name == "hcs" else f"--state {st.name} (its noise kernel)")
+                else None)
         if what is not None:
             flag = "--backend parallel" if backend == "parallel" else "--threads-per-task"
-            raise ParameterError(f"{flag} runs the stationary cooling state of smooth particles, not {what}")
+            raise ParameterError(f"{flag} runs the stationary states of smooth particles, not {what}")
     elif rough and backend not in (None, "fast"):
         raise ParameterError(f"--backend {backend} does not apply to --model rough (its spins run on the "
                              "physical-clock kernels, backend fast)")

@@ -10,7 +10,8 @@ A backend is a way of sampling the same jump chain (:mod:`sonine.dsmc.kernels`):
   CPU threads or on an NVIDIA GPU (:mod:`sonine.dsmc.kernels_cuda`), the same bits.
 
 The driven states use the noise kernels of :mod:`sonine.dsmc.kernels_noise` (the rule's
-``scatter`` on a physical clock); their backend is reported as ``noise``.
+``scatter`` on a physical clock; their backend is reported as ``noise``), or with ``parallel`` the
+counter-based driven chain of :mod:`sonine.dsmc.kernels_noise_parallel` (reported as ``parallel``).
 
 :func:`kernels_for` gives a model's kernels: for the built-in rules of
 :class:`~sonine.models.Smooth` the module kernels (cached on disk); for any other rule
@@ -28,7 +29,7 @@ import numpy as np
 from sonine._jit import specialise
 from sonine.dsmc import kernels, kernels_noise, rules
 from sonine.dsmc.cuda import Cuda
-from sonine.dsmc.parallel import Parallel, parallel_kernel
+from sonine.dsmc.parallel import Parallel, noise_kernel, parallel_kernel
 from sonine.dsmc.state import TEMPERATURE, RunState
 
 __all__ = ["BACKENDS", "Fast", "Reference", "backend_named", "kernels_for"]
@@ -41,6 +42,7 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
                                reference_intervals=kernels.reference_intervals,
                                noise_intervals=kernels_noise.run_noise_intervals,
                                parallel_intervals=parallel_kernel(along),
+                               noise_parallel_intervals=noise_kernel(along),
                                along=along)
     fast = specialise(kernels.collide_fast, scatter=scatter)
     reference = specialise(kernels.collide_reference, along=along)
@@ -50,13 +52,15 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
         reference_intervals=specialise(kernels.reference_intervals, collide_reference=reference),
         noise_intervals=specialise(kernels_noise.run_noise_intervals, collide_noise=noise),
         parallel_intervals=parallel_kernel(along),
+        noise_parallel_intervals=noise_kernel(along),
         along=along,
     )
 
 
 def kernels_for(model) -> SimpleNamespace:
     """The interval kernels (``fast_intervals``, ``reference_intervals``, ``noise_intervals``,
-    ``parallel_intervals``) of ``model``, and its rule ``along`` (the ``cuda`` backend retargets it)."""
+    ``parallel_intervals``, ``noise_parallel_intervals``) of ``model``, and its rule ``along`` (the ``cuda``
+    backend retargets it)."""
     return _kernel_set(type(model).scatter, type(model).along)
 
 

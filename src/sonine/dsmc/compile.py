@@ -21,7 +21,8 @@ __all__ = ["COLD_COMPILE_SECONDS", "needs_compile", "prepare_all", "prepare_kern
 
 #: Measured cold-compile times on 2 cores (seconds), by what a run needs; the announcement quotes them.
 #: cuda: its CPU kernels (the renormalisation); numba-cuda compiles the device kernels on first use.
-COLD_COMPILE_SECONDS = {"fast": 12.0, "reference": 6.0, "noise": 12.0, "parallel": 14.0, "cuda": 5.0}
+COLD_COMPILE_SECONDS = {"fast": 12.0, "reference": 6.0, "noise": 12.0, "parallel": 14.0, "cuda": 5.0,
+                        "noise parallel": 25.0}
 
 _PREPARED: set = set()
 
@@ -43,6 +44,8 @@ def _needed(model, drive, backend: str, measure_nu: bool) -> list:
         if measure_nu:
             out.append(kernels.mean_relative_speed)
         return out
+    if backend == "parallel":
+        return [kern.noise_parallel_intervals, kernels_noise.mean_adjacent_speed, kernels.renormalise]
     return [kern.noise_intervals, kernels_noise.mean_adjacent_speed, kernels.renormalise]
 
 
@@ -61,7 +64,7 @@ def prepare_kernels(model, drive, backend: str = "fast", measure_nu: bool = Fals
     from sonine.dsmc.protocols import KMAX
     from sonine.dsmc.state import maxwellian_state
 
-    what = backend if drive.is_cooling else "noise"
+    what = backend if drive.is_cooling else "noise parallel" if backend == "parallel" else "noise"
     tag = (type(model), type(drive), what, measure_nu)
     if tag in _PREPARED:
         return 0.0

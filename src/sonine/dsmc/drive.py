@@ -10,7 +10,8 @@ stage, observes a snapshot, and adds its own fields to the result.
   rather than at fixed scaled times change the stationary averages by O(1/N) only, the order
   of the finite-N effects of DSMC itself.
 * :class:`ExactNoise` (white noise, a bath): candidates on a physical clock with the noise's
-  exact transition law between touches (:mod:`sonine.dsmc.kernels_noise`).  Snapshots at
+  exact transition law between touches (:mod:`sonine.dsmc.kernels_noise`; with the ``parallel``
+  backend the counter-based chain of :mod:`sonine.dsmc.kernels_noise_parallel`).  Snapshots at
   equal physical times, ``interval`` cpp apart at the expected collision frequency; every
   particle is brought to the snapshot time, the total momentum (which white noise
   random-walks) is removed, and the moments are those of the peculiar velocities with T
@@ -187,11 +188,12 @@ def noise_parameters(eps: float, dim: int, state) -> dict:
 
 
 class ExactNoise:
-    """White noise or a bath with exact noise on a physical clock (see the module notes)."""
+    """White noise or a bath with exact noise on a physical clock (see the module notes); ``backend``:
+    the parallel backend runs its own driven chain, any other the noise kernels (reported as ``noise``)."""
 
-    backend_name = "noise"
-
-    def __init__(self, kern, params, model, drive, n: int, d: int):
+    def __init__(self, kern, params, model, drive, n: int, d: int, backend=None):
+        self.parallel = backend if getattr(backend, "name", None) == "parallel" else None
+        self.backend_name = "parallel" if self.parallel is not None else "noise"
         self.kern = kern
         self.params = params
         self.n = n
@@ -237,6 +239,9 @@ class ExactNoise:
             moments, hist, rows = (np.zeros((1, 11)), np.zeros((1, 0), dtype=np.int64),
                                    np.zeros(times.size, dtype=np.int64))
             temps = np.zeros(times.size)
+        if self.parallel is not None:
+            self.parallel.advance_noise(self.kern, state, self.params, times, moments, hist, rows, temps, sample)
+            return
         self.kern.noise_intervals(state.rows, self.d, times, self.params, state.clock, state.rng, state.aux,
                                   state.counts, state.scratch, moments, hist, rows, temps, sample, _ZIG)
 
@@ -275,4 +280,4 @@ def hook_for(drive, model, kern, backend, n: int, d: int, ss, measure_nu: bool):
     """The hook that advances ``drive``: :class:`Renormalised` for free cooling, :class:`ExactNoise` otherwise."""
     if drive.is_cooling:
         return Renormalised(backend, kern, model.params(), n, d, ss, measure_nu)
-    return ExactNoise(kern, model.params(), model, drive, n, d)
+    return ExactNoise(kern, model.params(), model, drive, n, d, backend)

@@ -162,7 +162,8 @@ def simulate(
         conflict-free rounds on ``threads`` threads, bit-identical for every thread count;
         :mod:`sonine.dsmc.kernels_parallel`) or "cuda" (that chain on an NVIDIA GPU, numba-cuda:
         ``pip install 'sonine[gpu]'``; :mod:`sonine.dsmc.kernels_cuda`).  The driven states run the noise kernels,
-        reported as backend "noise".
+        reported as backend "noise", or with "parallel" its counter-based driven chain
+        (:mod:`sonine.dsmc.kernels_noise_parallel`, reported as "parallel").
     histogram : record the speed histogram (edges :func:`sonine.stats.estimators.speed_edges`).
     progress : optional callable(done_cpp, total_cpp, accepted_collisions), called between chunks.
     keep_series : also return the per-snapshot moments, shape (samples, 11), as
@@ -189,9 +190,9 @@ def simulate(
     _check_backend(backend)
     threads = check_threads(threads, backend)
     drive = as_drive(state, friction)
-    if not drive.is_cooling and backend != "fast":
-        raise ParameterError(f"backend must be 'fast' for state {drive.state.name!r} (its noise kernel), "
-                             f"got {backend!r}")
+    if not drive.is_cooling and backend not in ("fast", "parallel"):
+        raise ParameterError(f"backend must be 'fast' or 'parallel' for state {drive.state.name!r} (exact noise on "
+                             f"a physical clock), got {backend!r}")
     ss, seed_repr, spawn_key = seed_sequence(seed)
     measure_nu = bool(collision_frequency) if drive.is_cooling else True
     compile_seconds = prepare_kernels(mdl, drive, backend, measure_nu=measure_nu)

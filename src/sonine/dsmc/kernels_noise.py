@@ -68,6 +68,7 @@ __all__ = [
     "CLOCK_T",
     "CLOCK_XI2",
     "N_CLOCK",
+    "close_noise_interval",
     "collide_noise",
     "fill_normals",
     "mean_adjacent_speed",
@@ -372,6 +373,19 @@ def shift_and_sample(w, d, moments, hist, inv_dc, scratch):
 
 
 @njit
+def close_noise_interval(w, d, k, sample, moments_out, hist_out, hist_row, aux, scratch, temps):
+    """The end of interval k of a driven run, every particle synced to its end time: the momentum
+    removed, with ``sample`` snapshot k taken (:func:`shift_and_sample`), temps[k] = T, and the bound
+    of max|v|^2 in ``aux`` made exact."""
+    if sample:
+        t_now, vmax2 = shift_and_sample(w, d, moments_out[k], hist_out[hist_row[k]], aux[AUX_INV_DC], scratch)
+    else:
+        t_now, vmax2 = shift_and_sample(w, d, np.zeros(0), np.zeros(0, np.int64), aux[AUX_INV_DC], scratch)
+    temps[k] = t_now
+    aux[AUX_VMAX2] = vmax2
+
+
+@njit
 def run_noise_intervals(w, d, t_ends, params, clock, rng_state, aux, counts, scratch, moments_out, hist_out,
                         hist_row, temps, sample, zig):
     """Advance to each time of ``t_ends`` in turn: candidates with exact noise, sync every particle,
@@ -379,14 +393,7 @@ def run_noise_intervals(w, d, t_ends, params, clock, rng_state, aux, counts, scr
 
     The driven counterpart of :func:`sonine.dsmc.kernels.fast_intervals`.
     """
-    no_moments = np.zeros(0)
-    no_hist = np.zeros(0, np.int64)
     for k in range(t_ends.shape[0]):
         collide_noise(w, d, t_ends[k], params, clock, rng_state, aux, counts, zig)
         sync_noise(w, d, t_ends[k], clock, rng_state, zig)
-        if sample:
-            t_now, vmax2 = shift_and_sample(w, d, moments_out[k], hist_out[hist_row[k]], aux[AUX_INV_DC], scratch)
-        else:
-            t_now, vmax2 = shift_and_sample(w, d, no_moments, no_hist, aux[AUX_INV_DC], scratch)
-        temps[k] = t_now
-        aux[AUX_VMAX2] = vmax2
+        close_noise_interval(w, d, k, sample, moments_out, hist_out, hist_row, aux, scratch, temps)

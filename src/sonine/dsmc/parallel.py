@@ -13,8 +13,11 @@ thread one proposal after the other (:func:`~sonine.dsmc.kernels_parallel.collid
 on two in two parts of each batch (:func:`~sonine.dsmc.kernels_halves.collide_halves`), on more
 in rounds of proposals that share no particle
 (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`).  It is not the chain of ``fast`` or
-``reference``: same law, other random numbers.  Renormalised runs only (the driven states have
-their noise kernels).
+``reference``: same law, other random numbers.
+
+The driven states (white noise, the Fokker-Planck bath) run the same kind of chain on the physical
+clock, with exact noise (:mod:`sonine.dsmc.kernels_noise_parallel`): one by one on one thread, in
+rounds on more (the two-part scheduler is the cooling chain's), the same bits for every thread count.
 """
 
 from __future__ import annotations
@@ -27,11 +30,13 @@ import numpy as np
 from sonine._jit import specialise
 from sonine._validate import ParameterError
 from sonine.dsmc import kernels_halves as kh
+from sonine.dsmc import kernels_noise_parallel as knp
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc import rules
 from sonine.dsmc.state import TEMPERATURE, RunState
 
-__all__ = ["DEFAULT_BATCH", "SCHEDULERS", "Parallel", "default_batch", "parallel_kernel", "scheduler_for"]
+__all__ = ["DEFAULT_BATCH", "SCHEDULERS", "Parallel", "default_batch", "noise_kernel", "parallel_kernel",
+           "scheduler_for"]
 
 #: Proposals per batch (see :func:`default_batch`).
 DEFAULT_BATCH = 16384
@@ -61,6 +66,19 @@ def parallel_kernel(along):
                         _deferred_behind=behind)
     return specialise(kh.parallel_intervals, collide_parallel=collide, collide_halves=halves,
                       collide_sequential=specialise(kp.collide_sequential, along=along))
+
+
+@functools.lru_cache(maxsize=None)
+def noise_kernel(along):
+    """The driven states' interval kernel of the parallel backend for the rule ``along`` (as
+    :func:`parallel_kernel`)."""
+    if along is rules.smooth_along:
+        return knp.noise_parallel_intervals
+    serial = specialise(knp._round_serial, along=along)
+    rounds = specialise(knp.noise_rounds, _round_serial=serial,
+                        _round_parallel=specialise(knp._round_parallel, _round_serial=serial))
+    return specialise(knp.noise_parallel_intervals, noise_rounds=rounds,
+                      noise_sequential=specialise(knp.noise_sequential, along=along))
 
 
 #: The schedulers by name: ways of processing the same chain (the same bits).
@@ -117,6 +135,29 @@ class Parallel:
         if state.scratch is None:
             state.scratch = np.zeros(state.particles)
 
+    def _threads(self) -> int:
+        return self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS
+
+    def advance_noise(self, kern, state: RunState, params, times, moments, hist, rows, temps, sample: bool) -> None:
+        """The driven chain to each physical time of ``times`` (:mod:`~sonine.dsmc.kernels_noise_parallel`;
+        ``state.rows`` and ``state.clock`` as the noise kernels hold them), syncing every particle, removing
+        the momentum and, with ``sample``, taking a snapshot after each; ``temps[k]`` gets T there."""
+        if state.istate is None or state.istate.shape[0] != knp.N_NSTATE:
+            state.istate = np.zeros(knp.N_NSTATE, dtype=np.int64)
+        if state.scratch is None:
+            state.scratch = np.zeros(state.particles)
+        batch = self.batch if self.batch is not None else default_batch(state.particles)
+        threads = self._threads()
+        rounds = (SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads)) != kh.ONE_BY_ONE
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            kern.noise_parallel_intervals(state.rows, state.dim, times, params, state.clock, state.rng, state.istate,
+                                          state.aux, state.counts, state.scratch, moments, hist, rows, temps, sample,
+                                          batch, self.margin, rounds)
+        finally:
+            numba.set_num_threads(previous)
+
     def advance(self, kern, state: RunState, params, steps, moments=None, hist=None, rows=None) -> None:
         """``len(steps)`` intervals of ``steps[k]`` accepted collisions, renormalising after each;
         with ``moments`` a snapshot after each (``hist[rows[k]]`` gets its speeds)."""
@@ -124,7 +165,7 @@ class Parallel:
         batch = self.batch if self.batch is not None else default_batch(state.particles)
         run = kern.parallel_intervals
         previous = numba.get_num_threads()
-        threads = self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS
+        threads = self._threads()
         numba.set_num_threads(threads)
         try:
             run(state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate, state.aux,

@@ -1,0 +1,478 @@
+r"""Compiled kernels of the ``parallel`` backend's driven states: exact noise on a physical clock,
+counter-based, the same bits for every thread count.
+
+The process is that of :mod:`sonine.dsmc.kernels_noise` (the drive dv = -gamma v dt + xi dW per
+component between collisions, its exact Gaussian transition applied to a particle whenever it is
+touched; candidate pairs at the times of a Poisson process of rate beta_d G (N - 1) / 2, the pair
+(i, j) accepted with probability |g| / G, so that it collides at rate beta_d |g| / N); the
+candidates are the proposals of :mod:`sonine.dsmc.kernels_parallel`, in its batches, with its
+majorant, its cut at a raise and its rounds.  Time unit and noise parameters: :mod:`sonine.dsmc.drive`.
+
+Counter-based candidates
+------------------------
+Candidate k (k = 0, 1, ... over the run) takes its numbers from Philox4x64-10 under the run's key,
+as a proposal of the cooling chain does (:mod:`sonine.dsmc.kernels_parallel`):
+
+* the pair and the acceptance variate u: word k mod 4 of the block of counter (floor(k/4), 0);
+* its Exp(1) waiting time: word k mod 4 of the block (floor(k/4), EXP_STREAM);
+* the noise of its two particles, 2 d standard normals (the first d for i): ziggurat draws
+  (:func:`sonine.dsmc.kernels_noise.ziggurat_tables`), one from each word of the blocks
+  (k, NORMAL_STREAM), (k, NORMAL_STREAM + 1); the 1.2 % of draws that need the wedge or the tail
+  go on with xoshiro256++ words seeded by the block (k, NORMAL_STREAM + 2 + r), r the draw's place;
+* the collision direction: the blocks (k, 1), (k, 2), ... as in the cooling chain.
+
+The sync at the end of interval s (s = 0, 1, ... over the run, ``istate[SYNCS]``) advances
+particle p with the normals of block (p, SYNC_STREAM + 2 s), its slow draws seeded by
+(4 p + r, SYNC_STREAM + 2 s + 1).  Every number is thus a pure function of (key, k) or (key, s, p).
+
+The chain
+---------
+A batch starts at time t0 with G = 2 sqrt(vmax2) SAFETY (1 + MARGIN) (vmax2 the largest realised
+|v|^2) and holds up to B candidates, candidate b at time t_b = t_(b-1) + E_b / (beta_d G (N - 1)/2)
+(the sum taken in index order).  The first candidate at or past the interval's end time is consumed
+and not processed (memorylessness: the next interval's first waiting time is a fresh one), and ends
+the interval.  A processed candidate advances both its particles from their last times to t_b by
+the noise law (every candidate changes the state, accepted or not), then is accepted if
+(u G)^2 < |g|^2 and collides by the model's rule ``along``; the larger of its particles' new |v|^2
+(after the noise, and after the collision when there is one) raises vmax2.  The batch is cut after
+the first candidate whose new |v|^2 has 2 |v| SAFETY > G (a raise, ``istate[RAISES]``): the next
+batch starts at that candidate's time with the raised G.  G is therefore a function of the
+candidates before each one, and bounds 2 max|v| over the velocities realised before it; a
+realised |g| above G (both particles pushed by the candidate's own noise past the bound, in
+opposite directions) is counted as an exceedance (``counts[EXCEEDED]``, expected 0), as in the
+``fast`` noise kernel.
+
+One thread processes this chain by its definition (:func:`noise_sequential`).  More threads process
+each batch in the rounds of :func:`~sonine.dsmc.kernels_parallel._levels` with every candidate
+scheduled (none is final before its round: its noise changes the state); each processed candidate
+saves its particles' rows and times first, and the candidates processed after the cut are undone,
+latest first, which restores the state after the cut bit for bit (:func:`noise_rounds`).  The sync
+and the momentum removal after each interval run in parallel over the particles (each particle
+its own numbers) and in index order (the sums): the same bits for every thread count.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import prange
+
+from sonine._jit import njit
+from sonine.dsmc.kernels import AUX_VMAX2, _pair_word, tally
+from sonine.dsmc.kernels_noise import (
+    CLOCK_BETA,
+    CLOCK_GAMMA,
+    CLOCK_T,
+    CLOCK_XI2,
+    _ZIG_MASK,
+    _noise_law,
+    _ziggurat,
+    close_noise_interval,
+    ziggurat_tables,
+)
+from sonine.dsmc.kernels_parallel import (
+    BATCHES,
+    COUNTER,
+    N_PSTATE,
+    PREFETCH,
+    RAISES,
+    ROUNDS,
+    SERIAL_ROUND,
+    UNDONE,
+    _TMASK,
+    _draw_block,
+    _gap2,
+    _levels,
+    _prefetch_pair,
+    _prefetch_row,
+    majorant,
+    raises,
+)
+from sonine.dsmc.philox import block, direction, philox4x64
+from sonine.dsmc.rng import to_unit
+from sonine.dsmc.rules import smooth_along as along
+
+__all__ = ["EXP_STREAM", "NORMAL_STREAM", "N_NSTATE", "SYNCS", "SYNC_STREAM", "noise_parallel_intervals",
+           "noise_rounds", "noise_sequential", "sync_particles"]
+
+#: The second counter word of the candidates' waiting times, their normals, and the syncs' normals.
+EXP_STREAM = np.uint64(1 << 62)
+NORMAL_STREAM = np.uint64(3 << 61)
+SYNC_STREAM = np.uint64(1 << 63)
+#: Slot of ``istate`` counting the syncs done (the driven chain's istate has N_NSTATE slots).
+SYNCS = N_PSTATE
+N_NSTATE = N_PSTATE + 1
+# The normal ziggurat's tables, a constant of the compiled kernels.
+_ZIG = ziggurat_tables()
+# A parallel round runs in this many contiguous chunks.
+_CHUNKS = 64
+_ONE = np.uint64(1)
+_TWO = np.uint64(2)
+# the second counter words of a candidate's second block of normals and of its slow draws' seeds (uint64:
+# numba would add an int64 to a uint64 in float64)
+_NORMAL_1 = NORMAL_STREAM + _ONE
+_SLOW = (NORMAL_STREAM + np.uint64(2), NORMAL_STREAM + np.uint64(3), NORMAL_STREAM + np.uint64(4),
+         NORMAL_STREAM + np.uint64(5), NORMAL_STREAM + np.uint64(6), NORMAL_STREAM + np.uint64(7))
+
+
+@njit
+def _normal_slow(w, key0, key1, key2, key3, c0, c1):
+    """The ziggurat draw (:func:`~sonine.dsmc.kernels_noise._ziggurat`) that starts with the word ``w``
+    and fails its rectangle test: the wedge or the tail, going on with xoshiro256++ words seeded by the
+    Philox block (c0, c1) of the run's words (key0, .., key3)."""
+    s0, s1, s2, s3 = philox4x64(c0, c1, key2, key3, key0, key1)
+    z, _, _, _, _ = _ziggurat(w, _ZIG, s0, s1, s2, s3)
+    return z
+
+
+@njit(inline="always")
+def _rectangle(w):
+    """The ziggurat's first step from the word ``w``: (the normal if its rectangle test passes, whether
+    it passes; 98 % do); the callers complete the others with :func:`_normal_slow`.  (Its tables are a
+    constant and the slow draw takes scalars: with arrays passed to it, the arrays' reference counts
+    made a candidate's noise twice as slow.)"""
+    i = np.int64(w & _ZIG_MASK)
+    u = 2.0 * to_unit(w) - 1.0
+    return u * _ZIG[0, i], abs(u) < _ZIG[1, i]
+
+
+@njit(inline="always")
+def _advance(v, tp, p, t, gamma, xi2, z0, z1, z2):
+    """Particle p advanced from its time tp[p] to t by the exact noise law (normals z0, z1 and, in d = 3,
+    z2); returns its new |v|^2."""
+    decay, sigma = _noise_law(t - tp[p], gamma, xi2)
+    tp[p] = t
+    x = decay * v[p, 0] + sigma * z0
+    y = decay * v[p, 1] + sigma * z1
+    v[p, 0] = x
+    v[p, 1] = y
+    if v.shape[1] == 3:
+        z = decay * v[p, 2] + sigma * z2
+        v[p, 2] = z
+        return x * x + y * y + z * z
+    return x * x + y * y
+
+
+@njit(inline="always")
+def _candidate_normals(key0, key1, key2, key3, k, dc):
+    """Candidate k's 2 d standard normals (the first d for its particle i; d = 2: the last two 0), from
+    the run's words (key0, .., key3).  Scalars in and out (an inlined function of arrays that calls
+    another compiled function brings the arrays' reference counts into the loop: this took twice as
+    long with the words' array passed in)."""
+    kk = np.uint64(k)
+    a0, a1, a2, a3 = philox4x64(kk, NORMAL_STREAM, key2, key3, key0, key1)
+    z0, ok = _rectangle(a0)
+    if not ok:
+        z0 = _normal_slow(a0, key0, key1, key2, key3, kk, _SLOW[0])
+    z1, ok = _rectangle(a1)
+    if not ok:
+        z1 = _normal_slow(a1, key0, key1, key2, key3, kk, _SLOW[1])
+    z2, ok = _rectangle(a2)
+    if not ok:
+        z2 = _normal_slow(a2, key0, key1, key2, key3, kk, _SLOW[2])
+    z3, ok = _rectangle(a3)
+    if not ok:
+        z3 = _normal_slow(a3, key0, key1, key2, key3, kk, _SLOW[3])
+    if dc == 2:
+        return z0, z1, z2, z3, 0.0, 0.0
+    b0, b1, _, _ = philox4x64(kk, _NORMAL_1, key2, key3, key0, key1)
+    z4, ok = _rectangle(b0)
+    if not ok:
+        z4 = _normal_slow(b0, key0, key1, key2, key3, kk, _SLOW[4])
+    z5, ok = _rectangle(b1)
+    if not ok:
+        z5 = _normal_slow(b1, key0, key1, key2, key3, kk, _SLOW[5])
+    return z0, z1, z2, z3, z4, z5
+
+
+@njit(inline="always")
+def _sync_normals(key0, key1, key2, key3, p, s, dc):
+    """Particle p's d standard normals at sync s (d = 2: the third 0)."""
+    pu = np.uint64(p)
+    fast_c1 = SYNC_STREAM + _TWO * np.uint64(s)
+    slow_c1 = fast_c1 + _ONE
+    four = np.uint64(4) * pu
+    w0, w1, w2, _ = philox4x64(pu, fast_c1, key2, key3, key0, key1)
+    z0, ok = _rectangle(w0)
+    if not ok:
+        z0 = _normal_slow(w0, key0, key1, key2, key3, four, slow_c1)
+    z1, ok = _rectangle(w1)
+    if not ok:
+        z1 = _normal_slow(w1, key0, key1, key2, key3, four + _ONE, slow_c1)
+    if dc == 2:
+        return z0, z1, 0.0
+    z2, ok = _rectangle(w2)
+    if not ok:
+        z2 = _normal_slow(w2, key0, key1, key2, key3, four + _TWO, slow_c1)
+    return z0, z1, z2
+
+
+@njit(inline="always")
+def _waiting(w):
+    """An Exp(1) waiting time from one word."""
+    return -math.log(1.0 - to_unit(w))
+
+
+@njit
+def noise_sequential(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, margin):
+    """The driven chain up to time ``t_end`` (see the module notes), one candidate after the other on the
+    calling thread, by its definition.  ``v`` (N, d) and ``tp`` (N): the velocities and each particle's
+    last time (in place); ``clock``: [t, gamma, xi2, beta_d] (its t advanced to the last candidate
+    processed); ``rng``: the run's four seed words; ``istate``: the counters of
+    :mod:`~sonine.dsmc.kernels_parallel`; ``aux[AUX_VMAX2]``: the largest realised |v|^2.  The pairs are
+    drawn PREFETCH candidates ahead into a ring and their rows prefetched."""
+    n, dc = v.shape
+    nu = np.uint64(n)
+    nm1 = np.uint64(n - 1)
+    gamma = clock[CLOCK_GAMMA]
+    xi2 = clock[CLOCK_XI2]
+    rate = clock[CLOCK_BETA] * 0.5 * (n - 1.0)
+    e = np.zeros(dc)
+    ri = np.empty(PREFETCH, np.int64)
+    rj = np.empty(PREFETCH, np.int64)
+    ru = np.empty(PREFETCH)
+    re = np.empty(PREFETCH)
+    k = istate[COUNTER]
+    for q in range(k, k + PREFETCH):
+        s = q % PREFETCH
+        ri[s], rj[s], ru[s] = _pair_word(block(rng, q >> 2, 0)[q & 3], nu, nm1)
+        re[s] = _waiting(block(rng, q >> 2, EXP_STREAM)[q & 3])
+        _prefetch_row(v, ri[s])
+        _prefetch_row(v, rj[s])
+    ahead = k + PREFETCH  # the next candidate to draw into the ring
+    words = block(rng, ahead >> 2, 0)
+    ewords = block(rng, ahead >> 2, EXP_STREAM)
+    t = clock[CLOCK_T]
+    vmax2 = aux[AUX_VMAX2]
+    acc = 0
+    rej = 0
+    exc = 0
+    done = False
+    while not done:
+        gmax = majorant(vmax2, margin)
+        inv_lam = 1.0 / (rate * gmax)
+        raised = False
+        for _ in range(batch):
+            slot = k % PREFETCH
+            i = ri[slot]
+            j = rj[slot]
+            u = ru[slot]
+            t_next = t + re[slot] * inv_lam
+            if ahead & 3 == 0:
+                words = block(rng, ahead >> 2, 0)
+                ewords = block(rng, ahead >> 2, EXP_STREAM)
+            ri[slot], rj[slot], ru[slot] = _pair_word(words[ahead & 3], nu, nm1)
+            re[slot] = _waiting(ewords[ahead & 3])
+            _prefetch_row(v, ri[slot])
+            _prefetch_row(v, rj[slot])
+            ahead += 1
+            k += 1
+            if t_next >= t_end:
+                done = True  # consumed, not processed: the interval is over
+                break
+            t = t_next
+            # the candidate, written out here and in _round_serial: as an inlined function of the arrays it
+            # took three times as long (their reference counts)
+            z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k - 1, dc)
+            vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
+            vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
+                v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+            g2 = _gap2(v, i, j)
+            s = u * gmax
+            if s * s < g2:
+                acc += 1
+                exc += 1 if g2 > gmax * gmax else 0
+                ge = direction(v, i, j, g2, rng, k - 1, e)
+                vi2, vj2 = along(v, i, j, e, ge, params)
+            else:
+                rej += 1
+            top = max(vi2, vj2)
+            vmax2 = max(vmax2, top)
+            if raises(top, gmax):
+                raised = True
+                break
+        istate[RAISES] += 1 if raised else 0
+        istate[BATCHES] += 1
+    istate[COUNTER] = k
+    clock[CLOCK_T] = t
+    aux[AUX_VMAX2] = vmax2
+    tally(counts, acc, rej, exc)
+
+
+@njit(parallel=True)
+def _draw_candidates(n, m, k0, rng, pi, pj, pu, pe):
+    """The pairs, variates and Exp(1) waiting times of candidates k0 .. k0+m-1 (index b = k - k0)."""
+    first = k0 >> 2
+    for q in prange(((k0 + m - 1) >> 2) - first + 1):
+        c = first + q
+        _draw_block(np.uint64(n), np.uint64(n - 1), 0, m, k0, rng, pi, pj, pu, c)
+        words = block(rng, c, EXP_STREAM)
+        for r in range(4):
+            b = 4 * c + r - k0
+            if 0 <= b < m:
+                pe[b] = _waiting(words[r])
+
+
+@njit
+def _round_serial(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
+                  saved, e):
+    """The candidates order[lo:hi] on the calling thread, each saving its particles' rows and times first,
+    then processed as :func:`noise_sequential` does (hit: accepted, over: |g| > G, post: the larger new
+    |v|^2)."""
+    dc = v.shape[1]
+    for p in range(lo, hi):
+        _prefetch_pair(v, pi, pj, order[min(p + PREFETCH, hi - 1)])
+        b = order[p]
+        i = pi[b]
+        j = pj[b]
+        for a in range(dc):
+            saved[b, 0, a] = v[i, a]
+            saved[b, 1, a] = v[j, a]
+        saved[b, 0, dc] = tp[i]
+        saved[b, 1, dc] = tp[j]
+        t = pt[b]
+        z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k0 + b, dc)
+        vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
+        vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
+            v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+        g2 = _gap2(v, i, j)
+        s = pu[b] * gmax
+        ok = s * s < g2
+        hit[b] = ok
+        over[b] = ok and g2 > gmax * gmax
+        if ok:
+            ge = direction(v, i, j, g2, rng, k0 + b, e)
+            vi2, vj2 = along(v, i, j, e, ge, params)
+        post[b] = max(vi2, vj2)
+
+
+@njit(parallel=True)
+def _round_parallel(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
+                    saved, ebuf):
+    """One round, the candidates order[lo:hi] (no two share a particle), in parallel chunks."""
+    chunks = ebuf.shape[0]
+    size = (hi - lo + chunks - 1) // chunks
+    for c in prange(chunks):
+        _round_serial(v, tp, order, lo + c * size, min(hi, lo + (c + 1) * size), k0, pi, pj, pu, pt, gmax, gamma,
+                      xi2, params, rng, hit, over, post, saved, ebuf[c])
+
+
+@njit
+def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, margin):
+    """:func:`noise_sequential`'s chain, each batch in parallel rounds of candidates that share no
+    particle, with the cut and the undo of the module notes: the same bits."""
+    n, dc = v.shape
+    gamma = clock[CLOCK_GAMMA]
+    xi2 = clock[CLOCK_XI2]
+    rate = clock[CLOCK_BETA] * 0.5 * (n - 1.0)
+    pi = np.empty(batch, np.int64)
+    pj = np.empty(batch, np.int64)
+    pu = np.empty(batch)
+    pe = np.empty(batch)
+    pt = np.empty(batch)
+    every = np.ones(batch, np.uint8)  # every candidate is scheduled
+    hit = np.zeros(batch, np.bool_)
+    over = np.zeros(batch, np.bool_)
+    post = np.empty(batch)
+    level = np.empty(batch, np.int32)
+    sched = np.empty(batch, np.int32)
+    offsets = np.empty(batch + 2, np.int64)
+    saved = np.empty((batch, 2, dc + 1))
+    ebuf = np.zeros((_CHUNKS, dc))
+    touched = np.zeros((_TMASK + 1) >> 6, np.uint64)
+    table = np.zeros(_TMASK + 1, np.uint16)
+    t = clock[CLOCK_T]
+    vmax2 = aux[AUX_VMAX2]
+    done = False
+    while not done:
+        k0 = istate[COUNTER]
+        gmax = majorant(vmax2, margin)
+        inv_lam = 1.0 / (rate * gmax)
+        _draw_candidates(n, batch, k0, rng, pi, pj, pu, pe)
+        m = batch
+        tb = t
+        for b in range(batch):
+            tb = tb + pe[b] * inv_lam
+            if tb >= t_end:
+                m = b
+                done = True
+                break
+            pt[b] = tb
+        count, top = _levels(m, pi, pj, every, touched, table, level, sched, offsets)
+        for r in range(top):
+            lo = offsets[r]
+            hi = offsets[r + 1]
+            if hi - lo >= SERIAL_ROUND:
+                _round_parallel(v, tp, sched, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit,
+                                over, post, saved, ebuf)
+            else:
+                _round_serial(v, tp, sched, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit,
+                              over, post, saved, ebuf[0])
+        # the cut, in index order: after the first candidate that raises the majorant
+        cut = m - 1
+        raised = False
+        got = 0
+        exc = 0
+        for b in range(m):
+            if hit[b]:
+                got += 1
+                exc += 1 if over[b] else 0
+            vmax2 = max(vmax2, post[b])
+            if raises(post[b], gmax):
+                raised = True
+                cut = b
+                break
+        for b in range(m - 1, cut, -1):  # undo, latest first
+            i = pi[b]
+            j = pj[b]
+            for a in range(dc):
+                v[i, a] = saved[b, 0, a]
+                v[j, a] = saved[b, 1, a]
+            tp[i] = saved[b, 0, dc]
+            tp[j] = saved[b, 1, dc]
+        if raised:
+            done = False  # the candidate past t_end, if any, was after the cut: drawn again
+            istate[COUNTER] = k0 + cut + 1
+        else:
+            istate[COUNTER] = k0 + (m + 1 if done else batch)
+        if cut >= 0:
+            t = pt[cut]
+        istate[RAISES] += 1 if raised else 0
+        istate[BATCHES] += 1
+        istate[ROUNDS] += top
+        istate[UNDONE] += m - 1 - cut
+        tally(counts, got, cut + 1 - got, exc)
+    clock[CLOCK_T] = t
+    aux[AUX_VMAX2] = vmax2
+
+
+@njit(parallel=True)
+def sync_particles(v, tp, t, clock, rng, s):
+    """Every particle advanced to time ``t`` by the exact noise law with the normals of sync ``s`` (see
+    the module notes), in parallel; the clock set to ``t``."""
+    gamma = clock[CLOCK_GAMMA]
+    xi2 = clock[CLOCK_XI2]
+    for p in prange(v.shape[0]):
+        z0, z1, z2 = _sync_normals(rng[0], rng[1], rng[2], rng[3], p, s, v.shape[1])
+        _advance(v, tp, p, t, gamma, xi2, z0, z1, z2)
+    clock[CLOCK_T] = t
+
+
+@njit
+def noise_parallel_intervals(w, d, t_ends, params, clock, rng, istate, aux, counts, scratch, moments_out, hist_out,
+                             hist_row, temps, sample, batch, margin, rounds):
+    """The driven chain to each time of ``t_ends`` in turn (:func:`noise_rounds` with ``rounds``, else
+    :func:`noise_sequential`: the same bits), then every particle synced to it, the momentum removed and
+    (with ``sample``) a snapshot, as :func:`sonine.dsmc.kernels_noise.run_noise_intervals` does.  ``w``
+    (N, 4): the driven rows [v_k, t_k] (velocities in columns 0..d-1, the last time in column 3)."""
+    v = w[:, :d]
+    tp = w[:, 3]
+    for k in range(t_ends.shape[0]):
+        if rounds:
+            noise_rounds(v, tp, t_ends[k], params, clock, rng, istate, aux, counts, batch, margin)
+        else:
+            noise_sequential(v, tp, t_ends[k], params, clock, rng, istate, aux, counts, batch, margin)
+        sync_particles(v, tp, t_ends[k], clock, rng, istate[SYNCS])
+        istate[SYNCS] += 1
+        close_noise_interval(w, d, k, sample, moments_out, hist_out, hist_row, aux, scratch, temps)
