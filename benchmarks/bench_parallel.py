@@ -6,6 +6,7 @@
     .venv/bin/python benchmarks/bench_parallel.py --units
     .venv/bin/python benchmarks/bench_parallel.py --shared-lines [--sizes N ...]
     .venv/bin/python benchmarks/bench_parallel.py --work [--sizes N ...]
+    .venv/bin/python benchmarks/bench_parallel.py --driven [--sizes N ...]
 
 Throughput.  Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no
 sampling, from the Maxwellian start after a warm-up (2 cpp; 1 cpp from N = 1e7).  At each N
@@ -38,6 +39,13 @@ medians: W, the work the two parts do for the chain's, and 2 / W, what two threa
 most over one with the parts balanced and two cores that give 2.0 (:func:`work`); and per proposal
 on one thread, the one-by-one chain's loop (which draws each proposal in it), the parts' loop over
 whole batches and the draw of their pairs before it (:func:`loop_costs`).
+
+``--driven``: the white-noise state (d = 3, eps = 0.5) at each N (1e5, 1e6), ``sonine.simulate`` with
+the fast noise kernel, ``parallel`` on 1 thread and on 2, three rounds interleaved, each 1 cpp of
+warm-up and the timed cpp of :func:`cpp_at` sampled every cpp (the sync of every particle and the
+snapshot included); a rate is the best of the three, accepted collisions over the run's
+``wall_seconds`` (:func:`driven`); then the parallel driven kernels alone, ns per candidate
+(:func:`_candidate_ns`).
 
 ``--shared-lines``: the threads' ceiling at each N (1e5, 1e6), with the two states on two arrays
 and on the even and odd rows of one (:func:`thread_ceiling`): what two threads lose to rows of
@@ -559,6 +567,69 @@ def work(n: int, rounds: int = 5) -> dict:
     return out
 
 
+def _driven_run(name: str, n: int, seed: int):
+    import sonine
+
+    backend = "fast" if name == "fast" else "parallel"
+    threads = None if name == "fast" else int(name[-1])
+    return sonine.simulate(EPS, D, n, cpp_at(n), seed=seed, warmup_cpp=1.0, state="white-noise", backend=backend,
+                           threads=threads, histogram=False)
+
+
+def _candidate_ns(n: int, rounds: int = 3) -> dict:
+    """Nanoseconds per candidate of the driven chain's kernels alone (white noise, d = 3, eps = 0.5, one
+    cpp from the Maxwellian start, no sync): one by one, and the two rounds on 1 and on 2 threads,
+    interleaved, medians."""
+    from sonine.dsmc import kernels_noise_parallel as knp
+    from sonine.dsmc.drive import noise_parameters
+    from sonine.dsmc.kernels_noise import CLOCK_BETA, CLOCK_GAMMA, CLOCK_XI2, N_CLOCK
+    from sonine.dsmc.result import collision_rate_factor
+
+    noise = noise_parameters(EPS, D, "white-noise")
+    clock0 = np.zeros(N_CLOCK)
+    clock0[CLOCK_GAMMA], clock0[CLOCK_XI2], clock0[CLOCK_BETA] = noise["gamma"], noise["xi2"], collision_rate_factor(D)
+    start = maxwellian_state(np.random.SeedSequence(1), n, D).with_rows()
+    batch = default_batch(n)
+    kinds = {"one_by_one": (knp.noise_sequential, 1), "two_rounds_x1": (knp.noise_rounds, 1),
+             "two_rounds_x2": (knp.noise_rounds, 2)}
+    times = {k: [] for k in kinds}
+    previous = numba.get_num_threads()
+    for r in range(rounds + 1):  # the first round compiles or loads
+        for name, (kernel, threads) in kinds.items():
+            numba.set_num_threads(threads)
+            w = start.rows.copy()
+            clock = clock0.copy()
+            aux = start.aux.copy()
+            counts = np.zeros_like(start.counts)
+            t0 = time.perf_counter()
+            kernel(w[:, :D], w[:, 3], 1.0 / noise["collision_rate"], MODEL.params(), clock, start.rng,
+                   np.zeros(knp.N_NSTATE, np.int64), aux, counts, batch, kp.MARGIN)
+            if r:
+                times[name].append((time.perf_counter() - t0) / (counts[0] + counts[1]) * 1e9)
+    numba.set_num_threads(previous)
+    return {name: float(np.median(v)) for name, v in times.items()}
+
+
+def driven(sizes=SIZES, rounds: int = 3) -> list[dict]:
+    """The white-noise state at each N: fast's noise kernel, parallel on 1 and on 2 threads, ``rounds``
+    interleaved rounds; the best rate of each (accepted collisions per wall second of the run)."""
+    out = []
+    for n in sizes:
+        for name in NAMES:  # compile or load first
+            _driven_run(name, 1000, 1)
+        rates = {name: [] for name in NAMES}
+        acceptance = {}
+        for r in range(rounds):
+            for name in NAMES:
+                res = _driven_run(name, n, 1 + r)
+                rates[name].append(res.accepted_collisions / res.wall_seconds)
+                acceptance[name] = res.acceptance_fraction
+        best = {name: max(v) for name, v in rates.items()}
+        out.append({"n": n, **best, "acceptance_fast": acceptance["fast"],
+                    "acceptance_parallel": acceptance["parallel-x2"], "ns": _candidate_ns(n)})
+    return out
+
+
 def _seconds(call, count) -> float:
     t0 = time.perf_counter()
     call(count)
@@ -585,6 +656,8 @@ def main(argv=None) -> None:
                         help="only the threads' ceiling at each N, on two arrays and on one array's even and odd rows")
     parser.add_argument("--work", action="store_true",
                         help="only the two parts' work on one thread against the one-by-one chain (work())")
+    parser.add_argument("--driven", action="store_true",
+                        help="only the white-noise state: fast's noise kernel against parallel x1, x2 (driven())")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}
@@ -597,6 +670,10 @@ def main(argv=None) -> None:
                                for n in sizes]
     elif args.work:
         out["work"] = [work(int(n)) for n in (args.sizes or SIZES)]
+    elif args.driven:
+        out["driven_control"] = [control()]
+        out["driven"] = driven([int(n) for n in (args.sizes or SIZES)])
+        out["driven_control"].append(control())
     elif args.time_run:
         out["run"] = time_run(args.run_particles, args.run_collisions, args.run_backend, args.run_threads)
     elif not args.memory_only:
@@ -637,6 +714,22 @@ def main(argv=None) -> None:
                   f"2 / W = {2 / row['work']:.2f}, two threads / one-by-one {row['halves_x2'] / row['one_by_one']:.2f}; "
                   f"ns per proposal on one thread: one-by-one {row['one_by_one_ns']:.1f}, the parts' loop "
                   f"{row['parts_loop_ns']:.1f} and the draw before it {row['draw_ns']:.1f}")
+    if "driven" in out:
+        c0, c1 = out["driven_control"]
+        print("# white noise, d = 3, eps = 0.5: 1e6 accepted collisions per wall second of the run (best of 3 "
+              f"interleaved), sampled every cpp; control (a prange loop, 2 threads / 1) {c0:.2f} at the start, "
+              f"{c1:.2f} at the end")
+        print(f"{'N':>9} {'fast':>7} {'par_x1':>7} {'par_x2':>7} {'x1/fast':>8} {'x2/x1':>6} {'x2/fast':>8} "
+              f"{'acc_fast':>8} {'acc_par':>8}")
+        for row in out["driven"]:
+            f, x1, x2 = row["fast"], row["parallel-x1"], row["parallel-x2"]
+            print(f"{row['n']:>9} {f / 1e6:7.2f} {x1 / 1e6:7.2f} {x2 / 1e6:7.2f} {x1 / f:8.3f} {x2 / x1:6.2f} "
+                  f"{x2 / f:8.3f} {row['acceptance_fast']:8.4f} {row['acceptance_parallel']:8.4f}")
+        print("# ns per candidate of the parallel driven kernels alone (1 cpp, no sync; medians of 3 interleaved):")
+        for row in out["driven"]:
+            ns = row["ns"]
+            print(f"  N = {row['n']:>9}: one by one {ns['one_by_one']:.1f}, two rounds on 1 thread "
+                  f"{ns['two_rounds_x1']:.1f}, on 2 threads {ns['two_rounds_x2']:.1f}")
     if "run" in out:
         r = out["run"]
         print(f"# {r['command']}: {r['process_seconds']:.1f} s in all (start and compile or load included), "

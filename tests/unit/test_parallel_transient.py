@@ -1,5 +1,6 @@
-"""Transients on the parallel backend: free cooling from any initial state on the counter-based chain,
-the same bits for every thread count, the law of the fast backend, and the combinations it refuses."""
+"""Transients on the parallel backend: free cooling and the driven states from any initial state on the
+counter-based chains, the same bits for every thread count, the law of the fast backend, and the combinations
+it refuses."""
 
 import json
 import os
@@ -46,8 +47,34 @@ def test_free_cooling_agrees_with_the_fast_backend():
     assert par.values["a2"][:, 0].mean() > par.values["a2"][:, -1].mean()
 
 
+@pytest.mark.parametrize("schedule", [None, "0:0,T=0.7:0.7"], ids=["holding", "to-T-0.7"])
+def test_a_driven_transient_is_the_same_bits_for_one_and_two_threads(schedule):
+    # the second schedule lowers the drive's target at t = 0 and switches at the event T = 0.7 (advance_until's
+    # short steps, each consuming the candidate past its end)
+    kw = dict(restitution=0.5, dim=3, particles=2000, times=[0.0, 0.5, 1.0, 3.0], replicas=2, seed=7,
+              initial="a2=0.1", state="white-noise", schedule=schedule, backend="parallel")
+    one = evolve(threads=1, **kw)
+    two = evolve(threads=TWO, **kw)
+    for name in ("lnT", "a2", "a3", "t"):
+        assert np.array_equal(one.values[name], two.values[name]), name
+    assert one.backend == "parallel" and np.all(np.isfinite(one.values["lnT"]))
+
+
+def test_a_driven_transient_agrees_with_the_fast_noise_kernel():
+    kw = dict(restitution=0.5, dim=3, particles=2000, times=[0.0, 0.5, 1.0, 2.0, 4.0], replicas=32,
+              initial="a2=0.15", state="white-noise")
+    par = evolve(backend="parallel", seed=8, **kw)
+    fast = evolve(backend="fast", seed=9, **kw)
+    assert fast.backend == "noise"
+    # 8 comparisons at 3 sigma (sigma from 32 replicas each): a chance failure has odds of about 2 %
+    for name in ("lnT", "a2"):
+        (a, ea), (b, eb) = _mean_err(par.values[name][:, 1:]), _mean_err(fast.values[name][:, 1:])
+        assert np.all(np.abs(a - b) < 3 * np.hypot(ea, eb)), name
+    # the initial a2 = 0.15 relaxes towards white noise's (about 0.025 at eps = 0.5): the comparison has teeth
+    assert par.values["a2"][:, 0].mean() > par.values["a2"][:, -1].mean() + 0.05
+
+
 @pytest.mark.parametrize("kw, match", [
-    (dict(state="white-noise"), "parallel backend runs free cooling only"),
     (dict(model=Rough(0.9, 0.0)), "physical-clock kernels"),
     (dict(threads=0), "threads must be an integer"),
 ])

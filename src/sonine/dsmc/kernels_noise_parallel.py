@@ -43,10 +43,15 @@ opposite directions) is counted as an exceedance (``counts[EXCEEDED]``, expected
 ``fast`` noise kernel.
 
 One thread processes this chain by its definition (:func:`noise_sequential`).  More threads process
-each batch in the rounds of :func:`~sonine.dsmc.kernels_parallel._levels` with every candidate
-scheduled (none is final before its round: its noise changes the state); each processed candidate
-saves its particles' rows and times first, and the candidates processed after the cut are undone,
-latest first, which restores the state after the cut bit for bit (:func:`noise_rounds`).  The sync
+each batch in two rounds (:func:`noise_rounds`): first, in parallel, its free candidates, those
+whose particles no earlier candidate of the batch touched (they see the state at the batch start,
+and share no particle); then the others, one by one in index order, each after every earlier
+candidate on its particles (a free one, done, or an earlier one of these).  Every candidate is
+scheduled, accepted or not: its noise changes the state.  Each saves its particles' rows and
+times first, and the candidates processed after the cut are undone, latest first, which restores
+the state after the cut bit for bit.  (Every candidate is scheduled, so the cooling chain's level
+pass, :func:`~sonine.dsmc.kernels_parallel._levels`, would order them all; a batch of B = 16384 at
+N = 1e6 has about 97 % of its candidates free, and two rounds cost less than its three or four.)  The sync
 and the momentum removal after each interval run in parallel over the particles (each particle
 its own numbers) and in index order (the sums): the same bits for every thread count.
 """
@@ -82,8 +87,9 @@ from sonine.dsmc.kernels_parallel import (
     UNDONE,
     _TMASK,
     _draw_block,
+    _mark,
+    _marked,
     _gap2,
-    _levels,
     _prefetch_pair,
     _prefetch_row,
     majorant,
@@ -359,9 +365,33 @@ def _round_parallel(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, 
 
 
 @njit
+def _free_first(m, pi, pj, touched, free, dep):
+    """Candidates 0 .. m-1 split in index order: the free ones (no earlier candidate of the batch touched
+    a particle's slot of theirs, p & _TMASK: a shared slot only makes a few more dependent) into
+    ``free``, the others into ``dep``; every candidate marks its slots in the bitmap ``touched`` (cleared
+    first).  Returns (free, dependent) counts."""
+    touched[:] = 0
+    nf = 0
+    nd = 0
+    for b in range(m):
+        si = pi[b] & _TMASK
+        sj = pj[b] & _TMASK
+        if (_marked(touched, si) | _marked(touched, sj)) == 0:
+            free[nf] = b
+            nf += 1
+        else:
+            dep[nd] = b
+            nd += 1
+        _mark(touched, si)
+        _mark(touched, sj)
+    return nf, nd
+
+
+@njit
 def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, margin):
-    """:func:`noise_sequential`'s chain, each batch in parallel rounds of candidates that share no
-    particle, with the cut and the undo of the module notes: the same bits."""
+    """:func:`noise_sequential`'s chain, each batch in two rounds: its free candidates in parallel, then
+    the others one by one in index order (:func:`_free_first`), with the cut and the undo of the
+    module notes: the same bits."""
     n, dc = v.shape
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
@@ -371,17 +401,14 @@ def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, m
     pu = np.empty(batch)
     pe = np.empty(batch)
     pt = np.empty(batch)
-    every = np.ones(batch, np.uint8)  # every candidate is scheduled
     hit = np.zeros(batch, np.bool_)
     over = np.zeros(batch, np.bool_)
     post = np.empty(batch)
-    level = np.empty(batch, np.int32)
-    sched = np.empty(batch, np.int32)
-    offsets = np.empty(batch + 2, np.int64)
+    free = np.empty(batch, np.int64)
+    dep = np.empty(batch, np.int64)
     saved = np.empty((batch, 2, dc + 1))
     ebuf = np.zeros((_CHUNKS, dc))
-    touched = np.zeros((_TMASK + 1) >> 6, np.uint64)
-    table = np.zeros(_TMASK + 1, np.uint16)
+    touched = np.zeros((min(n, _TMASK + 1) + 63) // 64, np.uint64)
     t = clock[CLOCK_T]
     vmax2 = aux[AUX_VMAX2]
     done = False
@@ -399,16 +426,16 @@ def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, m
                 done = True
                 break
             pt[b] = tb
-        count, top = _levels(m, pi, pj, every, touched, table, level, sched, offsets)
-        for r in range(top):
-            lo = offsets[r]
-            hi = offsets[r + 1]
-            if hi - lo >= SERIAL_ROUND:
-                _round_parallel(v, tp, sched, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit,
-                                over, post, saved, ebuf)
-            else:
-                _round_serial(v, tp, sched, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit,
-                              over, post, saved, ebuf[0])
+        nf, nd = _free_first(m, pi, pj, touched, free, dep)
+        if nf >= SERIAL_ROUND:
+            _round_parallel(v, tp, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
+                            saved, ebuf)
+        else:
+            _round_serial(v, tp, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
+                          saved, ebuf[0])
+        _round_serial(v, tp, dep, 0, nd, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post, saved,
+                      ebuf[0])
+        top = (1 if nf else 0) + (1 if nd else 0)
         # the cut, in index order: after the first candidate that raises the majorant
         cut = m - 1
         raised = False

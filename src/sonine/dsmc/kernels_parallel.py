@@ -77,13 +77,13 @@ What else fits the scheme
   they are this chain sampled after given numbers of accepted collisions, with the model's
   parameters re-read after every renormalisation (:func:`sonine.dsmc.transient.evolve` with
   ``backend="parallel"``).
-* The physical clock (driven states, rough particles): proposal k would add an exponential
-  waiting time of rate G N(N-1)/2 from its own counter, so the time of every proposal of a batch
-  is a prefix sum over the batch; a batch is then also cut at the first proposal past the next
-  sampling time or event, as it is at the target count.  Not written: the driven kernels draw
-  their noise per particle between collisions, and a kick is an event on one particle that
-  must take its place in the dependency graph; the Fokker-Planck bath acts on every particle
-  at once and so ends a batch.  Both fit, as one-particle proposals and as batch boundaries.
+* The physical clock, and the driven states' noise: written, in :mod:`sonine.dsmc.kernels_noise_parallel`.
+  Candidate k adds an exponential waiting time of rate beta_d G (N - 1)/2 from its own counter, so
+  the times of a batch are a prefix sum over it, and the first candidate past the interval's end
+  closes it; each candidate advances its two particles by the noise law with normals from its own
+  counters, so every candidate changes the state (none is final before its round) and the rounds
+  save and undo every candidate after a cut; the sync at a snapshot draws each particle's normals
+  from (particle, sync).  Not written: rough particles (the spins' rows and the tangential rule).
 * Speed classes (the acceptance of ``fast``, 0.30 against 0.17-0.19 here at eps = 0.5): written,
   measured and not kept.  The proposals of a batch may depend on the state at the batch start (G
   already does), so two streams frozen at the batch start are exact: every pair at the rate

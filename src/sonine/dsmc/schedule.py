@@ -88,8 +88,10 @@ class ClockRun:
     SPIN_ROW_WIDTH = 8
     SPIN_COLUMN = 4
 
-    def __init__(self, kern, params, state: RunState, dim: int, zig, spins=None):
+    def __init__(self, kern, params, state: RunState, dim: int, zig, spins=None, backend=None):
         self.kern, self.params, self.state, self.d, self.zig = kern, params, state, dim, zig
+        # the parallel backend runs its own driven chain (no spins); any other, the noise kernels
+        self.parallel = backend if getattr(backend, "name", None) == "parallel" and spins is None else None
         if spins is None:
             state.with_rows()
         else:
@@ -122,8 +124,13 @@ class ClockRun:
         """Advance to time ``t`` (units 1/omega_M(T0)), synchronise, remove the momentum and take
         the snapshot: :attr:`temperature` (T/T0) and :attr:`moments` (<c^2k>, k = 0..10)."""
         s = self.state
-        self.kern.noise_intervals(s.rows, self.d, np.array([t / self.omega_m]), self.params, s.clock, s.rng, s.aux,
-                                  s.counts, s.scratch, self.moments, self._hist, self._rows, self._temps, True, self.zig)
+        end = np.array([t / self.omega_m])
+        if self.parallel is not None:
+            self.parallel.advance_noise(self.kern, s, self.params, end, self.moments, self._hist, self._rows, self._temps,
+                                        True)
+        else:
+            self.kern.noise_intervals(s.rows, self.d, end, self.params, s.clock, s.rng, s.aux, s.counts, s.scratch,
+                                      self.moments, self._hist, self._rows, self._temps, True, self.zig)
         self.temperature = float(self._temps[0])
         self._time = float(t)
 

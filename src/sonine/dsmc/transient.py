@@ -385,9 +385,10 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
     theta0 : rough particles: the initial T_rot/T_tr >= 0 (default 1); the spins start Maxwellian.
     s_stationary : with it, ``drive["cooling_state"]`` (and the JSON's ``cooling_state``) holds
         :meth:`EvolveResult.cooling_state` from s >= ``s_stationary``.
-    backend, threads : "fast", "reference" or "parallel" (free cooling of particles without spin: the
-        counter-based chain of :mod:`sonine.dsmc.kernels_parallel` on ``threads`` threads, the same
-        bits for every thread count); a drive runs its noise kernels whatever the backend.
+    backend, threads : "fast", "reference" or "parallel" (particles without spin: the counter-based
+        chain of :mod:`sonine.dsmc.kernels_parallel`, or with a drive that of
+        :mod:`sonine.dsmc.kernels_noise_parallel`, on ``threads`` threads, the same bits for every thread
+        count); a drive runs the noise kernels with any other backend (reported as "noise").
     progress : optional callable(n) called with 1 after each replica-time.
 
     Returns
@@ -413,9 +414,6 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
     if backend not in ("fast", "reference", "parallel"):
         raise ParameterError(f"backend must be one of fast, reference, parallel, got {backend!r}")
     threads = check_threads(threads, backend)
-    if backend == "parallel" and not drv.is_cooling:
-        raise ParameterError("backend: a driven run has a physical clock and its noise kernels; the parallel backend "
-                             "runs free cooling only (leave the backend at fast)")
     if not mdl.is_scale_free and not drv.is_cooling:
         raise ParameterError(f"model: a drive with {mdl.name} particles is not supported (the drive's strength is "
                              "set from a constant-restitution steady state); use free cooling")
@@ -450,8 +448,8 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
         elif sched is None:
             runs.append(_one_replica(mdl, impl, kern, n, d, s, init, child, progress))
         else:
-            runs.append(_driven_replica(ClockRun(kern, mdl.params(), _start_state(init, child, n, d), d, _ZIG),
-                                        n, d, s, sched, strengths, progress))
+            clock_run = ClockRun(kern, mdl.params(), _start_state(init, child, n, d), d, _ZIG, backend=impl)
+            runs.append(_driven_replica(clock_run, n, d, s, sched, strengths, progress))
     wall = time.perf_counter() - t0
     log_t = np.array([r[1] for r in runs])
     coeffs = coefficients_from_moments(np.array([r[4] for r in runs]), d)
@@ -476,7 +474,7 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
              "replicas_switched": int(np.isfinite(col).sum())}
             for col in extra["switch_times"].T]
     result = EvolveResult(restitution=mdl.restitution, dim=d, particles=n, replicas=int(replicas), seed=seed_repr,
-                          backend=backend if sched is None else "noise", initial=init.key(),
+                          backend=backend if sched is None or backend == "parallel" else "noise", initial=init.key(),
                           times=runs[0][0] if sched is None else s, values=values, wall_seconds=wall,
                           axis="s" if sched is None else "t", drive=drive_key, extra=extra)
     if s_stationary is not None:
