@@ -601,8 +601,10 @@ def _candidate_ns(n: int, rounds: int = 3) -> dict:
             clock = clock0.copy()
             aux = start.aux.copy()
             counts = np.zeros_like(start.counts)
+            v = w[:, :D]
+            rows = (w, v, w[:, 3], v) if kernel is knp.noise_rounds else (v, w[:, 3], v)
             t0 = time.perf_counter()
-            kernel(w[:, :D], w[:, 3], 1.0 / noise["collision_rate"], MODEL.params(), clock, start.rng,
+            kernel(*rows, 1.0 / noise["collision_rate"], MODEL.params(), clock, start.rng,
                    np.zeros(knp.N_NSTATE, np.int64), aux, counts, batch, kp.MARGIN)
             if r:
                 times[name].append((time.perf_counter() - t0) / (counts[0] + counts[1]) * 1e9)

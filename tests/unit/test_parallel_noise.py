@@ -21,7 +21,7 @@ from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import kernels_for
 from sonine.dsmc.drive import noise_parameters
 from sonine.dsmc.kernels_noise import CLOCK_BETA, CLOCK_GAMMA, CLOCK_T, CLOCK_XI2, N_CLOCK, shift_and_sample
-from sonine.dsmc.models import Smooth
+from sonine.dsmc.models import Rough, Smooth
 from sonine.dsmc.parallel import Parallel, default_batch
 from sonine.dsmc.philox import block, direction, proposal_pair
 from sonine.dsmc.result import collision_rate_factor
@@ -204,6 +204,34 @@ def test_fast_particles_raise_the_majorant_and_the_undo_is_exact(batch, margin):
         assert run.state.istate[kp.RAISES] == raises > 0 and run.state.istate[kp.COUNTER] == consumed
         undone += run.state.istate[kp.UNDONE]
     assert undone > 0  # the rounds processed candidates past a cut, and undid them
+
+
+def test_rough_rows_without_noise_are_the_same_bits_in_rounds_and_one_by_one():
+    # rough particles cool freely on the clock: the rows carry the spins (columns 4..6), the rule reads and
+    # writes them, the undo restores them; without noise the backend runs one by one unless told
+    model = Rough(0.8, 0.3).for_dim(3)
+    kern = kernels_for(model)
+    n = 3000
+    results = []
+    for threads, scheduler in ((1, None), (TWO, None), (TWO, "rounds"), (1, "rounds")):
+        st = maxwellian_state(np.random.SeedSequence(13), n, 3)
+        st.rows = np.zeros((n, 8))
+        st.rows[:, :3] = st.v
+        st.rows[:, 4:7] = np.random.default_rng(14).standard_normal((n, 3))
+        st.clock = np.zeros(N_CLOCK)
+        st.clock[CLOCK_BETA] = collision_rate_factor(3)
+        spin0 = st.rows[:, 4:7].copy()
+        Parallel(threads=threads, scheduler=scheduler).advance_noise(
+            kern, st, model.params(), np.array([0.5, 1.0, 2.0]), np.zeros((3, 11)), np.zeros((1, 0), np.int64),
+            np.zeros(3, np.int64), np.zeros(3), False)
+        results.append(st)
+    for st in results[1:]:
+        np.testing.assert_array_equal(st.rows, results[0].rows)
+    one, rounds = results[0], results[2]
+    assert one.istate[kp.ROUNDS] == 0 == results[1].istate[kp.ROUNDS] < rounds.istate[kp.ROUNDS]
+    assert one.accepted > n and not np.array_equal(one.rows[:, 4:7], spin0)  # collisions changed the spins
+    # the translational energy falls (eps < 1)
+    assert np.sum(one.rows[:, :3] ** 2) < np.sum(one.v ** 2)
 
 
 def _driven(backend, state, eps, n, cpp, seed, friction=None, threads=None):

@@ -1,6 +1,6 @@
-"""Transients on the parallel backend: free cooling and the driven states from any initial state on the
-counter-based chains, the same bits for every thread count, the law of the fast backend, and the combinations
-it refuses."""
+"""Transients on the parallel backend: free cooling, the driven states and rough particles from any initial
+state on the counter-based chains, the same bits for every thread count, the law of the fast backend, and the
+combinations it refuses."""
 
 import json
 import os
@@ -74,13 +74,41 @@ def test_a_driven_transient_agrees_with_the_fast_noise_kernel():
     assert par.values["a2"][:, 0].mean() > par.values["a2"][:, -1].mean() + 0.05
 
 
+@pytest.mark.parametrize("dim", [3, 2])
+def test_rough_particles_are_the_same_bits_for_one_and_two_threads(dim):
+    kw = dict(restitution=0.8, dim=dim, particles=1500, times=[0.0, 0.5, 2.0], replicas=2, seed=10,
+              model=Rough(0.8, 0.3), theta0=0.5, backend="parallel")
+    one = evolve(threads=1, **kw)
+    two = evolve(threads=TWO, **kw)
+    for name in ("lnT", "theta", "a2", "a20", "a11", "t"):
+        assert np.array_equal(one.values[name], two.values[name]), name
+    assert one.backend == "parallel"
+
+
+def test_rough_particles_agree_with_the_noise_kernels():
+    # free cooling on the physical clock from theta0 = 0.5: T_tr and T_rot relax towards theta of the
+    # two-temperature theory while the gas cools
+    kw = dict(restitution=0.8, dim=3, particles=2000, times=[0.0, 0.5, 1.0, 2.0, 4.0], replicas=32,
+              model=Rough(0.8, 0.3), theta0=0.5)
+    par = evolve(backend="parallel", seed=11, **kw)
+    fast = evolve(backend="fast", seed=12, **kw)
+    assert par.backend == "parallel" and fast.backend == "noise"
+    # 8 comparisons at 3 sigma (sigma from 32 replicas each): a chance failure has odds of about 2 %
+    for name in ("lnT", "theta"):
+        (a, ea), (b, eb) = _mean_err(par.values[name][:, 1:]), _mean_err(fast.values[name][:, 1:])
+        assert np.all(np.abs(a - b) < 3 * np.hypot(ea, eb)), name
+    # theta moves away from its start by many sigma: the comparison has teeth
+    theta, err = _mean_err(par.values["theta"])
+    assert abs(theta[-1] - theta[0]) > 10 * err[-1]
+
+
 @pytest.mark.parametrize("kw, match", [
-    (dict(model=Rough(0.9, 0.0)), "physical-clock kernels"),
+    (dict(model=Rough(0.9, 0.0), backend="reference"), "backend fast or parallel"),
     (dict(threads=0), "threads must be an integer"),
 ])
 def test_refused_combinations(kw, match):
     with pytest.raises(ParameterError, match=match):
-        evolve(restitution=0.5, particles=100, times=[0.0, 1.0], replicas=1, backend="parallel", **kw)
+        evolve(restitution=0.5, particles=100, times=[0.0, 1.0], replicas=1, **{"backend": "parallel", **kw})
 
 
 def test_threads_without_the_parallel_backend_is_refused():

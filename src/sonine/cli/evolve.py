@@ -209,8 +209,8 @@ def write_csv(result, path: Path) -> None:
 @click.option("--seed", default=1, type=click.IntRange(min=0), show_default=True, help="Random seed (>= 0).")
 @click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default="fast", show_default=True,
               help="fast: the exact law of the collision direction; reference: plain random pairs; parallel: the "
-                   "counter-based chain on --threads threads (particles without spin, free or driven; the same "
-                   "result for any thread count).")
+                   "counter-based chain on --threads threads (free, driven or rough; the same result for any "
+                   "thread count).")
 @click.option("--threads", type=int, default=None,
               help="With --backend parallel: threads >= 1 (default all cores); the result does not depend on it.")
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,

@@ -218,8 +218,8 @@ def _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads
     if threads_per_task is not None and backend not in (None, "parallel"):
         raise ParameterError(f"--threads-per-task goes with --backend parallel, got --backend {backend}")
     if backend == "parallel" or threads_per_task is not None:
-        what = ("--model rough (its spins run on the physical-clock kernels)" if rough else "--evolve" if evolve
-                else None)
+        what = ("--model rough (a rough sweep runs on the noise kernels; `sonine evolve --model rough --backend "
+                 "parallel` runs one rough transient on threads)" if rough else "--evolve" if evolve else None)
         if what is not None:
             flag = "--backend parallel" if backend == "parallel" else "--threads-per-task"
             raise ParameterError(f"{flag} runs the stationary states of smooth particles, not {what}")

@@ -42,6 +42,11 @@ realised |g| above G (both particles pushed by the candidate's own noise past th
 opposite directions) is counted as an exceedance (``counts[EXCEEDED]``, expected 0), as in the
 ``fast`` noise kernel.
 
+With the drive off (xi2 = gamma = 0: rough particles cooling freely on the clock) nothing is drawn
+for the noise and a rejected candidate changes nothing.  The rows are those of the noise kernels,
+(N, 4) [v, t] or, with spins, (N, 8) [v, t, spin]: the rule ``along`` then gets the whole rows (the
+rough rule reads and writes the spins), and the undo saves them whole.
+
 One thread processes this chain by its definition (:func:`noise_sequential`).  More threads process
 each batch in two rounds (:func:`noise_rounds`): first, in parallel, its free candidates, those
 whose particles no earlier candidate of the batch touched (they see the state at the batch start,
@@ -221,7 +226,7 @@ def _waiting(w):
 
 
 @njit
-def noise_sequential(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, margin):
+def noise_sequential(v, tp, rule, t_end, params, clock, rng, istate, aux, counts, batch, margin):
     """The driven chain up to time ``t_end`` (see the module notes), one candidate after the other on the
     calling thread, by its definition.  ``v`` (N, d) and ``tp`` (N): the velocities and each particle's
     last time (in place); ``clock``: [t, gamma, xi2, beta_d] (its t advanced to the last candidate
@@ -233,6 +238,7 @@ def noise_sequential(v, tp, t_end, params, clock, rng, istate, aux, counts, batc
     nm1 = np.uint64(n - 1)
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
+    noisy = xi2 != 0.0 or gamma != 0.0  # free cooling on the clock (rough particles): no noise to draw
     rate = clock[CLOCK_BETA] * 0.5 * (n - 1.0)
     e = np.zeros(dc)
     ri = np.empty(PREFETCH, np.int64)
@@ -280,17 +286,20 @@ def noise_sequential(v, tp, t_end, params, clock, rng, istate, aux, counts, batc
             t = t_next
             # the candidate, written out here and in _round_serial: as an inlined function of the arrays it
             # took three times as long (their reference counts)
-            z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k - 1, dc)
-            vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
-            vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
-                v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+            vi2 = 0.0  # without noise a rejected candidate raises nothing
+            vj2 = 0.0
+            if noisy:
+                z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k - 1, dc)
+                vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
+                vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
+                    v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
             g2 = _gap2(v, i, j)
             s = u * gmax
             if s * s < g2:
                 acc += 1
                 exc += 1 if g2 > gmax * gmax else 0
                 ge = direction(v, i, j, g2, rng, k - 1, e)
-                vi2, vj2 = along(v, i, j, e, ge, params)
+                vi2, vj2 = along(rule, i, j, e, ge, params)
             else:
                 rej += 1
             top = max(vi2, vj2)
@@ -321,8 +330,8 @@ def _draw_candidates(n, m, k0, rng, pi, pj, pu, pe):
 
 
 @njit
-def _round_serial(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
-                  saved, e):
+def _round_serial(w, v, tp, rule, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, noisy, params, rng, hit, over,
+                  post, saved, e):
     """The candidates order[lo:hi] on the calling thread, each saving its particles' rows and times first,
     then processed as :func:`noise_sequential` does (hit: accepted, over: |g| > G, post: the larger new
     |v|^2)."""
@@ -332,16 +341,17 @@ def _round_serial(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, pa
         b = order[p]
         i = pi[b]
         j = pj[b]
-        for a in range(dc):
-            saved[b, 0, a] = v[i, a]
-            saved[b, 1, a] = v[j, a]
-        saved[b, 0, dc] = tp[i]
-        saved[b, 1, dc] = tp[j]
+        for a in range(w.shape[1]):  # the whole rows: velocity, time and any spin
+            saved[b, 0, a] = w[i, a]
+            saved[b, 1, a] = w[j, a]
         t = pt[b]
-        z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k0 + b, dc)
-        vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
-        vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
-            v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+        vi2 = 0.0
+        vj2 = 0.0
+        if noisy:
+            z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k0 + b, dc)
+            vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
+            vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
+                v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
         g2 = _gap2(v, i, j)
         s = pu[b] * gmax
         ok = s * s < g2
@@ -349,19 +359,19 @@ def _round_serial(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, pa
         over[b] = ok and g2 > gmax * gmax
         if ok:
             ge = direction(v, i, j, g2, rng, k0 + b, e)
-            vi2, vj2 = along(v, i, j, e, ge, params)
+            vi2, vj2 = along(rule, i, j, e, ge, params)
         post[b] = max(vi2, vj2)
 
 
 @njit(parallel=True)
-def _round_parallel(v, tp, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
-                    saved, ebuf):
+def _round_parallel(w, v, tp, rule, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma, xi2, noisy, params, rng, hit,
+                    over, post, saved, ebuf):
     """One round, the candidates order[lo:hi] (no two share a particle), in parallel chunks."""
     chunks = ebuf.shape[0]
     size = (hi - lo + chunks - 1) // chunks
     for c in prange(chunks):
-        _round_serial(v, tp, order, lo + c * size, min(hi, lo + (c + 1) * size), k0, pi, pj, pu, pt, gmax, gamma,
-                      xi2, params, rng, hit, over, post, saved, ebuf[c])
+        _round_serial(w, v, tp, rule, order, lo + c * size, min(hi, lo + (c + 1) * size), k0, pi, pj, pu, pt, gmax,
+                      gamma, xi2, noisy, params, rng, hit, over, post, saved, ebuf[c])
 
 
 @njit
@@ -388,13 +398,14 @@ def _free_first(m, pi, pj, touched, free, dep):
 
 
 @njit
-def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, margin):
+def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts, batch, margin):
     """:func:`noise_sequential`'s chain, each batch in two rounds: its free candidates in parallel, then
     the others one by one in index order (:func:`_free_first`), with the cut and the undo of the
     module notes: the same bits."""
     n, dc = v.shape
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
+    noisy = xi2 != 0.0 or gamma != 0.0  # free cooling on the clock (rough particles): no noise to draw
     rate = clock[CLOCK_BETA] * 0.5 * (n - 1.0)
     pi = np.empty(batch, np.int64)
     pj = np.empty(batch, np.int64)
@@ -406,7 +417,7 @@ def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, m
     post = np.empty(batch)
     free = np.empty(batch, np.int64)
     dep = np.empty(batch, np.int64)
-    saved = np.empty((batch, 2, dc + 1))
+    saved = np.empty((batch, 2, w.shape[1]))
     ebuf = np.zeros((_CHUNKS, dc))
     touched = np.zeros((min(n, _TMASK + 1) + 63) // 64, np.uint64)
     t = clock[CLOCK_T]
@@ -428,12 +439,13 @@ def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, m
             pt[b] = tb
         nf, nd = _free_first(m, pi, pj, touched, free, dep)
         if nf >= SERIAL_ROUND:
-            _round_parallel(v, tp, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
-                            saved, ebuf)
+            _round_parallel(w, v, tp, rule, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, noisy, params, rng, hit,
+                            over, post, saved, ebuf)
         else:
-            _round_serial(v, tp, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post,
-                          saved, ebuf[0])
-        _round_serial(v, tp, dep, 0, nd, k0, pi, pj, pu, pt, gmax, gamma, xi2, params, rng, hit, over, post, saved,
+            _round_serial(w, v, tp, rule, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, noisy, params, rng, hit,
+                          over, post, saved, ebuf[0])
+        _round_serial(w, v, tp, rule, dep, 0, nd, k0, pi, pj, pu, pt, gmax, gamma, xi2, noisy, params, rng, hit, over,
+                      post, saved,
                       ebuf[0])
         top = (1 if nf else 0) + (1 if nd else 0)
         # the cut, in index order: after the first candidate that raises the majorant
@@ -453,11 +465,9 @@ def noise_rounds(v, tp, t_end, params, clock, rng, istate, aux, counts, batch, m
         for b in range(m - 1, cut, -1):  # undo, latest first
             i = pi[b]
             j = pj[b]
-            for a in range(dc):
-                v[i, a] = saved[b, 0, a]
-                v[j, a] = saved[b, 1, a]
-            tp[i] = saved[b, 0, dc]
-            tp[j] = saved[b, 1, dc]
+            for a in range(w.shape[1]):
+                w[i, a] = saved[b, 0, a]
+                w[j, a] = saved[b, 1, a]
         if raised:
             done = False  # the candidate past t_end, if any, was after the cut: drawn again
             istate[COUNTER] = k0 + cut + 1
@@ -480,9 +490,10 @@ def sync_particles(v, tp, t, clock, rng, s):
     the module notes), in parallel; the clock set to ``t``."""
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
-    for p in prange(v.shape[0]):
-        z0, z1, z2 = _sync_normals(rng[0], rng[1], rng[2], rng[3], p, s, v.shape[1])
-        _advance(v, tp, p, t, gamma, xi2, z0, z1, z2)
+    if xi2 != 0.0 or gamma != 0.0:  # without noise every particle is where it was
+        for p in prange(v.shape[0]):
+            z0, z1, z2 = _sync_normals(rng[0], rng[1], rng[2], rng[3], p, s, v.shape[1])
+            _advance(v, tp, p, t, gamma, xi2, z0, z1, z2)
     clock[CLOCK_T] = t
 
 
@@ -495,11 +506,13 @@ def noise_parallel_intervals(w, d, t_ends, params, clock, rng, istate, aux, coun
     (N, 4): the driven rows [v_k, t_k] (velocities in columns 0..d-1, the last time in column 3)."""
     v = w[:, :d]
     tp = w[:, 3]
+    # the collision rule's rows: the velocities, or with spins (columns 4 on) the whole rows
+    rule = w[:, : w.shape[1]] if w.shape[1] > 4 else w[:, :d]
     for k in range(t_ends.shape[0]):
         if rounds:
-            noise_rounds(v, tp, t_ends[k], params, clock, rng, istate, aux, counts, batch, margin)
+            noise_rounds(w, v, tp, rule, t_ends[k], params, clock, rng, istate, aux, counts, batch, margin)
         else:
-            noise_sequential(v, tp, t_ends[k], params, clock, rng, istate, aux, counts, batch, margin)
+            noise_sequential(v, tp, rule, t_ends[k], params, clock, rng, istate, aux, counts, batch, margin)
         sync_particles(v, tp, t_ends[k], clock, rng, istate[SYNCS])
         istate[SYNCS] += 1
         close_noise_interval(w, d, k, sample, moments_out, hist_out, hist_row, aux, scratch, temps)

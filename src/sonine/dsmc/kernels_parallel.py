@@ -83,7 +83,8 @@ What else fits the scheme
   closes it; each candidate advances its two particles by the noise law with normals from its own
   counters, so every candidate changes the state (none is final before its round) and the rounds
   save and undo every candidate after a cut; the sync at a snapshot draws each particle's normals
-  from (particle, sync).  Not written: rough particles (the spins' rows and the tangential rule).
+  from (particle, sync).  Rough particles cool freely on the same chain with the drive off, their
+  spins in the rows and the rough rule along each collision's direction.
 * Speed classes (the acceptance of ``fast``, 0.30 against 0.17-0.19 here at eps = 0.5): written,
   measured and not kept.  The proposals of a batch may depend on the state at the batch start (G
   already does), so two streams frozen at the batch start are exact: every pair at the rate

@@ -90,8 +90,8 @@ class ClockRun:
 
     def __init__(self, kern, params, state: RunState, dim: int, zig, spins=None, backend=None):
         self.kern, self.params, self.state, self.d, self.zig = kern, params, state, dim, zig
-        # the parallel backend runs its own driven chain (no spins); any other, the noise kernels
-        self.parallel = backend if getattr(backend, "name", None) == "parallel" and spins is None else None
+        # the parallel backend runs its own chain on the clock (the spins too); any other, the noise kernels
+        self.parallel = backend if getattr(backend, "name", None) == "parallel" else None
         if spins is None:
             state.with_rows()
         else:

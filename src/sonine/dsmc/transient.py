@@ -283,14 +283,16 @@ _SPIN_PREPARED: set = set()
 _FREE = Schedule((Piece(target=0.0, time=0.0, temperature=None),))
 
 
-def _spin_run(mdl, kern, state: RunState, d: int, spins):
-    return ClockRun(kern, mdl.params(), state, d, _ZIG, spins=spins)
+def _spin_run(mdl, kern, state: RunState, d: int, spins, backend=None):
+    return ClockRun(kern, mdl.params(), state, d, _ZIG, spins=spins, backend=backend)
 
 
-def _spin_replica(mdl, kern, init, ss, n: int, d: int, t_targets: np.ndarray, theta0: float, progress=None):
-    """One free-cooling run of particles with spins on the physical clock: the series of
-    :func:`_driven_replica` and the :data:`SPIN_NAMES` at each time (times, 7)."""
-    run = _spin_run(mdl, kern, _start_state(init, ss, n, d), d, _start_spins(ss, n, d, mdl.inertia, theta0))
+def _spin_replica(mdl, kern, init, ss, n: int, d: int, t_targets: np.ndarray, theta0: float, progress=None,
+                  backend=None):
+    """One free-cooling run of particles with spins on the physical clock (the noise kernels, or the
+    parallel backend's chain): the series of :func:`_driven_replica` and the :data:`SPIN_NAMES` at each
+    time (times, 7)."""
+    run = _spin_run(mdl, kern, _start_state(init, ss, n, d), d, _start_spins(ss, n, d, mdl.inertia, theta0), backend)
     obs = np.zeros((t_targets.size, len(SPIN_NAMES)))
 
     def observe(k):
@@ -299,21 +301,25 @@ def _spin_replica(mdl, kern, init, ss, n: int, d: int, t_targets: np.ndarray, th
     return (*_driven_replica(run, n, d, t_targets, _FREE, [(0.0, 0.0)], progress, observe), obs)
 
 
-def _prepare_spin_kernels(mdl, kern, d: int, announce) -> None:
+def _prepare_spin_kernels(mdl, kern, d: int, announce, backend=None) -> None:
     """Compile or load the physical-clock kernels of a model with spins on a tiny run (the renormalised
-    kernels and :func:`sonine.dsmc.compile.prepare_kernels` hold no spins and must not run its rule)."""
+    kernels and :func:`sonine.dsmc.compile.prepare_kernels` hold no spins and must not run its rule);
+    ``backend``: the parallel backend's chain instead of the noise kernels."""
     from sonine.dsmc.compile import COLD_COMPILE_SECONDS
     from sonine.dsmc.state import maxwellian_state
 
-    if type(mdl) in _SPIN_PREPARED:
+    parallel = getattr(backend, "name", None) == "parallel"
+    if (type(mdl), parallel) in _SPIN_PREPARED:
         return
-    if announce is not None and not cache_is_warm(kern.noise_intervals):
-        announce(f"compiling the noise DSMC kernels for {mdl.name} particles (once; about "
-                 f"{COLD_COMPILE_SECONDS['noise']:.0f} s on 2 cores, then cached)")
-    run = _spin_run(mdl, kern, maxwellian_state(np.random.SeedSequence(0), 8, d), d, np.ones((8, d * (d - 1) // 2)))
+    kernel, what = ((kern.noise_parallel_intervals, "noise parallel") if parallel else (kern.noise_intervals, "noise"))
+    if announce is not None and not cache_is_warm(kernel):
+        announce(f"compiling the {what} DSMC kernels for {mdl.name} particles (once; about "
+                 f"{COLD_COMPILE_SECONDS[what]:.0f} s on 2 cores, then cached)")
+    run = _spin_run(mdl, kern, maxwellian_state(np.random.SeedSequence(0), 8, d), d, np.ones((8, d * (d - 1) // 2)),
+                    backend)
     run.advance_to(1.0)
     kernels_noise.mean_adjacent_speed(run.state.rows, d)
-    _SPIN_PREPARED.add(type(mdl))
+    _SPIN_PREPARED.add((type(mdl), parallel))
 
 
 def _check_spin_run(mdl, drv, backend: str, init, schedule, theta0):
@@ -321,9 +327,9 @@ def _check_spin_run(mdl, drv, backend: str, init, schedule, theta0):
     if not drv.is_cooling or schedule is not None:
         raise ParameterError(f"state: a drive with {mdl.name} particles is not supported (the thermostats act on "
                              "the velocities only); use free cooling")
-    if backend != "fast":
-        raise ParameterError(f"backend: {mdl.name} particles run on the physical-clock kernels, whose rows hold the "
-                             f"spins; the {backend} backend has none (leave the backend at fast)")
+    if backend not in ("fast", "parallel"):
+        raise ParameterError(f"backend: {mdl.name} particles run on a physical clock whose rows hold the spins: "
+                             f"backend fast or parallel, got {backend!r}")
     if isinstance(init, Stationary):
         raise ParameterError(f"initial: a stationary state is a smooth-particle state; {mdl.name} particles start "
                              "from maxwellian, a2=X or given velocities (the spins Maxwellian at theta0)")
@@ -381,7 +387,8 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
         run's strength and a stationary initial state need (default :func:`default_steady`, through
         the disk cache).
     model : :class:`~sonine.models.Rough` runs free cooling on the physical clock, so its ``times`` are
-        times t; the series add :data:`SPIN_NAMES`; backend fast, no drive, no stationary initial state.
+        times t; the series add :data:`SPIN_NAMES`; backend fast or parallel, no drive, no stationary
+        initial state.
     theta0 : rough particles: the initial T_rot/T_tr >= 0 (default 1); the spins start Maxwellian.
     s_stationary : with it, ``drive["cooling_state"]`` (and the JSON's ``cooling_state``) holds
         :meth:`EvolveResult.cooling_state` from s >= ``s_stationary``.
@@ -430,7 +437,7 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
     sched = _FREE if spin else None if drv.is_cooling else as_schedule(schedule)
     ss, seed_repr, _ = seed_sequence(seed)
     if spin:
-        _prepare_spin_kernels(mdl, kernels_for(mdl), d, announce)
+        _prepare_spin_kernels(mdl, kernels_for(mdl), d, announce, backend_named(backend, threads))
     else:
         prepare_kernels(mdl, drv, backend, announce=announce)
     if steady is None:
@@ -444,7 +451,7 @@ def evolve(restitution: float = 0.5, dim: int = 3, particles: int | None = None,
     t0 = time.perf_counter()
     for child in ss.spawn(int(replicas)):
         if spin:
-            runs.append(_spin_replica(mdl, kern, init, child, n, d, s, th0, progress))
+            runs.append(_spin_replica(mdl, kern, init, child, n, d, s, th0, progress, impl))
         elif sched is None:
             runs.append(_one_replica(mdl, impl, kern, n, d, s, init, child, progress))
         else:
