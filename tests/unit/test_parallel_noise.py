@@ -234,6 +234,21 @@ def test_rough_rows_without_noise_are_the_same_bits_in_rounds_and_one_by_one():
     assert np.sum(one.rows[:, :3] ** 2) < np.sum(one.v ** 2)
 
 
+def test_the_counters_go_on_from_the_cooling_chain_and_back():
+    # a state that ran the cooling chain keeps its consumed proposals when it is driven, and the other way
+    run = _Run(1000)
+    backend = Parallel(threads=1)
+    backend.prepare(run.state)
+    backend.advance(KERN, run.state, MODEL.params(), np.array([500]))
+    cooled = run.state.istate.copy()
+    run.advance(run.times(1))
+    ist = run.state.istate
+    assert ist.shape == (knp.N_NSTATE,) and ist[kp.COUNTER] > cooled[kp.COUNTER] > 0
+    assert ist[kp.BATCHES] > cooled[kp.BATCHES] and ist[knp.SYNCS] == 1
+    backend.prepare(run.state)
+    assert run.state.istate is ist  # kept: the cooling kernels read its first slots
+
+
 def _driven(backend, state, eps, n, cpp, seed, friction=None, threads=None):
     return sonine.simulate(eps, 3, n, cpp, seed=seed, warmup_cpp=20, state=state, friction=friction,
                            backend=backend, threads=threads)

@@ -49,8 +49,8 @@ def test_free_cooling_agrees_with_the_fast_backend():
 
 @pytest.mark.parametrize("schedule", [None, "0:0,T=0.7:0.7"], ids=["holding", "to-T-0.7"])
 def test_a_driven_transient_is_the_same_bits_for_one_and_two_threads(schedule):
-    # the second schedule lowers the drive's target at t = 0 and switches at the event T = 0.7 (advance_until's
-    # short steps, each consuming the candidate past its end)
+    # the second schedule switches the drive off at t = 0 and, at the event T = 0.7 (advance_until's short steps,
+    # each consuming the candidate past its end), on again to hold T = 0.7
     kw = dict(restitution=0.5, dim=3, particles=2000, times=[0.0, 0.5, 1.0, 3.0], replicas=2, seed=7,
               initial="a2=0.1", state="white-noise", schedule=schedule, backend="parallel")
     one = evolve(threads=1, **kw)
@@ -60,9 +60,12 @@ def test_a_driven_transient_is_the_same_bits_for_one_and_two_threads(schedule):
     assert one.backend == "parallel" and np.all(np.isfinite(one.values["lnT"]))
 
 
-def test_a_driven_transient_agrees_with_the_fast_noise_kernel():
+@pytest.mark.parametrize("schedule", [None, "0:0,T=0.7:0.7"], ids=["holding", "off-then-on"])
+def test_a_driven_transient_agrees_with_the_fast_noise_kernel(schedule):
+    # "off-then-on": free cooling from t = 0 until T = 0.7, then the drive holds T = 0.7 (a Kovacs-like protocol;
+    # the noise switched on must start from the event, not from the last time the particles had noise)
     kw = dict(restitution=0.5, dim=3, particles=2000, times=[0.0, 0.5, 1.0, 2.0, 4.0], replicas=32,
-              initial="a2=0.15", state="white-noise")
+              initial="a2=0.15", state="white-noise", schedule=schedule)
     par = evolve(backend="parallel", seed=8, **kw)
     fast = evolve(backend="fast", seed=9, **kw)
     assert fast.backend == "noise"
@@ -70,8 +73,11 @@ def test_a_driven_transient_agrees_with_the_fast_noise_kernel():
     for name in ("lnT", "a2"):
         (a, ea), (b, eb) = _mean_err(par.values[name][:, 1:]), _mean_err(fast.values[name][:, 1:])
         assert np.all(np.abs(a - b) < 3 * np.hypot(ea, eb)), name
-    # the initial a2 = 0.15 relaxes towards white noise's (about 0.025 at eps = 0.5): the comparison has teeth
+    # the initial a2 = 0.15 relaxes towards white noise's (about 0.025 at eps = 0.5) and, off-then-on, T falls to
+    # 0.7 and stays there: the comparison has teeth
     assert par.values["a2"][:, 0].mean() > par.values["a2"][:, -1].mean() + 0.05
+    if schedule is not None:
+        assert abs(par.values["T"][:, -1].mean() - 0.7) < 0.05 < 1.0 - par.values["T"][:, -1].mean()
 
 
 @pytest.mark.parametrize("dim", [3, 2])

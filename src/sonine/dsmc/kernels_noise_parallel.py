@@ -42,8 +42,10 @@ realised |g| above G (both particles pushed by the candidate's own noise past th
 opposite directions) is counted as an exceedance (``counts[EXCEEDED]``, expected 0), as in the
 ``fast`` noise kernel.
 
-With the drive off (xi2 = gamma = 0: rough particles cooling freely on the clock) nothing is drawn
-for the noise and a rejected candidate changes nothing.  The rows are those of the noise kernels,
+With the drive off (xi2 = gamma = 0: rough particles cooling freely on the clock, or a piece of a
+drive schedule) nothing is drawn for the noise and a rejected candidate changes nothing; the
+particles' times then stay where they were until the sync sets them all to its time (so that a drive
+switched on after it adds its noise from there).  The rows are those of the noise kernels,
 (N, 4) [v, t] or, with spins, (N, 8) [v, t, spin]: the rule ``along`` then gets the whole rows (the
 rough rule reads and writes the spins), and the undo saves them whole.
 
@@ -487,13 +489,17 @@ def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts,
 @njit(parallel=True)
 def sync_particles(v, tp, t, clock, rng, s):
     """Every particle advanced to time ``t`` by the exact noise law with the normals of sync ``s`` (see
-    the module notes), in parallel; the clock set to ``t``."""
+    the module notes; without noise only its time set to ``t``), in parallel; the clock set to ``t``."""
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
-    if xi2 != 0.0 or gamma != 0.0:  # without noise every particle is where it was
+    if xi2 != 0.0 or gamma != 0.0:
         for p in prange(v.shape[0]):
             z0, z1, z2 = _sync_normals(rng[0], rng[1], rng[2], rng[3], p, s, v.shape[1])
             _advance(v, tp, p, t, gamma, xi2, z0, z1, z2)
+    else:  # without noise every particle is where it was; its time moves on (a drive switched on next adds
+        # only its own noise)
+        for p in prange(v.shape[0]):
+            tp[p] = t
     clock[CLOCK_T] = t
 
 
@@ -503,7 +509,8 @@ def noise_parallel_intervals(w, d, t_ends, params, clock, rng, istate, aux, coun
     """The driven chain to each time of ``t_ends`` in turn (:func:`noise_rounds` with ``rounds``, else
     :func:`noise_sequential`: the same bits), then every particle synced to it, the momentum removed and
     (with ``sample``) a snapshot, as :func:`sonine.dsmc.kernels_noise.run_noise_intervals` does.  ``w``
-    (N, 4): the driven rows [v_k, t_k] (velocities in columns 0..d-1, the last time in column 3)."""
+    (N, 4): the driven rows [v_k, t_k] (velocities in columns 0..d-1, the last time in column 3), or
+    (N, 8) with the spins in columns 4.. (rough particles)."""
     v = w[:, :d]
     tp = w[:, 3]
     # the collision rule's rows: the velocities, or with spins (columns 4 on) the whole rows

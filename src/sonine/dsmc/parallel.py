@@ -131,8 +131,9 @@ class Parallel:
 
     def prepare(self, state: RunState) -> None:
         """Give the state the backend's counters (``istate``, slots of :mod:`~sonine.dsmc.kernels_parallel`)
-        unless it has them: the proposal counter then goes on from where it stands."""
-        if state.istate is None or state.istate.shape[0] != kp.N_PSTATE:
+        unless it has them (or the driven chain's, which begin with them): the proposal counter then goes on
+        from where it stands."""
+        if state.istate is None or state.istate.shape[0] not in (kp.N_PSTATE, knp.N_NSTATE):
             state.istate = np.zeros(kp.N_PSTATE, dtype=np.int64)
         if state.scratch is None:
             state.scratch = np.zeros(state.particles)
@@ -144,8 +145,10 @@ class Parallel:
         """The driven chain to each physical time of ``times`` (:mod:`~sonine.dsmc.kernels_noise_parallel`;
         ``state.rows`` and ``state.clock`` as the noise kernels hold them), syncing every particle, removing
         the momentum and, with ``sample``, taking a snapshot after each; ``temps[k]`` gets T there."""
-        if state.istate is None or state.istate.shape[0] != knp.N_NSTATE:
+        if state.istate is None or state.istate.shape[0] not in (kp.N_PSTATE, knp.N_NSTATE):
             state.istate = np.zeros(knp.N_NSTATE, dtype=np.int64)
+        elif state.istate.shape[0] == kp.N_PSTATE:  # the cooling chain's counters: its proposals stay consumed
+            state.istate = np.concatenate([state.istate, np.zeros(knp.N_NSTATE - kp.N_PSTATE, dtype=np.int64)])
         if state.scratch is None:
             state.scratch = np.zeros(state.particles)
         batch = self.batch if self.batch is not None else default_batch(state.particles)
