@@ -189,16 +189,24 @@ def test_splitting_the_run_over_calls_or_sampling_changes_nothing():
     assert np.all(np.abs(temps - 1.0) < 0.2)
 
 
-@pytest.mark.parametrize("batch, margin", [(64, 0.0), (512, 0.0)])
-def test_fast_particles_raise_the_majorant_and_the_undo_is_exact(batch, margin):
-    # a few fast particles among few make new record speeds when they meet (about one interval in two)
+@pytest.mark.parametrize("batch, margin, still", [(64, 0.0, False), (512, 0.0, False), (64, 0.0, True)])
+def test_fast_particles_raise_the_majorant_and_the_undo_is_exact(batch, margin, still):
+    # a few fast particles among few make new record speeds when they meet (about one interval in two); with
+    # ``still`` the drive is off (the rounds screen the candidates and undo only those they processed)
     n = 50
-    ref = _Run(n, fast=5)
+
+    def start():
+        run = _Run(n, fast=5)
+        if still:
+            run.state.clock[CLOCK_GAMMA] = run.state.clock[CLOCK_XI2] = 0.0
+        return run
+
+    ref = start()
     times = ref.times(20)
     consumed, raises, batches, _ = ref.plain(times, batch=batch, margin=margin)
     undone = 0
     for threads, scheduler in ((1, None), (TWO, "rounds"), (1, "rounds")):
-        run = _Run(n, fast=5)
+        run = start()
         run.advance(times, threads=threads, batch=batch, margin=margin, scheduler=scheduler)
         np.testing.assert_array_equal(run.state.rows, ref.state.rows)
         assert run.state.istate[kp.RAISES] == raises > 0 and run.state.istate[kp.COUNTER] == consumed
@@ -208,7 +216,8 @@ def test_fast_particles_raise_the_majorant_and_the_undo_is_exact(batch, margin):
 
 def test_rough_rows_without_noise_are_the_same_bits_in_rounds_and_one_by_one():
     # rough particles cool freely on the clock: the rows carry the spins (columns 4..6), the rule reads and
-    # writes them, the undo restores them; without noise the backend runs one by one unless told
+    # writes them, the undo restores them; without noise the rounds first test every candidate on the state at
+    # the batch start, and the free ones that fail are final
     model = Rough(0.8, 0.3).for_dim(3)
     kern = kernels_for(model)
     n = 3000
@@ -228,7 +237,7 @@ def test_rough_rows_without_noise_are_the_same_bits_in_rounds_and_one_by_one():
     for st in results[1:]:
         np.testing.assert_array_equal(st.rows, results[0].rows)
     one, rounds = results[0], results[2]
-    assert one.istate[kp.ROUNDS] == 0 == results[1].istate[kp.ROUNDS] < rounds.istate[kp.ROUNDS]
+    assert one.istate[kp.ROUNDS] == 0 < results[1].istate[kp.ROUNDS] == rounds.istate[kp.ROUNDS]
     assert one.accepted > n and not np.array_equal(one.rows[:, 4:7], spin0)  # collisions changed the spins
     # the translational energy falls (eps < 1)
     assert np.sum(one.rows[:, :3] ** 2) < np.sum(one.v ** 2)

@@ -376,12 +376,27 @@ def _round_parallel(w, v, tp, rule, order, lo, hi, k0, pi, pj, pu, pt, gmax, gam
                       gamma, xi2, noisy, params, rng, hit, over, post, saved, ebuf[c])
 
 
+@njit(parallel=True)
+def _screen_still(v, m, gmax, pi, pj, pu, live, hit, over, post):
+    """Without noise: each candidate's test on the velocities at the batch start (``live``: it passes),
+    final for a free one; hit, over and post cleared (a final rejection changes nothing)."""
+    for b in prange(m):
+        _prefetch_pair(v, pi, pj, min(b + PREFETCH, m - 1))
+        s = pu[b] * gmax
+        live[b] = s * s < _gap2(v, pi[b], pj[b])
+        hit[b] = False
+        over[b] = False
+        post[b] = 0.0
+
+
 @njit
-def _free_first(m, pi, pj, touched, free, dep):
-    """Candidates 0 .. m-1 split in index order: the free ones (no earlier candidate of the batch touched
-    a particle's slot of theirs, p & _TMASK: a shared slot only makes a few more dependent) into
-    ``free``, the others into ``dep``; every candidate marks its slots in the bitmap ``touched`` (cleared
-    first).  Returns (free, dependent) counts."""
+def _free_first(m, pi, pj, live, touched, free, dep, sched):
+    """Candidates 0 .. m-1 split in index order: the free ones (no earlier scheduled candidate of the batch
+    touched a particle's slot of theirs, p & _TMASK: a shared slot only makes a few more dependent) into
+    ``free``, the others into ``dep``; a free one that is not ``live`` (without noise: rejected on the
+    state at the batch start, which it sees) is final, not scheduled.  Every scheduled candidate marks its
+    slots in the bitmap ``touched`` (cleared first); sched[b]: candidate b is scheduled.  Returns (free,
+    dependent) counts."""
     touched[:] = 0
     nf = 0
     nd = 0
@@ -389,9 +404,13 @@ def _free_first(m, pi, pj, touched, free, dep):
         si = pi[b] & _TMASK
         sj = pj[b] & _TMASK
         if (_marked(touched, si) | _marked(touched, sj)) == 0:
+            sched[b] = live[b]
+            if not live[b]:
+                continue
             free[nf] = b
             nf += 1
         else:
+            sched[b] = True
             dep[nd] = b
             nd += 1
         _mark(touched, si)
@@ -403,7 +422,8 @@ def _free_first(m, pi, pj, touched, free, dep):
 def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts, batch, margin):
     """:func:`noise_sequential`'s chain, each batch in two rounds: its free candidates in parallel, then
     the others one by one in index order (:func:`_free_first`), with the cut and the undo of the
-    module notes: the same bits."""
+    module notes: the same bits.  Without noise the candidates are first tested on the state at the
+    batch start (:func:`_screen_still`), and the free ones that fail are final."""
     n, dc = v.shape
     gamma = clock[CLOCK_GAMMA]
     xi2 = clock[CLOCK_XI2]
@@ -419,6 +439,8 @@ def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts,
     post = np.empty(batch)
     free = np.empty(batch, np.int64)
     dep = np.empty(batch, np.int64)
+    live = np.ones(batch, np.bool_)  # with noise every candidate is scheduled
+    sched = np.zeros(batch, np.bool_)
     saved = np.empty((batch, 2, w.shape[1]))
     ebuf = np.zeros((_CHUNKS, dc))
     touched = np.zeros((min(n, _TMASK + 1) + 63) // 64, np.uint64)
@@ -439,7 +461,9 @@ def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts,
                 done = True
                 break
             pt[b] = tb
-        nf, nd = _free_first(m, pi, pj, touched, free, dep)
+        if not noisy:
+            _screen_still(v, m, gmax, pi, pj, pu, live, hit, over, post)
+        nf, nd = _free_first(m, pi, pj, live, touched, free, dep, sched)
         if nf >= SERIAL_ROUND:
             _round_parallel(w, v, tp, rule, free, 0, nf, k0, pi, pj, pu, pt, gmax, gamma, xi2, noisy, params, rng, hit,
                             over, post, saved, ebuf)
@@ -464,7 +488,11 @@ def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts,
                 raised = True
                 cut = b
                 break
+        undone = 0
         for b in range(m - 1, cut, -1):  # undo, latest first
+            if not sched[b]:
+                continue  # a final rejection changed nothing
+            undone += 1
             i = pi[b]
             j = pj[b]
             for a in range(w.shape[1]):
@@ -480,7 +508,7 @@ def noise_rounds(w, v, tp, rule, t_end, params, clock, rng, istate, aux, counts,
         istate[RAISES] += 1 if raised else 0
         istate[BATCHES] += 1
         istate[ROUNDS] += top
-        istate[UNDONE] += m - 1 - cut
+        istate[UNDONE] += undone
         tally(counts, got, cut + 1 - got, exc)
     clock[CLOCK_T] = t
     aux[AUX_VMAX2] = vmax2

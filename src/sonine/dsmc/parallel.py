@@ -18,7 +18,7 @@ in rounds of proposals that share no particle
 The driven states (white noise, the Fokker-Planck bath) run the same kind of chain on the physical
 clock, with exact noise (:mod:`sonine.dsmc.kernels_noise_parallel`): one by one on one thread, in
 rounds on more (the two-part scheduler is the cooling chain's), the same bits for every thread count.
-Rough particles cool freely on that chain with the drive off, one by one unless a scheduler is named.
+Rough particles cool freely on that chain with the drive off.
 """
 
 from __future__ import annotations
@@ -34,7 +34,6 @@ from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_noise_parallel as knp
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc import rules
-from sonine.dsmc.kernels_noise import CLOCK_GAMMA, CLOCK_XI2
 from sonine.dsmc.state import TEMPERATURE, RunState
 
 __all__ = ["DEFAULT_BATCH", "SCHEDULERS", "Parallel", "default_batch", "noise_kernel", "parallel_kernel",
@@ -153,13 +152,7 @@ class Parallel:
             state.scratch = np.zeros(state.particles)
         batch = self.batch if self.batch is not None else default_batch(state.particles)
         threads = self._threads()
-        noisy = state.clock[CLOCK_GAMMA] != 0.0 or state.clock[CLOCK_XI2] != 0.0
-        if self.scheduler is not None:
-            rounds = SCHEDULERS[self.scheduler] != kh.ONE_BY_ONE
-        else:
-            # without noise (rough particles cooling on the clock) a candidate is cheap and the rounds' own
-            # work outweighs a second thread (benchmarks/README.md): one by one, the same bits
-            rounds = threads > 1 and noisy
+        rounds = (SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads)) != kh.ONE_BY_ONE
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         try:
