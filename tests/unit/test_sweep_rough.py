@@ -5,6 +5,7 @@ import csv
 import json
 import math
 
+import numba
 import numpy as np
 import pytest
 
@@ -154,8 +155,8 @@ def test_a_store_of_one_kind_refuses_the_tasks_of_another(store, tmp_path, capsy
     (["--collisions", "10"], "--collisions does not apply to --model rough"),
     (["--evolve", "--times", "0,1"], "a transient sweep"),
     (["--state", "white-noise"], "does not apply to --model rough"),
-    (["--backend", "parallel"], "--backend parallel runs the stationary states of smooth particles"),
     (["--backend", "reference"], "--backend reference does not apply to --model rough"),
+    (["--threads-per-task", "2"], "threads_per_task goes with backend 'parallel', got backend 'fast'"),
 ])
 def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, extra, message):
     import re
@@ -244,6 +245,21 @@ def test_theta_at_0_9_0_is_the_two_temperature_theory_within_five_sigma_and_ten_
     assert row["samples"] >= 15
     assert abs(row["theta"] - theory) < 5 * row["theta_err"] + 0.10 * theory, (row["theta"], row["theta_err"], theory)
     assert row["rate_tr"] == pytest.approx(row["rate_rot"], rel=0.1)  # one cooling rate in the cooling state
+
+
+def test_a_rough_sweep_on_the_parallel_backend_is_the_same_bits_for_one_and_two_threads(tmp_path, capsys):
+    two = str(min(2, numba.config.NUMBA_NUM_THREADS))
+    argv = [*BASE, "--replicas", "1", "--backend", "parallel"]
+    paths = [tmp_path / "p1.sqlite", tmp_path / "p2.sqlite"]
+    for path, threads in zip(paths, ("1", two)):
+        assert main([*argv, "--threads-per-task", threads, "--store", str(path)]) == 0
+    with open_store(paths[0]) as a, open_store(paths[1]) as b:
+        assert len(a) == 4 and a.result_texts() == b.result_texts()
+        assert a.params["backend"] == "parallel" and {r["backend"] for r in a.rows()} == {"parallel"}
+    # the backend is part of the store: a resume with another is refused, one without --backend continues
+    assert main([*argv[:-2], "--backend", "fast", "--store", str(paths[0])]) == 2
+    assert "backend" in capsys.readouterr().err
+    assert main([*argv[:-2], "--store", str(paths[0])]) == 0
 
 
 def test_old_stores_open_as_stationary_stores():

@@ -81,7 +81,7 @@ class _Roughness(click.ParamType):
 @click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default=None,
               help="Collision backend of every task, recorded in the store [default: the store's own when it "
                    "exists (a resume continues with it), else fast].  parallel: the cooling and driven states of "
-                   "smooth particles on --threads-per-task threads per task.")
+                   "smooth particles and rough sweeps on --threads-per-task threads per task.")
 @click.option("--threads-per-task", "threads_per_task", type=click.IntRange(min=1), default=None, metavar="T",
               help="With --backend parallel: threads of each task [default: 1] (the same bits for every T; recorded "
                    "with each result); the pool then runs cores // T workers unless --workers is given.")
@@ -138,7 +138,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     cools freely from theta = T_rot/T_tr of the two-temperature theory to --s-end and averages
     theta, a20, a02, a11, the cooling rates of T_tr and T_rot and a2..a6 over s >= --s-from (see
     sonine.sweep.rough).  --backend parallel --threads-per-task T runs the cooling state (or, with
-    --state, the driven state) of smooth particles on T threads per task.
+    --state, the driven state) of smooth particles, or the rough tasks, on T threads per task.
     """
     from sonine.sweep import run_sweep
     from sonine.theory.states import as_state
@@ -150,7 +150,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads_per_task, evolve, st)
     if model_name == "rough":
         summary = _rough(eps, dim, particles, replicas, seed, store, workers, scheduler, roughness, inertia, s_from,
-                         s_end, quiet or as_json,
+                         s_end, quiet or as_json, backend, threads_per_task,
                          collisions=collisions, warmup=warmup, target_error=target_error, target_power=target_power,
                          max_replicas=max_replicas, initial=initial, times=times, schedule=schedule)
     elif evolve:
@@ -217,19 +217,16 @@ def _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads
                              "velocities only; rough particles cool freely)")
     if threads_per_task is not None and backend not in (None, "parallel"):
         raise ParameterError(f"--threads-per-task goes with --backend parallel, got --backend {backend}")
-    if backend == "parallel" or threads_per_task is not None:
-        what = ("--model rough (a rough sweep runs on the noise kernels; `sonine evolve --model rough --backend "
-                 "parallel` runs one rough transient on threads)" if rough else "--evolve" if evolve else None)
-        if what is not None:
-            flag = "--backend parallel" if backend == "parallel" else "--threads-per-task"
-            raise ParameterError(f"{flag} runs the stationary states of smooth particles, not {what}")
-    elif rough and backend not in (None, "fast"):
-        raise ParameterError(f"--backend {backend} does not apply to --model rough (its spins run on the "
-                             "physical-clock kernels, backend fast)")
+    if (backend == "parallel" or threads_per_task is not None) and evolve:
+        flag = "--backend parallel" if backend == "parallel" else "--threads-per-task"
+        raise ParameterError(f"{flag} runs the stationary states of smooth particles and rough sweeps, not --evolve")
+    if rough and backend not in (None, "fast", "parallel"):
+        raise ParameterError(f"--backend {backend} does not apply to --model rough (its spins run on a physical "
+                             "clock: backend fast or parallel)")
 
 
 def _rough(eps, dim, particles, replicas, seed, store, workers, scheduler, roughness, inertia, s_from, s_end, quiet,
-           **others) -> dict:
+           backend, threads_per_task, **others) -> dict:
     """``sonine sweep --model rough``: the options checked, then :func:`sonine.sweep.rough_run.run_rough_sweep`."""
     from sonine._validate import check_particles
     from sonine.sweep.rough import DEFAULT_S_FROM
@@ -241,8 +238,8 @@ def _rough(eps, dim, particles, replicas, seed, store, workers, scheduler, rough
             raise ParameterError(f"{flag} does not apply to --model rough (a run cools to --s-end and averages over "
                                  "s >= --s-from)")
     return run_rough_sweep(eps, roughness, replicas, dim, check_particles(particles), seed, store, inertia=inertia,
-                           s_from=DEFAULT_S_FROM if s_from is None else s_from, s_end=s_end,
-                           workers=workers, scheduler=scheduler, quiet=quiet)
+                           s_from=DEFAULT_S_FROM if s_from is None else s_from, s_end=s_end, backend=backend,
+                           threads_per_task=threads_per_task, workers=workers, scheduler=scheduler, quiet=quiet)
 
 
 def _transient(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, target_error,

@@ -50,7 +50,7 @@ import json
 import math
 import socket
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
@@ -133,7 +133,9 @@ class RoughParams:
     the uniform body, 2/5 sphere or 1/2 disk, stored resolved); s_from: start of the averaging window
     and s_end: end of the run, in collisions per particle (s_end - s_from at least 3 sample
     intervals); sample_interval: collisions per particle between samples, in (0, 1]; backend: "fast"
-    (the physical-clock kernels that hold the spins).  Its :meth:`to_dict` carries ``kind = "rough"``.
+    (the noise kernels' physical clock, whose rows hold the spins) or "parallel" (the parallel
+    backend's clock chain, the same bits for every thread count; other bits than "fast", so part of
+    the store's parameters).  Its :meth:`to_dict` carries ``kind = "rough"``.
     """
 
     dim: int
@@ -165,9 +167,9 @@ class RoughParams:
             raise ParameterError(f"s_end must exceed s_from by at least 3 sample intervals "
                                  f"({3 * self.sample_interval:g} collisions per particle), got s_from {self.s_from:g}, "
                                  f"s_end {self.s_end:g}")
-        if self.backend != "fast":
-            raise ParameterError(f"backend: rough particles run on the physical-clock kernels, whose rows hold the "
-                                 f"spins (backend fast), got {self.backend!r}")
+        if self.backend not in ("fast", "parallel"):
+            raise ParameterError(f"backend: rough particles run on a physical clock whose rows hold the spins: "
+                                 f"backend fast or parallel, got {self.backend!r}")
         if self.theta0 != "two-temperature":
             raise ParameterError(f"theta0 must be 'two-temperature', got {self.theta0!r}")
 
@@ -214,12 +216,15 @@ class RoughParams:
 
 @dataclass(frozen=True)
 class RoughTask(_OnEpsGrid):
-    """One replica of a rough sweep: (eps, roughness, replica) under the sweep's parameters."""
+    """One replica of a rough sweep: (eps, roughness, replica) under the sweep's parameters; ``threads``:
+    the parallel backend's thread count for this run (None: one), not part of its identity (the same
+    bits for every count)."""
 
     eps_key: int
     roughness_key: int
     replica: int
     params: RoughParams
+    threads: int | None = field(default=None, compare=False)
 
     @property
     def roughness(self) -> float:
@@ -315,7 +320,8 @@ def run_rough_task(task: RoughTask, evolve=None) -> dict:
     theta0 = float(temperature_ratio(task.eps, task.roughness, p.inertia, p.dim))
     times = clock_times(task.eps, task.roughness, p.inertia, p.dim, p.s_end, p.sample_interval)
     result = evolve(model=task.model(), dim=p.dim, particles=p.particles, times=times, replicas=1,
-                    seed=task.seed_sequence(), theta0=theta0)
+                    seed=task.seed_sequence(), theta0=theta0, backend=p.backend,
+                    **({} if task.threads is None else {"threads": task.threads}))
     return outcome_from_rough(task, result)
 
 
