@@ -79,7 +79,6 @@ def test_a_resume_keeps_the_backend_and_takes_any_thread_count(stores, tmp_path,
     (["--threads-per-task", "2", "--backend", "fast"], "--threads-per-task goes with --backend parallel"),
     (["--threads-per-task", "2"], "threads_per_task goes with backend 'parallel', got backend 'fast'"),
     (["--backend", "parallel", "--threads-per-task", "1000"], "threads must be an integer in"),
-    (["--backend", "parallel", "--evolve", "--times", "0,1"], "not --evolve"),
 ])
 def test_bad_combinations_are_one_line_and_write_nothing(tmp_path, capsys, extra, message):
     argv = ["sweep", "--eps", "0.5", "--particles", "500", "--store", str(tmp_path / "x.sqlite"), "--quiet"]
@@ -100,6 +99,18 @@ def test_the_api_refuses_threads_without_the_parallel_backend(tmp_path):
         run_sweep(store=tmp_path / "b.sqlite", state="white-noise", threads_per_task=2, workers=1,
                   **{**KW, "backend": "fast"})
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_transient_sweep_on_the_parallel_backend_stores_the_same_bits_for_one_and_two_threads(tmp_path):
+    from sonine.sweep.transient_run import run_transient_sweep
+
+    paths = [tmp_path / f"e{t}.sqlite" for t in (1, TWO)]
+    for path, threads in zip(paths, (1, TWO)):
+        run_transient_sweep("0.5", "maxwellian,a2=0.1", "0,1,2", 1, 3, 1000, 4, path, backend="parallel",
+                            threads_per_task=threads, workers=1, quiet=True)
+    with open_store(paths[0]) as a, open_store(paths[1]) as b:
+        assert a.transient and len(a) == 2 and a.result_texts() == b.result_texts()
+        assert a.params["backend"] == "parallel"
 
 
 def test_a_driven_sweep_on_the_parallel_backend_stores_the_same_bits_for_one_and_two_threads(tmp_path):

@@ -80,8 +80,8 @@ class _Roughness(click.ParamType):
               help="Adaptive: at most R replicas per eps [default: 64]; --replicas is the first round's count.")
 @click.option("--backend", type=click.Choice(["fast", "reference", "parallel"]), default=None,
               help="Collision backend of every task, recorded in the store [default: the store's own when it "
-                   "exists (a resume continues with it), else fast].  parallel: the cooling and driven states of "
-                   "smooth particles and rough sweeps on --threads-per-task threads per task.")
+                   "exists (a resume continues with it), else fast].  parallel: every sweep (stationary, --evolve, "
+                   "--model rough) on --threads-per-task threads per task.")
 @click.option("--threads-per-task", "threads_per_task", type=click.IntRange(min=1), default=None, metavar="T",
               help="With --backend parallel: threads of each task [default: 1] (the same bits for every T; recorded "
                    "with each result); the pool then runs cores // T workers unless --workers is given.")
@@ -137,8 +137,8 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     --model rough --roughness LIST runs the cooling state of rough particles: task (eps, beta, r)
     cools freely from theta = T_rot/T_tr of the two-temperature theory to --s-end and averages
     theta, a20, a02, a11, the cooling rates of T_tr and T_rot and a2..a6 over s >= --s-from (see
-    sonine.sweep.rough).  --backend parallel --threads-per-task T runs the cooling state (or, with
-    --state, the driven state) of smooth particles, or the rough tasks, on T threads per task.
+    sonine.sweep.rough).  --backend parallel --threads-per-task T runs the tasks of any of these
+    sweeps on T threads each.
     """
     from sonine.sweep import run_sweep
     from sonine.theory.states import as_state
@@ -156,7 +156,7 @@ def sweep(eps, dim, particles, collisions, replicas, seed, store, workers, sched
     elif evolve:
         summary = _transient(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup,
                              target_error, target_power, max_replicas, backend, st, initial, times, schedule,
-                             quiet or as_json)
+                             quiet or as_json, threads_per_task)
     else:
         for name, value in (("--initial", initial), ("--times", times), ("--schedule", schedule)):
             if value is not None:
@@ -217,9 +217,6 @@ def _check_flags(model_name, roughness, inertia, s_from, s_end, backend, threads
                              "velocities only; rough particles cool freely)")
     if threads_per_task is not None and backend not in (None, "parallel"):
         raise ParameterError(f"--threads-per-task goes with --backend parallel, got --backend {backend}")
-    if (backend == "parallel" or threads_per_task is not None) and evolve:
-        flag = "--backend parallel" if backend == "parallel" else "--threads-per-task"
-        raise ParameterError(f"{flag} runs the stationary states of smooth particles and rough sweeps, not --evolve")
     if rough and backend not in (None, "fast", "parallel"):
         raise ParameterError(f"--backend {backend} does not apply to --model rough (its spins run on a physical "
                              "clock: backend fast or parallel)")
@@ -243,7 +240,7 @@ def _rough(eps, dim, particles, replicas, seed, store, workers, scheduler, rough
 
 
 def _transient(eps, dim, particles, collisions, replicas, seed, store, workers, scheduler, warmup, target_error,
-               target_power, max_replicas, backend, st, initial, times, schedule, quiet) -> dict:
+               target_power, max_replicas, backend, st, initial, times, schedule, quiet, threads_per_task) -> dict:
     """``sonine sweep --evolve``: the options checked, then :func:`sonine.sweep.transient.run_transient_sweep`."""
     from sonine._validate import check_particles, parse_times
     from sonine.sweep.transient_run import run_transient_sweep
@@ -258,7 +255,8 @@ def _transient(eps, dim, particles, collisions, replicas, seed, store, workers, 
         raise ParameterError("--schedule needs a drive: --state white-noise or fokker-planck")
     return run_transient_sweep(eps, "maxwellian" if initial is None else initial, parse_times(times), replicas, dim,
                                check_particles(particles), seed, store, state=st.name, friction=st.friction,
-                               schedule=schedule, backend=backend, workers=workers, scheduler=scheduler, quiet=quiet)
+                               schedule=schedule, backend=backend, threads_per_task=threads_per_task, workers=workers,
+                               scheduler=scheduler, quiet=quiet)
 
 
 @click.command()

@@ -447,9 +447,9 @@ def run_sweep(
 
 def check_threads_per_task(threads, params: SweepParams) -> int | None:
     """The threads of each task: an integer >= 1 (at most Numba's thread count), only with the parallel
-    backend, which runs the cooling and driven states of smooth particles and rough sweeps (``params``:
-    their SweepParams or RoughParams; None: 1 there, so that a pool of one worker per core does not run
-    cores x cores threads; None elsewhere); ParameterError otherwise."""
+    backend, which runs every kind of sweep (``params``: its SweepParams, TransientParams or RoughParams;
+    None: 1 there, so that a pool of one worker per core does not run cores x cores threads; None
+    elsewhere); ParameterError otherwise."""
     if threads is None:
         return 1 if params.backend == "parallel" else None
     threads = check_count(threads, "threads_per_task")

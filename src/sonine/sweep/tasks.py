@@ -347,7 +347,7 @@ def make_round_tasks(targets: dict, params: SweepParams, done=frozenset()) -> li
 #: The entropy word that marks a transient task (module notes).
 TRANSIENT_MARK = 1
 #: The collision backends of :func:`sonine.dsmc.transient.evolve`.
-TRANSIENT_BACKENDS = ("fast", "reference")
+TRANSIENT_BACKENDS = ("fast", "reference", "parallel")
 
 
 def _words(data: bytes) -> list[int]:
@@ -483,12 +483,14 @@ class TransientParams:
 
 @dataclass(frozen=True)
 class TransientTask(_OnEpsGrid):
-    """One replica of a transient sweep: (eps, initial identity, replica) under the sweep's parameters."""
+    """One replica of a transient sweep: (eps, initial identity, replica) under the sweep's parameters;
+    ``threads``: the parallel backend's thread count for this run (None: one), not part of its identity."""
 
     eps_key: int
     initial: str
     replica: int
     params: TransientParams
+    threads: int | None = field(default=None, compare=False)
 
     @property
     def label(self) -> str:

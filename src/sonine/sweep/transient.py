@@ -68,7 +68,8 @@ def run_transient_task(task: TransientTask, evolve=None) -> dict:
         from sonine.dsmc.transient import evolve
     p = task.params
     result = evolve(task.eps, p.dim, p.particles, np.asarray(p.times), replicas=1, seed=task.seed_sequence(),
-                    initial=task.label, backend=p.backend, state=p.state, friction=p.friction, schedule=p.schedule)
+                    initial=task.label, backend=p.backend, state=p.state, friction=p.friction, schedule=p.schedule,
+                    **({} if task.threads is None else {"threads": task.threads}))
     return outcome_from_evolve(task, result)
 
 

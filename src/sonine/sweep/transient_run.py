@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import sys
 
 from sonine._validate import parse_times
@@ -37,7 +39,8 @@ def _prepare_steady(tasks, params: TransientParams, quiet: bool) -> None:
 
 def run_transient_sweep(eps, initial="maxwellian", times=(0.0, 1.0, 2.0, 5.0, 10.0), replicas: int = 1, dim: int = 3,
                         particles: int = 10_000, seed=1, store=None, *, state=None, friction=None, schedule=None,
-                        backend: str | None = None, workers: int | None = None, executor=None,
+                        backend: str | None = None, threads_per_task: int | None = None,
+                        workers: int | None = None, executor=None,
                         scheduler: str | None = None, quiet: bool = False, _evolve=None) -> dict:
     """Run (or resume) a transient sweep: one replica of a transient per (eps, initial state, replica).
 
@@ -47,7 +50,9 @@ def run_transient_sweep(eps, initial="maxwellian", times=(0.0, 1.0, 2.0, 5.0, 10
     >= 0 (a list, or text as for ``--times``: '0,1,2' or 'log:a:b:n'), s in collisions per particle
     for free cooling, t in initial mean free times with a drive; state, friction, schedule: the
     drive (:func:`sonine.dsmc.transient.evolve`); backend: None keeps an existing store's, else
-    "fast".  Where the tasks run and how the store is kept: as :func:`sonine.sweep.run_sweep`.
+    "fast"; threads_per_task: with "parallel", the threads T of each task (None: 1; the pool then runs
+    cores // T workers unless told).  Where the tasks run and how the store is kept: as
+    :func:`sonine.sweep.run_sweep`.
 
     Task (eps, initial, r) draws from its own SeedSequence (:mod:`sonine.sweep.tasks`), so the
     stored series do not depend on the lists' order, on the worker count or on resuming.
@@ -61,6 +66,7 @@ def run_transient_sweep(eps, initial="maxwellian", times=(0.0, 1.0, 2.0, 5.0, 10
     params = TransientParams(dim=dim, particles=particles, times=times, seed=seed, backend=backend,
                              state="hcs" if state is None else state, friction=friction, schedule=schedule)
     params.check_engine_limits()
+    threads = runner.check_threads_per_task(threads_per_task, params)
     keys = normalize_eps(eps)
     initials = normalize_initials(initial)
     from sonine.dsmc.initial import as_initial
@@ -71,15 +77,19 @@ def run_transient_sweep(eps, initial="maxwellian", times=(0.0, 1.0, 2.0, 5.0, 10
             init.check(params.dim)
     replicas = check_count(replicas, "replicas")
     workers, store_path = runner.check_where(workers, executor, scheduler, store)
+    if threads is not None and workers is None and executor is None and scheduler is None:
+        workers = max(1, runner.default_workers() // threads)  # workers x threads <= cores
 
     def first(db, done_before):
         tasks = make_transient_tasks(keys, initials, replicas, params, done_before)
+        if threads is not None:
+            tasks = [dataclasses.replace(t, threads=threads) for t in tasks]
         if tasks:
             _prepare_steady(tasks, params, quiet)
         return {(k, i, r) for k in keys for i in initials for r in range(replicas)}, tasks, None
 
     summary, _ = runner.execute(store_path, params, keys, replicas, first, workers=workers, executor=executor,
-                                scheduler=scheduler, quiet=quiet, simulate=_evolve)
+                                scheduler=scheduler, quiet=quiet, simulate=_evolve, threads=threads)
     summary.update(kind="transient", initial=[initial_label(i) for i in initials], times=list(params.times),
                    axis=params.axis)
     return summary
