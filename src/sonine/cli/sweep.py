@@ -83,8 +83,9 @@ class _Roughness(click.ParamType):
                    "exists (a resume continues with it), else fast].  parallel: every sweep (stationary, --evolve, "
                    "--model rough) on --threads-per-task threads per task.")
 @click.option("--threads-per-task", "threads_per_task", type=click.IntRange(min=1), default=None, metavar="T",
-              help="With --backend parallel: threads of each task [default: 1] (the same bits for every T; recorded "
-                   "with each result); the pool then runs cores // T workers unless --workers is given.")
+              help="With --backend parallel: threads of each task [default: 1] (the same bits for every T; a "
+                   "stationary store records it with each result); the pool then runs cores // T workers unless "
+                   "--workers is given.")
 @click.option("--model", "model_name", type=click.Choice(["smooth", "rough", "viscoelastic"]), default=None,
               help="smooth [default]: constant --eps; rough: the cooling state of rough spheres or disks per (eps, "
                    "--roughness, replica), free cooling on the physical clock; viscoelastic has no cooling state.")

@@ -53,10 +53,12 @@ One thread processes this chain by its definition (:func:`noise_sequential`).  M
 each batch in two rounds (:func:`noise_rounds`): first, in parallel, its free candidates, those
 whose particles no earlier candidate of the batch touched (they see the state at the batch start,
 and share no particle); then the others, one by one in index order, each after every earlier
-candidate on its particles (a free one, done, or an earlier one of these).  Every candidate is
-scheduled, accepted or not: its noise changes the state.  Each saves its particles' rows and
-times first, and the candidates processed after the cut are undone, latest first, which restores
-the state after the cut bit for bit.  (Every candidate is scheduled, so the cooling chain's level
+candidate on its particles (a free one, done, or an earlier one of these).  With noise every
+candidate is scheduled, accepted or not: its noise changes the state; without it the candidates
+are first tested on the state at the batch start, and a free one that fails is final (it changes
+nothing), not scheduled.  Each scheduled one saves its particles' rows and times first, and those
+processed after the cut are undone, latest first, which restores the state after the cut bit for
+bit.  (With noise every candidate is scheduled, so the cooling chain's level
 pass, :func:`~sonine.dsmc.kernels_parallel._levels`, would order them all; a batch of B = 16384 at
 N = 1e6 has about 97 % of its candidates free, and two rounds cost less than its three or four.)  The sync
 and the momentum removal after each interval run in parallel over the particles (each particle

@@ -413,7 +413,7 @@ class TransientParams:
 
     dim: 2 or 3; particles: N >= 2; times: the sampling times (strictly increasing, >= 0), s in
     collisions per particle for free cooling, t in initial mean free times for a drive; seed: the
-    root seed; backend: "fast" or "reference"; state, friction: the drive ("hcs": free cooling);
+    root seed; backend: "fast", "reference" or "parallel"; state, friction: the drive ("hcs": free cooling);
     schedule: a driven run's pieces as text (:meth:`sonine.dsmc.schedule.Schedule.key`; a drive
     without one holds T0, "0:1"), None for free cooling; noise_stream: a drive's noise kernel
     stream (:data:`NOISE_STREAM`; None for free cooling).  Its :meth:`to_dict` carries
