@@ -70,10 +70,7 @@ def _plain(w, d, times, params, clock, rng, batch, margin, vmax2):
                 t = t_next
                 z = knp._candidate_normals(rng[0], rng[1], rng[2], rng[3], k - 1, d)
                 vi2 = knp._advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
-                if d == 3:
-                    vj2 = knp._advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5])
-                else:
-                    vj2 = knp._advance(v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+                vj2 = knp._advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5])
                 g2 = 0.0
                 for a in range(d):
                     g2 += (v[i, a] - v[j, a]) ** 2

@@ -30,6 +30,7 @@ import numpy as np
 
 from sonine._validate import ParameterError
 from sonine.dsmc import kernels, kernels_noise
+from sonine.dsmc.parallel import Parallel
 from sonine.dsmc.result import collision_rate_factor, maxwell_collision_frequency
 from sonine.dsmc.rng import seed_words, xoshiro_state
 from sonine.dsmc.state import TEMPERATURE, RunState
@@ -192,7 +193,7 @@ class ExactNoise:
     the parallel backend runs its own driven chain, any other the noise kernels (reported as ``noise``)."""
 
     def __init__(self, kern, params, model, drive, n: int, d: int, backend=None):
-        self.parallel = backend if getattr(backend, "name", None) == "parallel" else None
+        self.parallel = backend if isinstance(backend, Parallel) else None
         self.backend_name = "parallel" if self.parallel is not None else "noise"
         self.kern = kern
         self.params = params

@@ -143,10 +143,8 @@ def _normal_slow(w, key0, key1, key2, key3, c0, c1):
 
 @njit(inline="always")
 def _rectangle(w):
-    """The ziggurat's first step from the word ``w``: (the normal if its rectangle test passes, whether
-    it passes; 98 % do); the callers complete the others with :func:`_normal_slow`.  (Its tables are a
-    constant and the slow draw takes scalars: with arrays passed to it, the arrays' reference counts
-    made a candidate's noise twice as slow.)"""
+    """The ziggurat's first step from the word ``w`` (its tables a constant of the kernels): (the normal
+    if its rectangle test passes, whether it passes; 98 % do)."""
     i = np.int64(w & _ZIG_MASK)
     u = 2.0 * to_unit(w) - 1.0
     return u * _ZIG[0, i], abs(u) < _ZIG[1, i]
@@ -170,35 +168,31 @@ def _advance(v, tp, p, t, gamma, xi2, z0, z1, z2):
 
 
 @njit(inline="always")
+def _normal(w, key0, key1, key2, key3, c0, c1):
+    """A standard normal, the ziggurat draw that starts with the word ``w``: :func:`_rectangle`, else
+    :func:`_normal_slow` seeded by the block (c0, c1) of the run's words (key0, .., key3).  Scalars in
+    and out (an inlined function of arrays that calls another compiled function brings the arrays'
+    reference counts into the loop: a candidate's noise took twice as long with the words' array
+    passed in)."""
+    z, ok = _rectangle(w)
+    return z if ok else _normal_slow(w, key0, key1, key2, key3, c0, c1)
+
+
+@njit(inline="always")
 def _candidate_normals(key0, key1, key2, key3, k, dc):
-    """Candidate k's 2 d standard normals (the first d for its particle i; d = 2: the last two 0), from
-    the run's words (key0, .., key3).  Scalars in and out (an inlined function of arrays that calls
-    another compiled function brings the arrays' reference counts into the loop: this took twice as
-    long with the words' array passed in)."""
+    """Candidate k's normals: (i's d, then j's d), each padded to three (d = 2: the third of each 0), from
+    the run's words (key0, .., key3)."""
     kk = np.uint64(k)
     a0, a1, a2, a3 = philox4x64(kk, NORMAL_STREAM, key2, key3, key0, key1)
-    z0, ok = _rectangle(a0)
-    if not ok:
-        z0 = _normal_slow(a0, key0, key1, key2, key3, kk, _SLOW[0])
-    z1, ok = _rectangle(a1)
-    if not ok:
-        z1 = _normal_slow(a1, key0, key1, key2, key3, kk, _SLOW[1])
-    z2, ok = _rectangle(a2)
-    if not ok:
-        z2 = _normal_slow(a2, key0, key1, key2, key3, kk, _SLOW[2])
-    z3, ok = _rectangle(a3)
-    if not ok:
-        z3 = _normal_slow(a3, key0, key1, key2, key3, kk, _SLOW[3])
+    z0 = _normal(a0, key0, key1, key2, key3, kk, _SLOW[0])
+    z1 = _normal(a1, key0, key1, key2, key3, kk, _SLOW[1])
+    z2 = _normal(a2, key0, key1, key2, key3, kk, _SLOW[2])
+    z3 = _normal(a3, key0, key1, key2, key3, kk, _SLOW[3])
     if dc == 2:
-        return z0, z1, z2, z3, 0.0, 0.0
+        return z0, z1, 0.0, z2, z3, 0.0
     b0, b1, _, _ = philox4x64(kk, _NORMAL_1, key2, key3, key0, key1)
-    z4, ok = _rectangle(b0)
-    if not ok:
-        z4 = _normal_slow(b0, key0, key1, key2, key3, kk, _SLOW[4])
-    z5, ok = _rectangle(b1)
-    if not ok:
-        z5 = _normal_slow(b1, key0, key1, key2, key3, kk, _SLOW[5])
-    return z0, z1, z2, z3, z4, z5
+    return (z0, z1, z2, z3, _normal(b0, key0, key1, key2, key3, kk, _SLOW[4]),
+            _normal(b1, key0, key1, key2, key3, kk, _SLOW[5]))
 
 
 @njit(inline="always")
@@ -209,18 +203,9 @@ def _sync_normals(key0, key1, key2, key3, p, s, dc):
     slow_c1 = fast_c1 + _ONE
     four = np.uint64(4) * pu
     w0, w1, w2, _ = philox4x64(pu, fast_c1, key2, key3, key0, key1)
-    z0, ok = _rectangle(w0)
-    if not ok:
-        z0 = _normal_slow(w0, key0, key1, key2, key3, four, slow_c1)
-    z1, ok = _rectangle(w1)
-    if not ok:
-        z1 = _normal_slow(w1, key0, key1, key2, key3, four + _ONE, slow_c1)
-    if dc == 2:
-        return z0, z1, 0.0
-    z2, ok = _rectangle(w2)
-    if not ok:
-        z2 = _normal_slow(w2, key0, key1, key2, key3, four + _TWO, slow_c1)
-    return z0, z1, z2
+    z0 = _normal(w0, key0, key1, key2, key3, four, slow_c1)
+    z1 = _normal(w1, key0, key1, key2, key3, four + _ONE, slow_c1)
+    return z0, z1, (0.0 if dc == 2 else _normal(w2, key0, key1, key2, key3, four + _TWO, slow_c1))
 
 
 @njit(inline="always")
@@ -295,8 +280,7 @@ def noise_sequential(v, tp, rule, t_end, params, clock, rng, istate, aux, counts
             if noisy:
                 z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k - 1, dc)
                 vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
-                vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
-                    v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+                vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5])
             g2 = _gap2(v, i, j)
             s = u * gmax
             if s * s < g2:
@@ -354,8 +338,7 @@ def _round_serial(w, v, tp, rule, order, lo, hi, k0, pi, pj, pu, pt, gmax, gamma
         if noisy:
             z = _candidate_normals(rng[0], rng[1], rng[2], rng[3], k0 + b, dc)
             vi2 = _advance(v, tp, i, t, gamma, xi2, z[0], z[1], z[2])
-            vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5]) if dc == 3 else _advance(
-                v, tp, j, t, gamma, xi2, z[2], z[3], 0.0)
+            vj2 = _advance(v, tp, j, t, gamma, xi2, z[3], z[4], z[5])
         g2 = _gap2(v, i, j)
         s = pu[b] * gmax
         ok = s * s < g2

@@ -137,8 +137,17 @@ class Parallel:
         if state.scratch is None:
             state.scratch = np.zeros(state.particles)
 
-    def _threads(self) -> int:
-        return self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS
+    def _on_threads(self, state: RunState, run) -> None:
+        """``run(batch, scheduler code)`` on this backend's threads (Numba's thread count restored after)."""
+        batch = self.batch if self.batch is not None else default_batch(state.particles)
+        threads = self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS
+        code = SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads)
+        previous = numba.get_num_threads()
+        numba.set_num_threads(threads)
+        try:
+            run(batch, code)
+        finally:
+            numba.set_num_threads(previous)
 
     def advance_noise(self, kern, state: RunState, params, times, moments, hist, rows, temps, sample: bool) -> None:
         """The driven chain to each physical time of ``times`` (:mod:`~sonine.dsmc.kernels_noise_parallel`;
@@ -150,31 +159,15 @@ class Parallel:
             state.istate = np.concatenate([state.istate, np.zeros(knp.N_NSTATE - kp.N_PSTATE, dtype=np.int64)])
         if state.scratch is None:
             state.scratch = np.zeros(state.particles)
-        batch = self.batch if self.batch is not None else default_batch(state.particles)
-        threads = self._threads()
-        rounds = (SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads)) != kh.ONE_BY_ONE
-        previous = numba.get_num_threads()
-        numba.set_num_threads(threads)
-        try:
-            kern.noise_parallel_intervals(state.rows, state.dim, times, params, state.clock, state.rng, state.istate,
-                                          state.aux, state.counts, state.scratch, moments, hist, rows, temps, sample,
-                                          batch, self.margin, rounds)
-        finally:
-            numba.set_num_threads(previous)
+        self._on_threads(state, lambda batch, code: kern.noise_parallel_intervals(
+            state.rows, state.dim, times, params, state.clock, state.rng, state.istate, state.aux, state.counts,
+            state.scratch, moments, hist, rows, temps, sample, batch, self.margin, code != kh.ONE_BY_ONE))
 
     def advance(self, kern, state: RunState, params, steps, moments=None, hist=None, rows=None) -> None:
         """``len(steps)`` intervals of ``steps[k]`` accepted collisions, renormalising after each;
         with ``moments`` a snapshot after each (``hist[rows[k]]`` gets its speeds)."""
         sample = moments is not None
-        batch = self.batch if self.batch is not None else default_batch(state.particles)
-        run = kern.parallel_intervals
-        previous = numba.get_num_threads()
-        threads = self._threads()
-        numba.set_num_threads(threads)
-        try:
-            run(state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate, state.aux,
-                state.counts, state.scratch, moments if sample else _NO_MOMENTS, hist if sample else _NO_HIST,
-                rows if sample else _NO_ROWS, sample, batch, self.margin,
-                SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads))
-        finally:
-            numba.set_num_threads(previous)
+        self._on_threads(state, lambda batch, code: kern.parallel_intervals(
+            state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate, state.aux,
+            state.counts, state.scratch, moments if sample else _NO_MOMENTS, hist if sample else _NO_HIST,
+            rows if sample else _NO_ROWS, sample, batch, self.margin, code))

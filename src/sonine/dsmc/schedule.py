@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sonine.dsmc import kernels, kernels_noise
+from sonine.dsmc.parallel import Parallel
 from sonine.dsmc.result import collision_rate_factor, maxwell_mean_relative_speed
 from sonine.dsmc.state import RunState
 from sonine.theory.boltzmann.driven_transient import DrivePiece as Piece
@@ -91,7 +92,7 @@ class ClockRun:
     def __init__(self, kern, params, state: RunState, dim: int, zig, spins=None, backend=None):
         self.kern, self.params, self.state, self.d, self.zig = kern, params, state, dim, zig
         # the parallel backend runs its own chain on the clock (the spins too); any other, the noise kernels
-        self.parallel = backend if getattr(backend, "name", None) == "parallel" else None
+        self.parallel = backend if isinstance(backend, Parallel) else None
         if spins is None:
             state.with_rows()
         else:

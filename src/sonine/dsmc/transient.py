@@ -50,6 +50,7 @@ from sonine.dsmc.backends import backend_named, kernels_for
 from sonine.dsmc.compile import prepare_kernels
 from sonine.dsmc.initial import Stationary, as_initial
 from sonine.dsmc.models import as_drive, as_model
+from sonine.dsmc.parallel import Parallel
 from sonine.dsmc.result import maxwell_mean_relative_speed
 from sonine.dsmc.rng import seed_words, xoshiro_state
 from sonine.dsmc.schedule import ClockRun, Piece, Schedule
@@ -308,7 +309,7 @@ def _prepare_spin_kernels(mdl, kern, d: int, announce, backend=None) -> None:
     from sonine.dsmc.compile import COLD_COMPILE_SECONDS
     from sonine.dsmc.state import maxwellian_state
 
-    parallel = getattr(backend, "name", None) == "parallel"
+    parallel = isinstance(backend, Parallel)
     if (type(mdl), parallel) in _SPIN_PREPARED:
         return
     kernel, what = ((kern.noise_parallel_intervals, "noise parallel") if parallel else (kern.noise_intervals, "noise"))
