@@ -7,6 +7,7 @@
     .venv/bin/python benchmarks/bench_parallel.py --shared-lines [--sizes N ...]
     .venv/bin/python benchmarks/bench_parallel.py --work [--sizes N ...]
     .venv/bin/python benchmarks/bench_parallel.py --driven [--sizes N ...]
+    .venv/bin/python benchmarks/bench_parallel.py --schedulers [--sizes N ...] [--threads T] [--parts P ...]
 
 Throughput.  Free cooling at d = 3, eps = 0.5, renormalised every cpp (N/2 collisions), no
 sampling, from the Maxwellian start after a warm-up (2 cpp; 1 cpp from N = 1e7).  At each N
@@ -46,6 +47,14 @@ warm-up and the timed cpp of :func:`cpp_at` sampled every cpp (the sync of every
 snapshot included); a rate is the best of the three, accepted collisions over the run's
 ``wall_seconds`` (:func:`driven`); then the parallel driven kernels alone, ns per candidate
 (:func:`_candidate_ns`).
+
+``--schedulers``: the schedulers for more than two threads, at each N (1e5, 1e6): the one-by-one
+chain on one thread, the rounds and the parts (``--parts``: 4 and 16 parts a batch) on ``--threads``
+threads (default 1: their whole work on one core), medians of interleaved rounds; W = one-by-one /
+scheduler on one thread; their serial work (the rounds' level pass, timed alone; the parts'
+dependents, their share of the proposals times the one-by-one cost); and the speed-up over the
+one-by-one chain that T threads would give if the rest spread evenly over them, T = 4, 8, 16, 64
+(:func:`schedulers`; an extrapolation, not a measurement, unless ``--threads`` is T).
 
 ``--shared-lines``: the threads' ceiling at each N (1e5, 1e6), with the two states on two arrays
 and on the even and odd rows of one (:func:`thread_ceiling`): what two threads lose to rows of
@@ -567,6 +576,108 @@ def work(n: int, rounds: int = 5) -> dict:
     return out
 
 
+def _parts_rate(n: int, threads: int, parts: int, cpp: float) -> tuple:
+    """(1e6 accepted collisions per second, dependents per proposal) of the parts' kernel with ``parts``
+    parts a batch on ``threads`` threads, after the warm-up."""
+    from sonine.dsmc import kernels_parts as kparts
+    from sonine.dsmc.state import TEMPERATURE
+
+    _, state = prepared("parallel-x1", n, scheduler="one-by-one")
+    steps = intervals(round(cpp * n / 2), n // 2)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        before = state.accepted
+        t0 = time.perf_counter()
+        kparts.parts_intervals(state.v, steps, MODEL.params(), TEMPERATURE, state.rng, state.istate, state.aux,
+                               state.counts, state.scratch, np.zeros((1, 11)), np.zeros((1, 0), np.int64),
+                               np.zeros(1, np.int64), False, default_batch(n), kp.MARGIN, parts)
+        rate = (state.accepted - before) / (time.perf_counter() - t0) / 1e6
+    finally:
+        numba.set_num_threads(previous)
+    return rate, _dependent_share(state, parts)
+
+
+def _dependent_share(state, parts: int) -> float:
+    """The share of a batch's proposals that the parts leave to the serial pass (a batch drawn and classified
+    on the given state, as the parts' kernel does)."""
+    from sonine.dsmc import kernels_parts as kparts
+
+    n = state.particles
+    batch = default_batch(n)
+    bounds = np.array([(batch * t) // parts for t in range(parts + 1)], np.int64)
+    owner = kparts.owner_table(n)
+    pi, pj, pu = np.empty(batch, np.int64), np.empty(batch, np.int64), np.empty(batch)
+    base = kparts._EPOCH_TOP << kparts._PART_BITS
+    kparts._draw_and_stamp(n, int(state.istate[kp.COUNTER]), bounds, state.rng, pi, pj, pu, owner, base)
+    summaries = np.zeros((parts, 5), np.int64)
+    v = state.v.copy()
+    kparts._all_parts(v, int(state.istate[kp.COUNTER]), bounds, 1 << 40, MODEL.params(), state.rng, 1e300, pi, pj,
+                      pu, owner, base, np.zeros((parts, (owner.shape[0] + 63) >> 6), np.uint64),
+                      np.zeros(batch, np.bool_), np.empty(batch, np.int64), np.empty(batch), np.zeros(batch, np.bool_),
+                      np.empty((batch, 2, D)), summaries, np.zeros(parts))
+    return float(summaries[:, kparts._DEFERRED].sum() / batch)
+
+
+def _level_pass_ns(state, rounds: int = 20) -> float:
+    """ns per proposal of the rounds' serial level pass (kernels_parallel._levels) on batches drawn and
+    screened on the given state (best of ``rounds``)."""
+    n = state.particles
+    batch = default_batch(n)
+    pi, pj, pu = np.empty(batch, np.int64), np.empty(batch, np.int64), np.empty(batch)
+    hit, post = np.empty(batch, np.uint8), np.empty(batch)
+    touched = np.zeros((kp._TMASK + 1) >> 6, np.uint64)
+    table = np.zeros(kp._TMASK + 1, np.uint16)
+    level, sched = np.empty(batch, np.int32), np.empty(batch, np.int32)
+    offsets = np.empty(batch + 2, np.int64)
+    gmax = kp.majorant(state.aux[0], kp.MARGIN)
+    best = float("inf")
+    for r in range(rounds + 1):
+        kp._draw(n, batch, r * batch, state.rng, pi, pj, pu)
+        kp._screen(state.v, batch, gmax, pi, pj, pu, hit, post)
+        t0 = time.perf_counter()
+        kp._levels(batch, pi, pj, hit, touched, table, level, sched, offsets)
+        if r:
+            best = min(best, time.perf_counter() - t0)
+    return best / batch * 1e9
+
+
+def schedulers(n: int, threads: int = 1, parts=(4, 16), rounds: int = 3) -> dict:
+    """The one-by-one chain on one thread, the rounds and the parts on ``threads`` threads (1e6/s, medians of
+    ``rounds`` interleaved, after one more round that compiles or loads); the serial work of each, and the
+    speed-up over one-by-one that T threads would give with the rest spread evenly (see the module notes)."""
+    cpp = 10.0 if n <= 100_000 else 2.0
+    rates = {"one_by_one": [], "rounds": [], **{f"parts_{p}": [] for p in parts}}
+    shares = {}
+    for r in range(rounds + 1):
+        backend, state = prepared("parallel-x1", n, scheduler="one-by-one")
+        x = timed_advance(backend, state, cpp) / 1e6
+        rates["one_by_one"].append(x)
+        per_collision = (state.counts[0] + state.counts[1]) / state.counts[0]
+        numba.set_num_threads(threads)
+        backend, state = prepared("parallel-x1", n, scheduler="rounds")
+        backend.threads = threads
+        rates["rounds"].append(timed_advance(backend, state, cpp) / 1e6)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        for p in parts:
+            x, shares[p] = _parts_rate(n, threads, p, cpp)
+            rates[f"parts_{p}"].append(x)
+        if r == 0:
+            rates = {k: [] for k in rates}
+    out = {"n": n, "threads": threads, **{k: float(np.median(v)) for k, v in rates.items()}}
+    _, state = prepared("parallel-x1", n, scheduler="one-by-one")
+    obo = 1e3 / out["one_by_one"]  # ns per accepted collision
+    serial = {"rounds": _level_pass_ns(state) * per_collision,
+              **{f"parts_{p}": shares[p] * obo for p in parts}}
+    out["serial_ns_per_collision"] = serial
+    out["dependent_share"] = {str(p): shares[p] for p in parts}
+    out["work"] = {k: out["one_by_one"] / out[k] for k in serial} if threads == 1 else {}
+    if threads == 1:
+        out["speedup"] = {k: {str(t): obo / (serial[k] + (1e3 / out[k] - serial[k]) / t) for t in (4, 8, 16, 64)}
+                          for k in serial}
+    return out
+
+
 def _driven_run(name: str, n: int, seed: int):
     import sonine
 
@@ -660,6 +771,10 @@ def main(argv=None) -> None:
                         help="only the two parts' work on one thread against the one-by-one chain (work())")
     parser.add_argument("--driven", action="store_true",
                         help="only the white-noise state: fast's noise kernel against parallel x1, x2 (driven())")
+    parser.add_argument("--schedulers", action="store_true",
+                        help="only the rounds and the parts against the one-by-one chain (schedulers())")
+    parser.add_argument("--threads", type=int, default=1, help="--schedulers: threads of the rounds and parts")
+    parser.add_argument("--parts", type=int, nargs="+", default=[4, 16], help="--schedulers: parts a batch")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}
@@ -672,6 +787,8 @@ def main(argv=None) -> None:
                                for n in sizes]
     elif args.work:
         out["work"] = [work(int(n)) for n in (args.sizes or SIZES)]
+    elif args.schedulers:
+        out["schedulers"] = [schedulers(int(n), args.threads, tuple(args.parts)) for n in (args.sizes or SIZES)]
     elif args.driven:
         out["driven_control"] = [control()]
         out["driven"] = driven([int(n) for n in (args.sizes or SIZES)])
@@ -716,6 +833,22 @@ def main(argv=None) -> None:
                   f"2 / W = {2 / row['work']:.2f}, two threads / one-by-one {row['halves_x2'] / row['one_by_one']:.2f}; "
                   f"ns per proposal on one thread: one-by-one {row['one_by_one_ns']:.1f}, the parts' loop "
                   f"{row['parts_loop_ns']:.1f} and the draw before it {row['draw_ns']:.1f}")
+    if "schedulers" in out:
+        print("# 1e6 accepted collisions/s (medians of 3 interleaved): the one-by-one chain on 1 thread, the rounds "
+              "and the parts on the given threads; W = one-by-one / scheduler on 1 thread; serial ns per collision "
+              "(the rounds' level pass; the parts' dependents); speed-up over one-by-one on T threads with the rest "
+              "spread evenly (an extrapolation)")
+        for row in out["schedulers"]:
+            names = [k for k in row["serial_ns_per_collision"]]
+            print(f"  N = {row['n']:>9}, {row['threads']} thread(s): one-by-one {row['one_by_one']:.2f}, "
+                  + ", ".join(f"{k} {row[k]:.2f}" for k in names)
+                  + "; dependents " + ", ".join(f"{p} parts {x:.3f}" for p, x in row["dependent_share"].items()))
+            for k in names:
+                line = f"    {k:>9}: serial {row['serial_ns_per_collision'][k]:6.1f} ns/collision"
+                if row["work"]:
+                    line += f", W = {row['work'][k]:.2f}, speed-up " + ", ".join(
+                        f"T={t} {x:.2f}" for t, x in row["speedup"][k].items())
+                print(line)
     if "driven" in out:
         c0, c1 = out["driven_control"]
         print("# white noise, d = 3, eps = 0.5: 1e6 accepted collisions per wall second of the run (best of 3 "

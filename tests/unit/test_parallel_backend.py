@@ -18,6 +18,7 @@ from sonine._jit import specialise
 from sonine.dsmc import kernels
 from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_parallel as kp
+from sonine.dsmc import kernels_parts as kparts
 from sonine.dsmc.backends import BACKENDS, kernels_for
 from sonine.dsmc.models import Cooling, Smooth
 from sonine.dsmc.parallel import Parallel, default_batch
@@ -145,12 +146,13 @@ def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     one = _run(_start(n), steps, threads=1)
     two = _run(_start(n), steps, threads=two_threads)
     rounds = _run(_start(n), steps, threads=two_threads, scheduler="rounds")
+    parts = _run(_start(n), steps, threads=two_threads, scheduler="parts")
     # the two parts on one thread run one after the other (part 1 first): nothing waits for a thread that is not there
     halves_alone = _run(_start(n), steps, threads=1, scheduler="halves")
     ref = _start(n)
     consumed, raises, vmax2 = _one_by_one(ref.v, np.array(steps), MODEL.params(), ref.rng, default_batch(n), ref.aux,
                                          kp.MARGIN)
-    for state in (one, two, rounds, halves_alone):
+    for state in (one, two, rounds, parts, halves_alone):
         np.testing.assert_array_equal(state.v, ref.v)
         # the chain's counters (proposals consumed, raises, batches); rounds and undone proposals are the
         # scheduler's (one thread processes the chain one by one: no rounds, nothing undone)
@@ -165,19 +167,69 @@ def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     assert two.istate[kp.BATCHES] < two.istate[kp.ROUNDS] <= 2 * two.istate[kp.BATCHES]
 
 
-def test_four_threads_give_the_same_bits():
-    # Numba's thread count is fixed at start-up (NUMBA_NUM_THREADS): four threads need a process of their own
+def test_four_and_twelve_threads_give_the_same_bits():
+    # Numba's thread count is fixed at start-up (NUMBA_NUM_THREADS): more threads need a process of their own;
+    # four run the rounds, twelve a part per thread (scheduler_for)
     n = 3000
-    script = ("import numpy as np, numba, hashlib; from sonine.dsmc.parallel import Parallel; "
+    script = ("import numpy as np, numba, hashlib; from sonine.dsmc.parallel import Parallel, scheduler_for; "
               "from sonine.dsmc.backends import kernels_for; from sonine.dsmc.state import maxwellian_state; "
-              "from sonine.models import Smooth; m = Smooth(0.5); "
-              f"s = maxwellian_state(np.random.SeedSequence(5), {n}, 3); b = Parallel(threads=4); b.prepare(s); "
-              f"b.advance(kernels_for(m), s, m.params(), np.array([{n // 2}] * 3)); "
-              "print(numba.get_num_threads(), hashlib.sha256(s.v.tobytes()).hexdigest())")
-    env = {**os.environ, "NUMBA_NUM_THREADS": "4"}
+              "from sonine.models import Smooth; m = Smooth(0.5)\n"
+              "for t in (4, 12):\n"
+              f"    s = maxwellian_state(np.random.SeedSequence(5), {n}, 3); b = Parallel(threads=t); b.prepare(s)\n"
+              f"    b.advance(kernels_for(m), s, m.params(), np.array([{n // 2}] * 3))\n"
+              "    print(t, scheduler_for(t), hashlib.sha256(s.v.tobytes()).hexdigest())")
+    env = {**os.environ, "NUMBA_NUM_THREADS": "12"}
     out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
-    here = _run(_start(n, seed=5), [n // 2] * 3, threads=1)
-    assert out.stdout.split() == ["4", _digest(here.v)]
+    here = _digest(_run(_start(n, seed=5), [n // 2] * 3, threads=1).v)
+    assert out.stdout.split() == ["4", str(kh.ROUNDS_SCHEDULER), here, "12", str(kh.PARTS), here]
+
+
+# (parts, particles, fast ones, all at one speed, batch): parts on one thread and on two (prange hands each
+# thread several), from a plain Maxwellian and from a few fast particles that raise the majorant
+@pytest.mark.parametrize("parts, n, fast, equal, batch", [(3, 4000, 0, False, None), (7, 4000, 0, False, 64),
+                                                          (16, 1000, 200, True, 512), (5, 16, 2, False, 64)])
+def test_any_number_of_parts_gives_the_same_bits(parts, n, fast, equal, batch):
+    batch = default_batch(n) if batch is None else batch
+    steps = np.array([n // 2] * 4 if n > 16 else [8] * 40, dtype=np.int64)
+    ref = _fast_few(n, fast, 11, equal) if fast else _start(n)
+    consumed, raises, vmax2 = _one_by_one(ref.v, steps, MODEL.params(), ref.rng, batch, ref.aux.copy(), kp.MARGIN)
+    previous = numba.get_num_threads()
+    try:
+        for threads in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            state = _fast_few(n, fast, 11, equal) if fast else _start(n)
+            Parallel().prepare(state)
+            numba.set_num_threads(threads)
+            kparts.parts_intervals(state.v, steps, MODEL.params(), 1.0, state.rng, state.istate, state.aux,
+                                   state.counts, state.scratch, np.zeros((1, 11)), np.zeros((1, 0), dtype=np.int64),
+                                   np.zeros(1, dtype=np.int64), False, batch, kp.MARGIN, parts)
+            np.testing.assert_array_equal(state.v, ref.v)
+            assert state.istate[kp.COUNTER] == consumed and state.istate[kp.RAISES] == raises
+            assert state.aux[kernels.AUX_VMAX2] == vmax2 and state.counts[kernels.EXCEEDED] == 0
+            # more phases than batches: some batches had dependents, left to the serial pass
+            assert state.istate[kp.BATCHES] < state.istate[kp.ROUNDS] <= 2 * state.istate[kp.BATCHES]
+            if fast:
+                assert raises > 0 and state.istate[kp.UNDONE] > 0
+    finally:
+        numba.set_num_threads(previous)
+
+
+@numba.njit(parallel=True, cache=True)
+def _least_of_all(slots, values):
+    """Every value written into slots[v % len(slots)] with the atomic minimum, by all threads at once."""
+    for k in numba.prange(values.shape[0]):
+        kernels._fetch_min(slots, values[k] % slots.shape[0], values[k])
+
+
+def test_the_atomic_minimum_leaves_the_least_value_across_threads():
+    values = np.random.default_rng(8).permutation(400_000).astype(np.int64)
+    slots = np.full(7, np.iinfo(np.int64).max, dtype=np.int64)
+    previous = numba.get_num_threads()
+    numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+    try:
+        _least_of_all(slots, values)
+    finally:
+        numba.set_num_threads(previous)
+    np.testing.assert_array_equal(slots, np.arange(7))
 
 
 def test_splitting_the_run_over_calls_or_sampling_changes_nothing():
@@ -223,7 +275,7 @@ def test_a_few_fast_particles_raise_the_majorant_and_the_chain_stays_exact(n, fa
     for batch, margin in ((64, 0.0), (512, 0.0), (512, kp.MARGIN)):
         ref = start.copy()
         consumed, raises, _ = _one_by_one(ref, np.array(steps), MODEL.params(), state.rng, batch, aux0, margin)
-        for threads, scheduler in ((1, None), (two, "halves"), (two, "rounds")):
+        for threads, scheduler in ((1, None), (two, "halves"), (two, "rounds"), (two, "parts")):
             state.v[:] = start
             state.aux[:] = aux0
             state.istate = None
@@ -233,8 +285,8 @@ def test_a_few_fast_particles_raise_the_majorant_and_the_chain_stays_exact(n, fa
             assert state.istate[kp.RAISES] == raises > 0
             assert state.istate[kp.COUNTER] == consumed and state.counts[kernels.EXCEEDED] == 0
             undone[scheduler] = undone.get(scheduler, 0) + state.istate[kp.UNDONE]
-    # both parallel schedulers had processed proposals past a cut, and undid them
-    assert undone[None] == 0 and undone["halves"] > 0 and undone["rounds"] > 0
+    # the parallel schedulers had processed proposals past a cut, and undid them
+    assert undone[None] == 0 and undone["halves"] > 0 and undone["rounds"] > 0 and undone["parts"] > 0
 
 
 def _stationary(eps, backend, n, cpp, seed):
@@ -292,7 +344,7 @@ def test_a_model_with_its_own_rule_gets_the_same_bits():
 
 
 def test_registered_and_checked():
-    with pytest.raises(ValueError, match="scheduler must be one of one-by-one, halves, rounds"):
+    with pytest.raises(ValueError, match="scheduler must be one of one-by-one, halves, rounds, parts"):
         Parallel(scheduler="spiral")
     assert isinstance(BACKENDS["parallel"], Parallel) and BACKENDS["parallel"].threads is None
     with pytest.raises(ValueError):

@@ -29,7 +29,7 @@ import numpy as np
 from sonine._jit import specialise
 from sonine.dsmc import kernels, kernels_noise, rules
 from sonine.dsmc.cuda import Cuda
-from sonine.dsmc.parallel import Parallel, noise_kernel, parallel_kernel
+from sonine.dsmc.parallel import Parallel, noise_kernel, parallel_kernel, parts_kernel
 from sonine.dsmc.state import TEMPERATURE, RunState
 
 __all__ = ["BACKENDS", "Fast", "Reference", "backend_named", "kernels_for"]
@@ -42,6 +42,7 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
                                reference_intervals=kernels.reference_intervals,
                                noise_intervals=kernels_noise.run_noise_intervals,
                                parallel_intervals=parallel_kernel(along),
+                               parts_intervals=parts_kernel(along),
                                noise_parallel_intervals=noise_kernel(along),
                                along=along)
     fast = specialise(kernels.collide_fast, scatter=scatter)
@@ -52,6 +53,7 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
         reference_intervals=specialise(kernels.reference_intervals, collide_reference=reference),
         noise_intervals=specialise(kernels_noise.run_noise_intervals, collide_noise=noise),
         parallel_intervals=parallel_kernel(along),
+        parts_intervals=parts_kernel(along),
         noise_parallel_intervals=noise_kernel(along),
         along=along,
     )
@@ -59,7 +61,7 @@ def _kernel_set(scatter, along) -> SimpleNamespace:
 
 def kernels_for(model) -> SimpleNamespace:
     """The interval kernels (``fast_intervals``, ``reference_intervals``, ``noise_intervals``,
-    ``parallel_intervals``, ``noise_parallel_intervals``) of ``model``, and its rule ``along`` (the ``cuda``
+    ``parallel_intervals``, ``parts_intervals``, ``noise_parallel_intervals``) of ``model``, and its rule ``along`` (the ``cuda``
     backend retargets it)."""
     return _kernel_set(type(model).scatter, type(model).along)
 

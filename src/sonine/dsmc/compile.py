@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import time
 
+import numba
 import numpy as np
 
 from sonine._jit import cache_is_warm
 from sonine.dsmc import kernels, kernels_noise
 from sonine.dsmc.backends import backend_named, kernels_for
+from sonine.dsmc.parallel import PARTS_FROM
 
 __all__ = ["COLD_COMPILE_SECONDS", "needs_compile", "prepare_all", "prepare_kernels"]
 
@@ -35,7 +37,9 @@ def _needed(model, drive, backend: str, measure_nu: bool) -> list:
         return [kernels_parallel._close_interval, kernels.renormalise,
                 *([kernels.mean_relative_speed] if measure_nu else [])]
     if drive.is_cooling and backend == "parallel":
-        return [kern.parallel_intervals, kernels.renormalise_classify, kernels.renormalise,
+        # the parts' kernel where the default thread count runs it (scheduler_for)
+        parts = [kern.parts_intervals] if numba.config.NUMBA_NUM_THREADS >= PARTS_FROM else []
+        return [kern.parallel_intervals, *parts, kernels.renormalise_classify, kernels.renormalise,
                 *([kernels.mean_relative_speed] if measure_nu else [])]
     if drive.is_cooling:
         out = [kern.fast_intervals if backend == "fast" else kern.reference_intervals, kernels.renormalise]
@@ -83,6 +87,14 @@ def prepare_kernels(model, drive, backend: str = "fast", measure_nu: bool = Fals
     from sonine.dsmc.step import advance_stages
 
     advance_stages(hook, state, layout, moments, hist)
+    if drive.is_cooling and backend == "parallel":
+        # a run on fewer threads than the default needs the other schedulers' kernel (one thread: the same)
+        from sonine.dsmc.parallel import Parallel
+
+        small = maxwellian_state(ss, 8, 3)
+        one = Parallel(threads=1)
+        one.prepare(small)
+        one.advance(kernels_for(model), small, model.params(), np.array([4], dtype=np.int64))
     _PREPARED.add(tag)
     return time.perf_counter() - t0
 

@@ -160,6 +160,26 @@ def _prefetch_row(typingctx, arr, idx):
     return sig, codegen
 
 
+@intrinsic
+def _prefetch_slot(typingctx, arr, idx):
+    """Software prefetch for a write (llvm.prefetch, write, high locality) of element ``idx`` of a 1-D
+    array: a hint only, so that an atomic update of it later finds its cache line at hand."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1):
+        return None
+    sig = types.void(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        i8p = ir.IntType(8).as_pointer()
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        ptr = _element_pointer(context, builder, signature.args[0], args[0], args[1])
+        builder.call(fn, [builder.bitcast(ptr, i8p), ir.Constant(i32, 1), ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 def _int64_vector(arr) -> bool:
     return isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64
 
@@ -214,6 +234,22 @@ def _fetch_add(typingctx, arr, idx, value):
     def codegen(context, builder, signature, args):
         ptr = _element_pointer(context, builder, signature.args[0], args[0], args[1])
         return builder.atomic_rmw("add", ptr, args[2], "seq_cst")
+
+    return sig, codegen
+
+
+@intrinsic
+def _fetch_min(typingctx, arr, idx, value):
+    """arr[idx] = min(arr[idx], value) (signed int64) as one atomic step, relaxed order (a parallel
+    loop's end orders it for the loops after); returns the value before.  Threads that write one
+    slot leave the least value there, whatever their order."""
+    if not _int64_vector(arr):
+        return None
+    sig = types.int64(arr, idx, types.int64)
+
+    def codegen(context, builder, signature, args):
+        ptr = _element_pointer(context, builder, signature.args[0], args[0], args[1])
+        return builder.atomic_rmw("min", ptr, args[2], "monotonic")
 
     return sig, codegen
 

@@ -130,6 +130,8 @@ _PUBLISH = 15
 SPIN_LIMIT = 1 << 20
 # scheduler codes of parallel_intervals
 ONE_BY_ONE, HALVES, ROUNDS_SCHEDULER = 0, 1, 2
+# the scheduler code of :func:`sonine.dsmc.kernels_parts.parts_intervals` (a kernel of its own)
+PARTS = 3
 
 
 @njit

@@ -8,11 +8,12 @@ rule ``along``).  The chain and the argument that it is exact are in
 :mod:`sonine.dsmc.kernels_parallel`.
 
 The result depends on the batch size B (part of the chain's definition: other bits, the same
-law) and not on ``threads``.  Three schedulers process the same chain, with the same bits: on one
+law) and not on ``threads``.  Four schedulers process the same chain, with the same bits: on one
 thread one proposal after the other (:func:`~sonine.dsmc.kernels_parallel.collide_sequential`),
-on two in two parts of each batch (:func:`~sonine.dsmc.kernels_halves.collide_halves`), on more
-in rounds of proposals that share no particle
-(:func:`~sonine.dsmc.kernels_parallel.collide_parallel`).  It is not the chain of ``fast`` or
+on two in two parts of each batch (:func:`~sonine.dsmc.kernels_halves.collide_halves`), from
+three in rounds of proposals that share no particle
+(:func:`~sonine.dsmc.kernels_parallel.collide_parallel`), from :data:`PARTS_FROM` in a part of
+each batch per thread (:func:`~sonine.dsmc.kernels_parts.collide_parts`).  It is not the chain of ``fast`` or
 ``reference``: same law, other random numbers.
 
 The driven states (white noise, the Fokker-Planck bath) run the same kind of chain on the physical
@@ -33,11 +34,12 @@ from sonine._validate import ParameterError
 from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_noise_parallel as knp
 from sonine.dsmc import kernels_parallel as kp
+from sonine.dsmc import kernels_parts as kparts
 from sonine.dsmc import rules
 from sonine.dsmc.state import TEMPERATURE, RunState
 
-__all__ = ["DEFAULT_BATCH", "SCHEDULERS", "Parallel", "default_batch", "noise_kernel", "parallel_kernel",
-           "scheduler_for"]
+__all__ = ["DEFAULT_BATCH", "PARTS_FROM", "SCHEDULERS", "Parallel", "default_batch", "noise_kernel", "parallel_kernel",
+           "parts_kernel", "scheduler_for"]
 
 #: Proposals per batch (see :func:`default_batch`).
 DEFAULT_BATCH = 16384
@@ -70,6 +72,19 @@ def parallel_kernel(along):
 
 
 @functools.lru_cache(maxsize=None)
+def parts_kernel(along):
+    """The interval kernel of the ``parts`` scheduler for the rule ``along`` (as :func:`parallel_kernel`)."""
+    if along is rules.smooth_along:
+        return kparts.parts_intervals
+    accepted = specialise(kp._collide, along=along)
+    process = specialise(kp._process, _collide=accepted)
+    own = specialise(kparts._own_part, _collide=accepted)
+    parts = specialise(kparts.collide_parts, _all_parts=specialise(kparts._all_parts, _own_part=own),
+                       _dependents=specialise(kparts._dependents, _process=process))
+    return specialise(kparts.parts_intervals, collide_parts=parts)
+
+
+@functools.lru_cache(maxsize=None)
 def noise_kernel(along):
     """The driven states' interval kernel of the parallel backend for the rule ``along`` (as
     :func:`parallel_kernel`)."""
@@ -83,13 +98,25 @@ def noise_kernel(along):
 
 
 #: The schedulers by name: ways of processing the same chain (the same bits).
-SCHEDULERS = {"one-by-one": kh.ONE_BY_ONE, "halves": kh.HALVES, "rounds": kh.ROUNDS_SCHEDULER}
+SCHEDULERS = {"one-by-one": kh.ONE_BY_ONE, "halves": kh.HALVES, "rounds": kh.ROUNDS_SCHEDULER, "parts": kh.PARTS}
+
+
+#: From this many threads on, the default scheduler is ``parts`` (below it, ``rounds``; see :func:`scheduler_for`).
+PARTS_FROM = 12
 
 
 def scheduler_for(threads: int) -> int:
     """How the chain is processed on ``threads`` threads by default: one by one on one, in two
-    halves of each batch on two (:mod:`~sonine.dsmc.kernels_halves`), in rounds on more
-    (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`)."""
+    halves of each batch on two (:mod:`~sonine.dsmc.kernels_halves`), in rounds from three
+    (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`), in a part per thread from
+    :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-1.8
+    times the one-by-one chain's work, of it a serial level pass of about 30-40 ns per collision; the
+    parts do 2.6-3.5 times its work, of it serially only their dependents (4-17 ns per collision):
+    spread over T threads, the parts overtake the rounds at about T = 10-12 (``benchmarks/bench_parallel.py
+    --schedulers``, an extrapolation from one thread; ``benchmarks/README.md``).  The same bits either
+    way."""
+    if threads >= PARTS_FROM:
+        return kh.PARTS
     return {1: kh.ONE_BY_ONE, 2: kh.HALVES}.get(threads, kh.ROUNDS_SCHEDULER)
 
 
@@ -138,14 +165,15 @@ class Parallel:
             state.scratch = np.zeros(state.particles)
 
     def _on_threads(self, state: RunState, run) -> None:
-        """``run(batch, scheduler code)`` on this backend's threads (Numba's thread count restored after)."""
+        """``run(batch, scheduler code, threads)`` on this backend's threads (Numba's thread count restored
+        after)."""
         batch = self.batch if self.batch is not None else default_batch(state.particles)
         threads = self.threads if self.threads is not None else numba.config.NUMBA_NUM_THREADS
         code = SCHEDULERS[self.scheduler] if self.scheduler is not None else scheduler_for(threads)
         previous = numba.get_num_threads()
         numba.set_num_threads(threads)
         try:
-            run(batch, code)
+            run(batch, code, threads)
         finally:
             numba.set_num_threads(previous)
 
@@ -159,7 +187,7 @@ class Parallel:
             state.istate = np.concatenate([state.istate, np.zeros(knp.N_NSTATE - kp.N_PSTATE, dtype=np.int64)])
         if state.scratch is None:
             state.scratch = np.zeros(state.particles)
-        self._on_threads(state, lambda batch, code: kern.noise_parallel_intervals(
+        self._on_threads(state, lambda batch, code, _: kern.noise_parallel_intervals(
             state.rows, state.dim, times, params, state.clock, state.rng, state.istate, state.aux, state.counts,
             state.scratch, moments, hist, rows, temps, sample, batch, self.margin, code != kh.ONE_BY_ONE))
 
@@ -167,7 +195,14 @@ class Parallel:
         """``len(steps)`` intervals of ``steps[k]`` accepted collisions, renormalising after each;
         with ``moments`` a snapshot after each (``hist[rows[k]]`` gets its speeds)."""
         sample = moments is not None
-        self._on_threads(state, lambda batch, code: kern.parallel_intervals(
-            state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate, state.aux,
-            state.counts, state.scratch, moments if sample else _NO_MOMENTS, hist if sample else _NO_HIST,
-            rows if sample else _NO_ROWS, sample, batch, self.margin, code))
+
+        def run(batch, code, threads):
+            args = (state.v, np.asarray(steps, dtype=np.int64), params, TEMPERATURE, state.rng, state.istate,
+                    state.aux, state.counts, state.scratch, moments if sample else _NO_MOMENTS,
+                    hist if sample else _NO_HIST, rows if sample else _NO_ROWS, sample, batch, self.margin)
+            if code == kh.PARTS:
+                kern.parts_intervals(*args, threads)
+            else:
+                kern.parallel_intervals(*args, code)
+
+        self._on_threads(state, run)
