@@ -54,7 +54,7 @@ times the one-by-one chain's work on one thread.  Serially, per batch, only the 
 proposal of part t is one with probability about 4 t B / (P N): 9-11 % of the batch at N = 1e5,
 B = N/16, 2.5-3 % at N = 1e6, B = 16384) and two parallel launches.  The rounds of
 :func:`~sonine.dsmc.kernels_parallel.collide_parallel` do 1.7-1.8 times the chain's work, but their
-level pass over every proposal is serial (30-40 ns per collision), which caps them at about five
+level pass over every proposal is serial (28-38 ns per collision), which caps them at four to five
 times the one-by-one chain on any number of threads; the parts' serial share is 4-17 ns per
 collision.  Spread over T threads, the parts overtake the rounds at about T = 10-12, hence
 :data:`~sonine.dsmc.parallel.PARTS_FROM` (an extrapolation from one thread).

@@ -110,11 +110,10 @@ def scheduler_for(threads: int) -> int:
     halves of each batch on two (:mod:`~sonine.dsmc.kernels_halves`), in rounds from three
     (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`), in a part per thread from
     :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-1.8
-    times the one-by-one chain's work, of it a serial level pass of about 30-40 ns per collision; the
+    times the one-by-one chain's work, of it a serial level pass of 28-38 ns per collision; the
     parts do 2.6-3.5 times its work, of it serially only their dependents (4-17 ns per collision):
     spread over T threads, the parts overtake the rounds at about T = 10-12 (``benchmarks/bench_parallel.py
-    --schedulers``, an extrapolation from one thread; ``benchmarks/README.md``).  The same bits either
-    way."""
+    --schedulers``: an extrapolation from one thread).  The same bits either way."""
     if threads >= PARTS_FROM:
         return kh.PARTS
     return {1: kh.ONE_BY_ONE, 2: kh.HALVES}.get(threads, kh.ROUNDS_SCHEDULER)
