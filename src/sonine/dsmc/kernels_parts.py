@@ -49,13 +49,13 @@ has no dependents, so nothing of it is undone).
 Cost (``benchmarks/bench_parallel.py --schedulers``, one thread, d = 3, eps = 0.5).  Per proposal,
 in parallel: the one-by-one loop's work, the draw in a pass of its own, two atomic minima (about
 13 ns together even with the state in cache: a locked step waits for the ones before it) and the
-classification's two reads of the owner table (8 bytes a slot, 8 MiB above N = 2^20); in all 2.6-3.5
+classification's two reads of the owner table (8 bytes a slot, 8 MiB above N = 2^20); in all 2.4-3.7
 times the one-by-one chain's work on one thread.  Serially, per batch, only the dependents (a
 proposal of part t is one with probability about 4 t B / (P N): 9-11 % of the batch at N = 1e5,
 B = N/16, 2.5-3 % at N = 1e6, B = 16384) and two parallel launches.  The rounds of
-:func:`~sonine.dsmc.kernels_parallel.collide_parallel` do 1.7-1.8 times the chain's work, but their
-level pass over every proposal is serial (28-38 ns per collision), which caps them at four to five
-times the one-by-one chain on any number of threads; the parts' serial share is 4-17 ns per
+:func:`~sonine.dsmc.kernels_parallel.collide_parallel` do 1.7-1.9 times the chain's work, but their
+level pass over every proposal is serial (30-41 ns per collision), which caps them at four to five
+times the one-by-one chain on any number of threads; the parts' serial share is 5-18 ns per
 collision.  Spread over T threads, the parts overtake the rounds at about T = 10-12, hence
 :data:`~sonine.dsmc.parallel.PARTS_FROM` (an extrapolation from one thread).
 """

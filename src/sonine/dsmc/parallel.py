@@ -109,9 +109,9 @@ def scheduler_for(threads: int) -> int:
     """How the chain is processed on ``threads`` threads by default: one by one on one, in two
     halves of each batch on two (:mod:`~sonine.dsmc.kernels_halves`), in rounds from three
     (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`), in a part per thread from
-    :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-1.8
-    times the one-by-one chain's work, of it a serial level pass of 28-38 ns per collision; the
-    parts do 2.6-3.5 times its work, of it serially only their dependents (4-17 ns per collision):
+    :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-1.9
+    times the one-by-one chain's work, of it a serial level pass of 30-41 ns per collision; the
+    parts do 2.4-3.7 times its work, of it serially only their dependents (5-18 ns per collision):
     spread over T threads, the parts overtake the rounds at about T = 10-12 (``benchmarks/bench_parallel.py
     --schedulers``: an extrapolation from one thread).  The same bits either way."""
     if threads >= PARTS_FROM:
