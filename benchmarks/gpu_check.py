@@ -5,7 +5,7 @@
 
 On a real GPU (numba-cuda, ``pip install 'sonine[gpu]'``).  In the CUDA simulator, slowly, at tiny N:
 
-    NUMBA_ENABLE_CUDASIM=1 .venv/bin/python benchmarks/gpu_check.py --sizes 256 --cpp 1 --agree-n 256 --no-cpu
+    NUMBA_ENABLE_CUDASIM=1 .venv/bin/python benchmarks/gpu_check.py --sizes 256 --cpp 1 --agree-n 256 --batches default --no-cpu
 
 Free cooling at eps = 0.5 from the Maxwellian start.
 
@@ -38,7 +38,7 @@ from sonine.dsmc import kernels
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import kernels_for
 from sonine.dsmc.cuda import Cuda, _device_kernels, _simulated, _simulator, require_gpu
-from sonine.dsmc.parallel import Parallel, default_batch
+from sonine.dsmc.parallel import SCHEDULERS, Parallel, default_batch, scheduler_for
 from sonine.dsmc.state import maxwellian_state
 from sonine.models import Smooth
 
@@ -143,6 +143,7 @@ def speed(n: int, d: int, cpp: float, batch, cpu: bool) -> dict:
         par.advance(KERN, ref, MODEL.params(), steps)
         out["cpu_rate"] = accepted / (time.perf_counter() - t0)
         out["cpu_threads"] = numba.config.NUMBA_NUM_THREADS
+        out["cpu_scheduler"] = next(k for k, v in SCHEDULERS.items() if v == scheduler_for(out["cpu_threads"]))
     return out
 
 
@@ -182,6 +183,9 @@ def main(argv=None) -> int:
         cpu = f"{s['cpu_rate']:12.3e}" if "cpu_rate" in s else f"{'-':>12}"
         print(f"{s['n']:>10} {s['batch']:>6} {s['rate']:12.3e} {s['device_rate']:12.3e} {cpu} {s['acceptance']:10.4f} "
               f"{s['rounds_per_batch']:12.2f} {s['raises']:>6} {s['undone']:>6}")
+    cpus = {(s["cpu_threads"], s["cpu_scheduler"]) for s in report["speed"] if "cpu_rate" in s}
+    for threads, scheduler in sorted(cpus):
+        print(f"# cpu/s: the parallel backend on {threads} threads of the host, scheduler {scheduler}")
     return 0 if a["counters_agree"] and math.isfinite(a["max_abs"]) else 1
 
 

@@ -40,7 +40,8 @@ of the one-by-one order: a topological order of the batch's dependency graph.
 
 The cut.  The first part that stopped early (in part order) bounds the cut: its stop is a raise or
 the count reached within the proposals before it; every proposal before that stop is processed
-(in step 2 or 3).  When no part stopped, no dependent raised and the count was not reached, the
+(in step 2 or 3), except the dependents after a dependent that raises the majorant, which lie after
+that raise and so after the cut.  When no part stopped, no dependent raised and the count was not reached, the
 whole batch stands and the parts' tallies are the counters.  Otherwise
 :func:`~sonine.dsmc.kernels_parallel.close_batch` finds the cut in index order and undoes, latest
 first, the proposals processed after it (part 0 saves no rows: a cut in it stops it there, and it
@@ -232,7 +233,7 @@ def collide_parts(v, n_target, params, rng, istate, aux, counts, batch, margin, 
     """:func:`~sonine.dsmc.kernels_parallel.collide_parallel`'s chain, each batch in ``parts`` parts
     (see the module notes; at most :data:`MAX_PARTS` and B): the same bits.  ``owner``: the owner slots
     (:func:`owner_table`), ``epoch[0]``: the batches that used them (advanced).  ``istate[ROUNDS]``
-    counts the phases (the parts, and the dependents when there were any)."""
+    counts the phases (the parts, and one more when any part listed dependents, processed or not)."""
     n, dc = v.shape
     parts = max(1, min(parts, batch, MAX_PARTS))
     bounds = np.empty(parts + 1, np.int64)
