@@ -49,12 +49,13 @@ snapshot included); a rate is the best of the three, accepted collisions over th
 (:func:`_candidate_ns`).
 
 ``--schedulers``: the schedulers for more than two threads, at each N (1e5, 1e6): the one-by-one
-chain on one thread, the rounds and the parts (``--parts``: 4 and 16 parts a batch) on ``--threads``
+chain on one thread, the rounds and the parts (``--parts``: 4, 16 and 64 parts a batch) on ``--threads``
 threads (default 1: their whole work on one core), medians of interleaved rounds; W = one-by-one /
 scheduler on one thread; their serial work (the rounds' level pass, timed alone; the parts'
 dependents, their share of the proposals times the one-by-one cost); and the speed-up over the
-one-by-one chain that T threads would give if the rest spread evenly over them, T = 4, 8, 16, 64
-(:func:`schedulers`; an extrapolation, not a measurement, unless ``--threads`` is T).
+one-by-one chain that T threads would give if the rest spread evenly over them (over P of them at
+most for P parts), T = 4, 8, 16, 64 (:func:`schedulers`; an extrapolation, not a measurement, unless
+``--threads`` is T).
 
 ``--shared-lines``: the threads' ceiling at each N (1e5, 1e6), with the two states on two arrays
 and on the even and odd rows of one (:func:`thread_ceiling`): what two threads lose to rows of
@@ -532,7 +533,7 @@ def loop_costs(n: int, batches: int = 100, rounds: int = 3) -> dict:
             kp._draw(n, batch, k0, state.rng, pi, pj, pu)
             t1 = time.perf_counter()
             kh._part(state.v, k0, 0, batch, 1 << 40, params, state.rng, gmax, pi, pj, pu, dep, post, over, saved,
-                     summary, peaks, 0, sync)
+                     summary, peaks, 0, sync, False, False)
             looping += time.perf_counter() - t1
             drawing += t1 - t0
             state.istate[kp.COUNTER] = k0 + summary[0] + 1  # stopped after a raise: the next batch there
@@ -642,10 +643,11 @@ def _level_pass_ns(state, rounds: int = 20) -> float:
     return best / batch * 1e9
 
 
-def schedulers(n: int, threads: int = 1, parts=(4, 16), rounds: int = 3) -> dict:
+def schedulers(n: int, threads: int = 1, parts=(4, 16, 64), rounds: int = 3) -> dict:
     """The one-by-one chain on one thread, the rounds and the parts on ``threads`` threads (1e6/s, medians of
     ``rounds`` interleaved, after one more round that compiles or loads); the serial work of each, and the
-    speed-up over one-by-one that T threads would give with the rest spread evenly (see the module notes)."""
+    speed-up over one-by-one that T threads would give with the rest spread evenly over min(T, P) of them for P
+    parts (see the module notes)."""
     cpp = 10.0 if n <= 100_000 else 2.0
     rates = {"one_by_one": [], "rounds": [], **{f"parts_{p}": [] for p in parts}}
     shares = {}
@@ -654,11 +656,9 @@ def schedulers(n: int, threads: int = 1, parts=(4, 16), rounds: int = 3) -> dict
         x = timed_advance(backend, state, cpp) / 1e6
         rates["one_by_one"].append(x)
         per_collision = (state.counts[0] + state.counts[1]) / state.counts[0]
-        numba.set_num_threads(threads)
         backend, state = prepared("parallel-x1", n, scheduler="rounds")
-        backend.threads = threads
+        backend.threads = threads  # the warm-up on one thread, the timed part on these
         rates["rounds"].append(timed_advance(backend, state, cpp) / 1e6)
-        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
         for p in parts:
             x, shares[p] = _parts_rate(n, threads, p, cpp)
             rates[f"parts_{p}"].append(x)
@@ -672,9 +672,10 @@ def schedulers(n: int, threads: int = 1, parts=(4, 16), rounds: int = 3) -> dict
     out["serial_ns_per_collision"] = serial
     out["dependent_share"] = {str(p): shares[p] for p in parts}
     out["work"] = {k: out["one_by_one"] / out[k] for k in serial} if threads == 1 else {}
-    if threads == 1:
-        out["speedup"] = {k: {str(t): obo / (serial[k] + (1e3 / out[k] - serial[k]) / t) for t in (4, 8, 16, 64)}
-                          for k in serial}
+    if threads == 1:  # P parts keep at most P threads busy
+        busy = {"rounds": 1 << 30, **{f"parts_{p}": p for p in parts}}
+        out["speedup"] = {k: {str(t): obo / (serial[k] + (1e3 / out[k] - serial[k]) / min(t, busy[k]))
+                              for t in (4, 8, 16, 64)} for k in serial}
     return out
 
 
@@ -774,7 +775,7 @@ def main(argv=None) -> None:
     parser.add_argument("--schedulers", action="store_true",
                         help="only the rounds and the parts against the one-by-one chain (schedulers())")
     parser.add_argument("--threads", type=int, default=1, help="--schedulers: threads of the rounds and parts")
-    parser.add_argument("--parts", type=int, nargs="+", default=[4, 16], help="--schedulers: parts a batch")
+    parser.add_argument("--parts", type=int, nargs="+", default=[4, 16, 64], help="--schedulers: parts a batch")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     out = {}

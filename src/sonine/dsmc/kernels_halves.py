@@ -165,15 +165,16 @@ def _dependents(lo, hi, pi, pj, touched, dep, dlist):
 
 
 @njit
-def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summary, peaks, t, sync):
+def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summary, peaks, t, sync,
+          save, publish):
     """Proposals lo .. hi-1 of the batch at k0, one by one in index order on the calling thread (their
     rows prefetched PREFETCH ahead), each as :func:`~sonine.dsmc.kernels_parallel._process` does,
     skipping the dependents (``dep``); stops after the first raise or the ``need``-th accepted.
     ``summary``: the last proposal looked at, the accepted, a raise (0/1), the exceedances;
-    ``peaks[t]``: the largest new |v|^2.  Part ``t`` = 1 saves the rows of its accepted proposals for
-    an undo (part 0 need not: a cut there stops it, and nothing before a cut is undone), and
-    publishes its progress in ``sync`` (:func:`_deferred_behind`)."""
-    second = t == 1
+    ``peaks[t]``: the largest new |v|^2.  With ``save`` the rows of its accepted proposals are saved
+    for an undo (the halves' part 1; part 0 need not: a cut there stops it, and nothing before a cut
+    is undone); with ``publish`` its progress goes to ``sync`` (the halves' part 1,
+    :func:`_deferred_behind`).  The parts of :mod:`~sonine.dsmc.kernels_parts` run it too."""
     e = np.zeros(v.shape[1])
     for b in range(lo, hi):
         post[b] = -1.0
@@ -185,7 +186,7 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
     raised = False
     b = lo
     while b < hi:
-        if second and b & _PUBLISH == 0:
+        if publish and b & _PUBLISH == 0:
             # every proposal before b is done (not at every b: while thread 0 polls, each store costs a
             # cache-line transfer)
             _store_release(sync, _PROGRESS, b)
@@ -200,7 +201,7 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
         u = pu[b] * gmax
         if u * u < g2:  # _process's test, written out: _part needs the new |v|^2, and saves only on part 1
             got += 1
-            top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, second)
+            top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, save)
             exc += 1 if over[b] else 0
             peak = max(peak, top)
             raised = raises(top, gmax)
@@ -213,7 +214,7 @@ def _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, s
     summary[_RAISED] = 1 if raised else 0
     summary[_EXC] = exc
     peaks[t] = peak
-    if second:
+    if publish:
         _store_release(sync, _PROGRESS, stop + 1)
         _store_release(sync, _DONE, 1)
 
@@ -295,11 +296,11 @@ def _both_parts(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, touched,
             summaries[1, _DEFERRED] = nd
             _store_release(sync, _LISTED, nd)
             _part(v, k0, lo1, batch, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[1], peaks,
-                  1, sync)
+                  1, sync, True, True)
             _draw_ahead(v.shape[0], k0 + batch, batch, rng, npi, npj, npu, sync)
         else:
             _part(v, k0, 0, lo1, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summaries[0], peaks, 0,
-                  sync)
+                  sync, False, False)
             if summaries[0, _RAISED] == 0 and summaries[0, _GOT] < need:
                 summaries[2, _STOP] = _deferred_behind(v, k0, 0, dlist, gmax, params, rng, pi, pj, pu, post, over,
                                                        saved, sync, True, summaries[2], peaks)

@@ -50,14 +50,14 @@ has no dependents, so nothing of it is undone).
 Cost (``benchmarks/bench_parallel.py --schedulers``, one thread, d = 3, eps = 0.5).  Per proposal,
 in parallel: the one-by-one loop's work, the draw in a pass of its own, two atomic minima (about
 13 ns together even with the state in cache: a locked step waits for the ones before it) and the
-classification's two reads of the owner table (8 bytes a slot, 8 MiB above N = 2^20); in all 2.4-3.7
+classification's two reads of the owner table (8 bytes a slot, 8 MiB above N = 2^20); in all 2.5-4.1
 times the one-by-one chain's work on one thread.  Serially, per batch, only the dependents (a
 proposal of part t is one with probability about 4 t B / (P N): 9-11 % of the batch at N = 1e5,
-B = N/16, 2.5-3 % at N = 1e6, B = 16384) and two parallel launches.  The rounds of
-:func:`~sonine.dsmc.kernels_parallel.collide_parallel` do 1.7-1.9 times the chain's work, but their
-level pass over every proposal is serial (30-41 ns per collision), which caps them at four to five
-times the one-by-one chain on any number of threads; the parts' serial share is 5-18 ns per
-collision.  Spread over T threads, the parts overtake the rounds at about T = 10-12, hence
+B = N/16, 2.5-3.3 % at N = 1e6, B = 16384) and two parallel launches.  The rounds of
+:func:`~sonine.dsmc.kernels_parallel.collide_parallel` do 1.7-2.0 times the chain's work, but their
+level pass over every proposal is serial (26-36 ns per collision), which caps them at four to six
+times the one-by-one chain on any number of threads; the parts' serial share is 4-14 ns per
+collision.  Spread over T threads, the parts draw level with the rounds at about T = 12, hence
 :data:`~sonine.dsmc.parallel.PARTS_FROM` (an extrapolation from one thread).
 """
 
@@ -68,6 +68,7 @@ from numba import prange
 
 from sonine._jit import njit
 from sonine.dsmc.kernels import ACCEPTED, AUX_VMAX2, EXCEEDED, REJECTED, _fetch_min, _prefetch_slot
+from sonine.dsmc.kernels_halves import _DEFERRED, _EXC, _GOT, _RAISED, _STOP, _part
 from sonine.dsmc.kernels_parallel import (
     BATCHES,
     COUNTER,
@@ -75,9 +76,7 @@ from sonine.dsmc.kernels_parallel import (
     ROUNDS,
     _TMASK,
     _close_interval,
-    _collide,
     _draw_range,
-    _gap2,
     _mark,
     _marked,
     _prefetch_pair,
@@ -94,21 +93,12 @@ MAX_PARTS = 256
 _PART_BITS = 8
 # batch e of a call has the keys (_EPOCH_TOP - e) * 2^8 + t (a call has fewer than 2^54 batches)
 _EPOCH_TOP = np.int64(1 << 54)
-# a part's summary: last proposal it looked at, dependents it listed, accepted, a raise (0/1), exceedances
-_STOP, _DEFERRED, _GOT, _RAISED, _EXC = 0, 1, 2, 3, 4
 
 
 @njit
 def owner_table(n):
     """The owner slots of N particles (p mod 2^20 for particle p), holding no key yet."""
     return np.full(min(n, _TMASK + 1), np.iinfo(np.int64).max, np.int64)
-
-
-@njit(inline="always")
-def _prefetch_owner(owner, pi, pj, b):
-    """Prefetch the owner slots of proposal b's pair."""
-    _prefetch_slot(owner, pi[b] & _TMASK)
-    _prefetch_slot(owner, pj[b] & _TMASK)
 
 
 @njit(parallel=True)
@@ -121,10 +111,13 @@ def _draw_and_stamp(n, k0, bounds, rng, pi, pj, pu, owner, base):
         _draw_range(n, lo, hi, k0, rng, pi, pj, pu)
         key = base + t
         for b in range(lo, min(hi, lo + PREFETCH)):
-            _prefetch_owner(owner, pi, pj, b)
+            _prefetch_slot(owner, pi[b] & _TMASK)
+            _prefetch_slot(owner, pj[b] & _TMASK)
         for b in range(lo, hi):
-            if b + PREFETCH < hi:  # an atomic step waits for its line: fetch the lines ahead
-                _prefetch_owner(owner, pi, pj, b + PREFETCH)
+            if b + PREFETCH < hi:  # a locked step waits for its line: fetch the lines ahead (W 3.4-3.6 against
+                # 4.3-5.9 without, N = 1e6, bench_parallel.py --schedulers --sizes 1e6 --parts 16)
+                _prefetch_slot(owner, pi[b + PREFETCH] & _TMASK)
+                _prefetch_slot(owner, pj[b + PREFETCH] & _TMASK)
             _fetch_min(owner, pi[b] & _TMASK, key)
             _fetch_min(owner, pj[b] & _TMASK, key)
 
@@ -133,9 +126,9 @@ def _draw_and_stamp(n, k0, bounds, rng, pi, pj, pu, owner, base):
 def _own_part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, owner, key, mark, dep, dlist, post, over, saved,
               summary, peaks, t):
     """Step 2 for part t (proposals lo .. hi-1, key ``key``): its dependents found first (dep[b], listed in
-    dlist[lo:]; ``mark`` the part's bitmap, left cleared), then the others one by one in index order; stops
-    after the first raise or the ``need``-th accepted.  Fills ``summary`` and peaks[t] (the largest new
-    |v|^2); parts t >= 1 save their accepted rows."""
+    dlist[lo:]; ``mark`` the part's bitmap, left cleared), then the others one by one in index order by
+    the halves' loop (:func:`~sonine.dsmc.kernels_halves._part`), parts t >= 1 saving their accepted
+    rows; stops after the first raise or the ``need``-th accepted.  Fills ``summary`` and peaks[t]."""
     nd = 0
     for b in range(lo, hi):  # a loop of its own: its reads of the owner slots overlap
         si = pi[b] & _TMASK
@@ -147,45 +140,13 @@ def _own_part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, owner, key, ma
             dlist[lo + nd] = b
             nd += 1
         dep[b] = d
-        post[b] = -1.0
     for q in range(nd):  # only the dependents set bits: their words back to zero
         d = dlist[lo + q]
         mark[(pi[d] & _TMASK) >> 6] = np.uint64(0)
         mark[(pj[d] & _TMASK) >> 6] = np.uint64(0)
-    save = t > 0
-    e = np.zeros(v.shape[1])
-    for b in range(lo, min(hi, lo + PREFETCH)):
-        _prefetch_pair(v, pi, pj, b)
-    got = 0
-    exc = 0
-    peak = 0.0
-    raised = False
-    b = lo
-    while b < hi:
-        if b + PREFETCH < hi:
-            _prefetch_pair(v, pi, pj, b + PREFETCH)
-        if dep[b]:
-            b += 1
-            continue
-        i = pi[b]
-        j = pj[b]
-        g2 = _gap2(v, i, j)
-        u = pu[b] * gmax
-        if u * u < g2:
-            got += 1
-            top = _collide(v, b, k0 + b, i, j, g2, gmax, params, rng, post, over, saved, e, save)
-            exc += 1 if over[b] else 0
-            peak = max(peak, top)
-            raised = raises(top, gmax)
-            if raised or got == need:
-                break
-        b += 1
-    summary[_STOP] = min(b, hi - 1)
+    _part(v, k0, lo, hi, need, params, rng, gmax, pi, pj, pu, dep, post, over, saved, summary, peaks, t,
+          np.zeros(1, np.int64), t > 0, False)
     summary[_DEFERRED] = nd
-    summary[_GOT] = got
-    summary[_RAISED] = 1 if raised else 0
-    summary[_EXC] = exc
-    peaks[t] = peak
 
 
 @njit(parallel=True)

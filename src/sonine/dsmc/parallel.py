@@ -78,7 +78,7 @@ def parts_kernel(along):
         return kparts.parts_intervals
     accepted = specialise(kp._collide, along=along)
     process = specialise(kp._process, _collide=accepted)
-    own = specialise(kparts._own_part, _collide=accepted)
+    own = specialise(kparts._own_part, _part=specialise(kh._part, _collide=accepted))
     parts = specialise(kparts.collide_parts, _all_parts=specialise(kparts._all_parts, _own_part=own),
                        _dependents=specialise(kparts._dependents, _process=process))
     return specialise(kparts.parts_intervals, collide_parts=parts)
@@ -109,10 +109,10 @@ def scheduler_for(threads: int) -> int:
     """How the chain is processed on ``threads`` threads by default: one by one on one, in two
     halves of each batch on two (:mod:`~sonine.dsmc.kernels_halves`), in rounds from three
     (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`), in a part per thread from
-    :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-1.9
-    times the one-by-one chain's work, of it a serial level pass of 30-41 ns per collision; the
-    parts do 2.4-3.7 times its work, of it serially only their dependents (5-18 ns per collision):
-    spread over T threads, the parts overtake the rounds at about T = 10-12 (``benchmarks/bench_parallel.py
+    :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-2.0
+    times the one-by-one chain's work, of it a serial level pass of 26-36 ns per collision; the
+    parts do 2.5-4.1 times its work, of it serially only their dependents (4-14 ns per collision):
+    spread over T threads, the parts draw level with the rounds at about T = 12 (``benchmarks/bench_parallel.py
     --schedulers``: an extrapolation from one thread).  The same bits either way."""
     if threads >= PARTS_FROM:
         return kh.PARTS
