@@ -29,8 +29,7 @@ deterministic parallel algorithms can be fast", PPoPP 2012):
    appended to the next round's queue (in the order of the atomic additions, which changes
    nothing: a proposal's fate in a round depends on the keys alone).
 
-The draw kernel does the first round's reservations; every later round runs over the queue
-of the proposals still pending, whose length the host reads back.  A proposal is processed
+The draw of the batch's pairs does the first round's reservations.  A proposal is processed
 only when every earlier proposal on its particles is done (an earlier pending one would hold
 the slot), and no later proposal on its particles has been processed (this one, pending,
 holds them off): it sees exactly the rows of the one-by-one order.  Two proposals committed
@@ -39,36 +38,41 @@ always commits, so the rounds end; their number is the length of the longest cha
 batch's conflict graph, rejected proposals included (a few at N = 1e6, B = 16384, where a
 proposal meets an earlier one of its batch with probability of order 4 B / N = 0.07; 6-7 at
 N = 128, B = 64, measured in the simulator).
-key(r, b) = (2^46 - r) 2^16 + b with r the round's number in the call: a later round's keys
+key(r, b) = (2^38 - r) 2^24 + b with r the round's number in the run: a later round's keys
 are below every earlier key, so the slots need no reset between rounds (a stale key matches
 no pending proposal).
 
-The cut and the undo
---------------------
+The cut and the undo, on the device
+-----------------------------------
 After the rounds, ``post[b]`` holds the larger new |v|^2 of each accepted proposal (-1 for a
-rejection).  The host reads ``post`` and ``over`` back and finds the cut in index order
-(:func:`find_cut`, the scan of :func:`~sonine.dsmc.kernels_parallel.collide_parallel`,
-vectorised); the accepted proposals after it are undone on the device: each particle
-takes back the saved row of the earliest undone proposal that touched it (the reservation
-kernels again, on the undone proposals), which is the row before any of them, i.e. the
-state after the cut.
+rejection).  The cut is that of :func:`~sonine.dsmc.kernels_parallel.close_batch`, in index
+order: after the first accepted proposal that raises the majorant or that is the need-th
+accepted.  The grid counts the accepted proposals per chunk of :data:`CHUNK` and takes the
+first raise by an atomic minimum of its index; block 0 sums the chunks per range (a thread a
+range), and one thread walks the ranges, then the chunks, then the proposals of one chunk,
+skipping what lies before both.  The largest new |v|^2 and the exceedances kept are an
+atomic maximum and sum (exact in any order).  The accepted proposals after the cut are
+undone: each particle takes back the saved row of the earliest undone proposal that touched
+it (a reservation again, on the undone proposals), which is the row before any of them,
+i.e. the state after the cut.
 
-What the host does serially, and what it costs on a GPU
--------------------------------------------------------
-* Per round: it reads the length of the queue of pending proposals, to launch the next
-  round over it or end the batch: a device-to-host copy of 16 bytes, a synchronisation (~10
-  us, with the round's two launches ~40 us from Python), a few times a batch at large N.
-* Per batch: it reads ``post`` and ``over`` (9 B bytes, 144 KiB at B = 16384: ~15 us over
-  PCIe) and scans them (numpy, ~30 us): the cut, the counts, the new bound of max|v|^2 and
-  the next batch's G are host scalars.  With ~2800 accepted collisions per batch at the
-  acceptance 0.17, these launches and copies bound the rate at a few 1e7 collisions/s (a
-  calculation: ``benchmarks/gpu_check.py`` measures it).
-* Per interval: the renormalisation (zero momentum, T = 1) and the sampled moments run on
-  the host, with the CPU kernel of the ``parallel`` backend
-  (:func:`~sonine.dsmc.kernels_parallel._close_interval`): its sums must be added in the
-  same order to give the same bits, which a device reduction would not do.  The velocities
-  cross the bus twice an interval (2 x 24 N bytes in d = 3: ~40 ms at N = 1e7) and the
-  host pass takes ~1-5 ns per particle.
+One launch an interval
+----------------------
+The whole interval, batch after batch, is one cooperative launch of :func:`_interval` (at
+most as many blocks as the device holds at once; every loop over a batch is grid-strided);
+``grid.sync()`` separates the steps: the draw, each commit and each reservation of a round,
+the counts for the cut, its scan, the tallies and marks, the undo.  That is 2 R + 4 grid
+synchronisations a batch of R rounds, and no transfer: the counter, the round number and the
+bound of max|v|^2 go in and out once a launch.  In the simulator the grid is one block (its
+grid synchronisation is the block's).
+
+Per interval, the renormalisation (zero momentum, T = 1) and the sampled moments run on the
+host, with the CPU kernel of the ``parallel`` backend
+(:func:`~sonine.dsmc.kernels_parallel._close_interval`): its sums must be added in the same
+order to give the same bits, which a device reduction would not do.  The velocities cross
+the bus twice an interval (2 x 24 N bytes in d = 3: ~40 ms at N = 1e7) and the host pass
+takes ~3 ns per particle: about 7 ns a particle for N/2 collisions, so about 7e7 collisions/s
+at most whatever the device does (a calculation: ``benchmarks/gpu_check.py`` measures it).
 
 Floating point on a real GPU
 ----------------------------
@@ -95,20 +99,21 @@ from numba.core.extending import _Intrinsic
 from sonine.dsmc import kernels
 from sonine.dsmc import kernels_parallel as kp
 
-__all__ = ["DeviceKernels", "DeviceRun", "SIM_THREADS", "THREADS", "collide_device", "device_function",
-           "device_intervals", "device_kernels", "find_cut", "reservation_base"]
+__all__ = ["CHUNK", "DeviceKernels", "DeviceRun", "SIM_THREADS", "THREADS", "collide_device", "device_function",
+           "device_intervals", "device_kernels", "reservation_base"]
 
 #: Threads per block of every kernel on a GPU.
 THREADS = 128
 #: Threads per block in the simulator, which runs each as a Python thread: few idle ones at a small B.
 SIM_THREADS = 2
-#: key(r, b) = (_KEY_TOP - r) * 2^16 + b; a call has fewer than 2^46 rounds.
-_KEY_TOP = 1 << 46
+#: key(r, b) = (_KEY_TOP - r) * 2^_KEY_SHIFT + b, b < 2^_KEY_SHIFT: a run has fewer than 2^38 rounds.
+_KEY_SHIFT = 24
+_KEY_TOP = 1 << 38
 
 
-def reservation_base(r: int) -> int:
+def reservation_base(r):
     """The base of the reservation keys of round r: a later round's keys are below every earlier key."""
-    return (_KEY_TOP - r) << 16
+    return (_KEY_TOP - r) << _KEY_SHIFT
 
 
 def _mulhilo_device(a, b):
@@ -156,84 +161,197 @@ def device_function(func, wrap, leaves, memo=None, **bindings):
     return out
 
 
-# The kernel bodies: ``proposal_pair`` and ``process`` are bound to the retargeted engine functions
+# The kernel's int64 tallies (``DeviceRun.tally``) and float64 ones (``DeviceRun.real``).
+_LEFT = 0  # 0, 1: the lengths of the two queues of proposals left pending (rounds alternate)
+_RAISE = 2  # the batch's first accepted proposal that raises the majorant (B: none)
+_CUT = 3  # the batch's cut
+_GOT = 4  # accepted proposals up to the cut
+_EXC = 5  # exceedances up to the cut
+_AFTER = 6  # accepted proposals after the cut (undone)
+_ROUND = 7  # the reservation rounds numbered so far (the keys; in and out)
+N_TALLY = 8
+_VMAX2 = 0  # the bound of max|v|^2 (in and out)
+_TOP = 1  # the largest new |v|^2 kept in the batch
+N_REAL = 2
+
+#: Proposals per chunk of the count of accepted proposals that the scan for the cut skips over.
+CHUNK = 256
+
+
+# The kernel body: ``proposal_pair`` and ``process`` are bound to the retargeted engine functions
 # (:func:`device_kernels`); ``cuda`` is numba-cuda's module (the simulator's while a kernel runs there).
 
-def _draw(n, m, k0, rng, pi, pj, pu, res, base, count):
-    """Proposals k0 .. k0+m-1 (one thread each): pair and acceptance variate, and the first round's
-    reservations (as :func:`_reserve`); ``count[1]``, the length of the first round's queue of
-    proposals left pending, is set to 0."""
-    b = cuda.grid(1)
-    if b == 0:
-        count[1] = 0
-    if b < m:
-        i, j, u = proposal_pair(rng, k0 + b, np.uint64(n), np.uint64(n - 1))  # noqa: F821
-        pi[b] = i
-        pj[b] = j
-        pu[b] = u
-        cuda.atomic.min(res, i, base + b)
-        cuda.atomic.min(res, j, base + b)
+def _partial(chunks, p, parts):
+    """The accepted proposals in part p of ``parts`` contiguous ranges of the chunks, and the range."""
+    size = (chunks.shape[0] + parts - 1) // parts
+    lo = min(p * size, chunks.shape[0])
+    hi = min(lo + size, chunks.shape[0])
+    s = 0
+    for c in range(lo, hi):
+        s += chunks[c]
+    return s, lo, hi
 
 
-def _reserve(size, queue, pi, pj, res, base, count, slot):
-    """Round step 1: each pending proposal b of ``queue[:size]`` puts its key base + b into the slots of
-    its particles; ``count[slot]`` (the length of this round's queue of proposals left) is set to 0."""
+def _find_cut(post, chunks, partials, parts, first_raise, need, tally):
+    """On one thread of block 0, after the block's ``partials`` (accepted proposals per range of chunks): the
+    cut in index order, after the first accepted proposal that is ``first_raise`` (the first raise) or the
+    ``need``-th accepted, else the batch's last proposal; tally[_CUT], tally[_GOT] = it, the accepted
+    up to it.  The scan skips whole ranges, then whole chunks, before which neither is reached."""
+    batch = post.shape[0]
+    got = 0
+    for p in range(parts):
+        s, lo, hi = _partial(chunks, p, parts)
+        if got + s < need and min(hi * CHUNK, batch) <= first_raise:
+            got += s
+            continue
+        for c in range(lo, hi):
+            if got + chunks[c] < need and min((c + 1) * CHUNK, batch) <= first_raise:
+                got += chunks[c]
+                continue
+            for b in range(c * CHUNK, min((c + 1) * CHUNK, batch)):
+                if post[b] >= 0.0:
+                    got += 1
+                    if got == need or b == first_raise:
+                        tally[_CUT] = b
+                        tally[_GOT] = got
+                        return
+    tally[_CUT] = batch - 1
+    tally[_GOT] = got
+
+
+def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi, pj, pu, post, over, saved, ebuf, res, q0, q1,
+              chunks):
+    """``n_target`` accepted collisions of the chain on ``v``, batch after batch of B = len(pi) proposals, in
+    one cooperative launch (the grid synchronised between the steps; see the module notes), with the
+    counters of the chain (``istate``, ``counts``: device copies of the state's, updated as
+    :func:`~sonine.dsmc.kernels_parallel.close_batch` updates them).  In and out: tally[_ROUND],
+    real[_VMAX2]."""
+    grid = cuda.cg.this_grid()
     t = cuda.grid(1)
+    stride = cuda.gridsize(1)
+    batch = pi.shape[0]
+    nu = np.uint64(v.shape[0])
+    nm1 = np.uint64(v.shape[0] - 1)
+    partials = cuda.shared.array(THREADS, np.int64)
+    k0 = istate[COUNTER]  # noqa: F821
+    rnd = tally[_ROUND]
+    vmax2 = real[_VMAX2]
+    acc = 0
+    while acc < n_target:
+        need = n_target - acc
+        gmax = majorant(vmax2, margin)  # noqa: F821
+        rnd += 1
+        base = reservation_base(rnd)
+        # 1. the batch's pairs and variates, the first round's reservations; the batch's tallies cleared
+        if t == 0:
+            tally[_LEFT + 1] = 0
+            tally[_RAISE] = batch
+            tally[_EXC] = 0
+            tally[_AFTER] = 0
+            real[_TOP] = -1.0
+        for c in range(t, chunks.shape[0], stride):
+            chunks[c] = 0
+        for b in range(t, batch, stride):
+            i, j, u = proposal_pair(rng, k0 + b, nu, nm1)  # noqa: F821
+            pi[b] = i
+            pj[b] = j
+            pu[b] = u
+            cuda.atomic.min(res, i, base + b)
+            cuda.atomic.min(res, j, base + b)
+        grid.sync()
+        # 2. rounds: commit the proposals that hold both their slots, reserve again for the others
+        size = batch
+        rounds = 1
+        while True:
+            slot = rounds % 2
+            left = q1 if slot == 1 else q0
+            queue = q0 if slot == 1 else q1
+            for q in range(t, size, stride):
+                b = q if rounds == 1 else queue[q]
+                key = base + b
+                if res[pi[b]] == key and res[pj[b]] == key:
+                    process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf[b])  # noqa: F821
+                else:
+                    left[cuda.atomic.add(tally, _LEFT + slot, 1)] = b
+            grid.sync()
+            size = tally[_LEFT + slot]
+            if size == 0:
+                break
+            rounds += 1
+            rnd += 1
+            base = reservation_base(rnd)
+            if t == 0:
+                tally[_LEFT + rounds % 2] = 0
+            for q in range(t, size, stride):
+                b = left[q]
+                cuda.atomic.min(res, pi[b], base + b)
+                cuda.atomic.min(res, pj[b], base + b)
+            grid.sync()
+        # 3. the cut: accepted proposals counted per chunk, the first raise, then the scan on block 0
+        for b in range(t, batch, stride):
+            if post[b] >= 0.0:
+                cuda.atomic.add(chunks, b // CHUNK, 1)
+                if raises(post[b], gmax):  # noqa: F821
+                    cuda.atomic.min(tally, _RAISE, b)
+        grid.sync()
+        if cuda.blockIdx.x == 0:
+            parts = cuda.blockDim.x
+            s, _, _ = _partial(chunks, cuda.threadIdx.x, parts)
+            partials[cuda.threadIdx.x] = s
+            cuda.syncthreads()
+            if cuda.threadIdx.x == 0:
+                _find_cut(post, chunks, partials, parts, tally[_RAISE], need, tally)
+        grid.sync()
+        # 4. the largest new speed and the exceedances kept; the proposals after the cut marked for the undo
+        cut = tally[_CUT]
+        got = tally[_GOT]
+        raised = cut == tally[_RAISE]
+        rnd += 1
+        base = reservation_base(rnd)
+        for b in range(t, batch, stride):
+            if post[b] >= 0.0:
+                if b <= cut:
+                    cuda.atomic.max(real, _TOP, post[b])
+                    if over[b]:
+                        cuda.atomic.add(tally, _EXC, 1)
+                else:
+                    cuda.atomic.add(tally, _AFTER, 1)
+                    cuda.atomic.min(res, pi[b], base + b)
+                    cuda.atomic.min(res, pj[b], base + b)
+        grid.sync()
+        # 5. each particle after the cut takes back the row saved by the earliest undone proposal on it
+        top = real[_TOP]
+        exc = tally[_EXC]
+        after = tally[_AFTER]
+        for b in range(cut + 1 + t, batch, stride):
+            if post[b] >= 0.0:
+                key = base + b
+                i = pi[b]
+                j = pj[b]
+                if res[i] == key:
+                    for a in range(v.shape[1]):
+                        v[i, a] = saved[b, 0, a]
+                if res[j] == key:
+                    for a in range(v.shape[1]):
+                        v[j, a] = saved[b, 1, a]
+        if t == 0:
+            count_batch(istate, counts, k0, cut, got, raised, rounds, after, exc)  # noqa: F821
+        vmax2 = max(vmax2, top)
+        acc += got
+        k0 += cut + 1
+        grid.sync()
     if t == 0:
-        count[slot] = 0
-    if t < size:
-        b = queue[t]
-        cuda.atomic.min(res, pi[b], base + b)
-        cuda.atomic.min(res, pj[b], base + b)
-
-
-def _commit(v, size, queue, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf, res, base, left, count,
-            slot):
-    """Round step 2: a proposal of ``queue[:size]`` holding both its slots is processed (tested, and if
-    accepted its rows saved and the rule applied); the others are appended to ``left`` (their order
-    there is that of the atomic additions to ``count[slot]``, and changes nothing)."""
-    t = cuda.grid(1)
-    if t < size:
-        b = queue[t]
-        key = base + b
-        if res[pi[b]] == key and res[pj[b]] == key:
-            process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf[b])  # noqa: F821
-        else:
-            left[cuda.atomic.add(count, slot, 1)] = b
-
-
-def _undo_mark(size, cut, pi, pj, post, res, base):
-    """Undo step 1: each accepted proposal b = cut+1 .. cut+size puts its key into the slots of its
-    particles."""
-    b = cut + 1 + cuda.grid(1)
-    if b <= cut + size and post[b] >= 0.0:
-        cuda.atomic.min(res, pi[b], base + b)
-        cuda.atomic.min(res, pj[b], base + b)
-
-
-def _undo_apply(v, size, cut, pi, pj, post, saved, res, base):
-    """Undo step 2: a particle gets back the row saved by the earliest undone proposal on it."""
-    b = cut + 1 + cuda.grid(1)
-    if b <= cut + size and post[b] >= 0.0:
-        key = base + b
-        i = pi[b]
-        j = pj[b]
-        if res[i] == key:
-            for a in range(v.shape[1]):
-                v[i, a] = saved[b, 0, a]
-        if res[j] == key:
-            for a in range(v.shape[1]):
-                v[j, a] = saved[b, 1, a]
+        tally[_ROUND] = rnd
+        real[_VMAX2] = vmax2
 
 
 class DeviceKernels(types.SimpleNamespace):
-    """The compiled kernels of one collision rule: ``draw``, ``reserve``, ``commit``, ``undo_mark``,
-    ``undo_apply``, launched as ``kernel[blocks, threads](...)`` (``threads`` per block)."""
+    """The compiled kernel of one collision rule, ``interval``, and its threads per block ``threads``."""
 
 
 def device_kernels(along, simulator: bool) -> DeviceKernels:
-    """The kernels of the rule ``along``: the engine's proposal and processing functions retargeted to
-    the device (:func:`device_function`), the kernels compiled without fastmath."""
+    """The kernel of the rule ``along``: the engine's proposal and processing functions retargeted to the
+    device (:func:`device_function`), compiled without fastmath."""
     if simulator:
         def wrap(f):
             return f
@@ -244,46 +362,24 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
     memo: dict = {}
     accepted = device_function(kp._collide, wrap, leaves, memo, along=along)
     bound = {"proposal_pair": device_function(kp.proposal_pair, wrap, leaves, memo),
-             "process": device_function(kp._process, wrap, leaves, memo, _collide=accepted)}
-
-    def kernel(body):
-        scope = {**body.__globals__, **bound}
-        return cuda.jit(fastmath=False)(types.FunctionType(body.__code__, scope, body.__name__))
-
-    return DeviceKernels(draw=kernel(_draw), reserve=kernel(_reserve), commit=kernel(_commit),
-                         undo_mark=kernel(_undo_mark), undo_apply=kernel(_undo_apply),
-                         threads=SIM_THREADS if simulator else THREADS)
-
-
-def find_cut(post, over, need, gmax):
-    """Where a processed batch ends, in index order, as :func:`~sonine.dsmc.kernels_parallel.collide_parallel`
-    finds it: after the first accepted proposal (``post`` >= 0) that raises the majorant
-    (2 sqrt(post) SAFETY > ``gmax``) or that is the ``need``-th accepted.  Returns (cut, accepted up to
-    it, raised, the largest post of those (-1 if none), exceedances among them)."""
-    acc = np.flatnonzero(post >= 0.0)
-    raises = 2.0 * np.sqrt(post[acc]) * kernels.SAFETY > gmax
-    stop = np.flatnonzero(raises[:need])
-    last = int(stop[0]) if stop.size else (need - 1 if acc.size >= need else -1)
-    if last < 0:
-        got = acc.size
-        cut = post.shape[0] - 1
-        raised = False
-    else:
-        got = last + 1
-        cut = int(acc[last])
-        raised = bool(raises[last])
-    kept = acc[:got]
-    top = float(post[kept].max()) if got else -1.0
-    return cut, got, raised, top, int(np.count_nonzero(over[kept]))
-
-
+             "process": device_function(kp._process, wrap, leaves, memo, _collide=accepted),
+             "majorant": device_function(kp.majorant, wrap, leaves, memo),
+             "raises": device_function(kp.raises, wrap, leaves, memo),
+             "count_batch": device_function(kp.count_batch, wrap, leaves, memo), "COUNTER": kp.COUNTER}
+    helpers = {"_partial": wrap(_partial), "reservation_base": wrap(reservation_base)}
+    helpers["_find_cut"] = wrap(types.FunctionType(_find_cut.__code__, {**_find_cut.__globals__, **helpers},
+                                                   _find_cut.__name__))
+    body = _interval
+    scope = {**body.__globals__, **bound, **helpers}
+    interval = cuda.jit(fastmath=False)(types.FunctionType(body.__code__, scope, body.__name__))
+    return DeviceKernels(interval=interval, threads=SIM_THREADS if simulator else THREADS)
 
 
 class DeviceRun:
-    """The device arrays of one call: the velocities (``v``), the seed words, a batch's proposals
-    (pairs, variates, results, saved rows, directions), the queues of pending proposals (``first``:
-    all of them; ``queues``: two, rounds alternating) and their lengths, the particles' reservation
-    slots and the round number."""
+    """The device arrays of one call: the velocities (``v``), the seed words, a batch's proposals (pairs,
+    variates, results, saved rows, directions), the two queues of pending proposals, the particles'
+    reservation slots, the counts of accepted proposals per chunk, and the kernel's tallies; ``blocks``,
+    the cooperative grid (at most as many blocks as the device holds at once)."""
 
     def __init__(self, v, rng, batch: int):
         n, dc = v.shape
@@ -296,82 +392,66 @@ class DeviceRun:
         self.over = cuda.to_device(np.zeros(batch, np.bool_))
         self.saved = cuda.device_array((batch, 2, dc), np.float64)
         self.ebuf = cuda.to_device(np.zeros((batch, dc)))
-        self.first = cuda.to_device(np.arange(batch, dtype=np.int64))
         self.queues = (cuda.device_array(batch, np.int64), cuda.device_array(batch, np.int64))
-        self.count = cuda.to_device(np.zeros(2, np.int64))
         self.res = cuda.to_device(np.full(n, np.iinfo(np.int64).max, np.int64))
-        self.post_host = np.empty(batch)
-        self.over_host = np.empty(batch, np.bool_)
+        self.chunks = cuda.to_device(np.zeros(-(-batch // CHUNK), np.int64))
+        self.tally = np.zeros(N_TALLY, np.int64)
+        self.real = np.zeros(N_REAL)
+        self.tally_dev = cuda.to_device(self.tally)
+        self.real_dev = cuda.to_device(self.real)
         self.round = 0
+        self.blocks = None
 
-    def next_base(self) -> int:
-        """The reservation base of a new round."""
-        self.round += 1
-        return reservation_base(self.round)
+    def args(self, n_target, margin, params, istate, counts) -> tuple:
+        """The arguments of :func:`_interval` for ``n_target`` accepted collisions (``istate``, ``counts``:
+        device arrays)."""
+        return (self.v, np.int64(n_target), np.float64(margin), params, self.rng, istate, counts,
+                self.tally_dev, self.real_dev,
+                self.pi, self.pj, self.pu, self.post, self.over, self.saved, self.ebuf, self.res, *self.queues,
+                self.chunks)
 
 
-def _launch(kern: DeviceKernels, size: int) -> tuple:
-    return max(1, math.ceil(size / kern.threads)), kern.threads
-
-
-def _rounds(kern: DeviceKernels, run: DeviceRun, batch, k0, gmax, params) -> int:
-    """Draw and process the batch of proposals k0 .. k0+batch-1 in reservation rounds; returns the rounds."""
-    base = run.next_base()
-    kern.draw[_launch(kern, batch)](run.v.shape[0], batch, k0, run.rng, run.pi, run.pj, run.pu, run.res, base,
-                                    run.count)
-    queue, size, r = run.first, batch, 1
-    while True:
-        left = run.queues[r % 2]
-        kern.commit[_launch(kern, size)](run.v, size, queue, k0, run.pi, run.pj, run.pu, gmax, params, run.rng,
-                                         run.post, run.over, run.saved, run.ebuf, run.res, base, left, run.count,
-                                         r % 2)
-        size = int(run.count.copy_to_host()[r % 2])
-        if size == 0:
-            return r
-        queue = left
-        r += 1
-        base = run.next_base()
-        kern.reserve[_launch(kern, size)](size, queue, run.pi, run.pj, run.res, base, run.count, r % 2)
+def _grid(kern: DeviceKernels, run: DeviceRun, args) -> int:
+    """Blocks of the cooperative launch: enough for the batch, at most what the device holds at once."""
+    if run.blocks is None:
+        want = max(1, -(-run.pi.shape[0] // kern.threads))
+        if kern.threads == SIM_THREADS:  # the simulator: one block (its grid sync is the block's)
+            run.blocks = 1
+        else:
+            sig = tuple(kern.interval.typeof_pyval(a) for a in args)
+            run.blocks = max(1, min(want, kern.interval.compile(sig).max_cooperative_grid_blocks(kern.threads)))
+    return run.blocks
 
 
 def collide_device(kern: DeviceKernels, run: DeviceRun, n_target, params, istate, aux, counts, batch, margin):
     """``n_target`` accepted collisions of the chain on the device velocities ``run.v``: the chain of
     :func:`~sonine.dsmc.kernels_parallel.collide_parallel` with its counters (``istate``, ``aux``,
-    ``counts``, host arrays, updated as it updates them; ``istate[ROUNDS]`` counts reservation rounds)."""
-    vmax2 = aux[kernels.AUX_VMAX2]
-    acc = 0
-    while acc < n_target:
-        k0 = int(istate[kp.COUNTER])
-        gmax = kp.majorant(vmax2, margin)
-        rounds = _rounds(kern, run, batch, k0, gmax, params)
-        run.post.copy_to_host(run.post_host)
-        run.over.copy_to_host(run.over_host)
-        cut, got, raised, top, exc = find_cut(run.post_host, run.over_host, int(n_target - acc), gmax)
-        vmax2 = max(vmax2, top)
-        undone = int(np.count_nonzero(run.post_host[cut + 1:] >= 0.0))
-        if undone:
-            base = run.next_base()
-            size = batch - 1 - cut
-            kern.undo_mark[_launch(kern, size)](size, cut, run.pi, run.pj, run.post, run.res, base)
-            kern.undo_apply[_launch(kern, size)](run.v, size, cut, run.pi, run.pj, run.post, run.saved, run.res, base)
-        acc += got
-        istate[kp.COUNTER] = k0 + cut + 1
-        istate[kp.RAISES] += 1 if raised else 0
-        istate[kp.BATCHES] += 1
-        istate[kp.ROUNDS] += rounds
-        istate[kp.UNDONE] += undone
-        counts[kernels.ACCEPTED] += got
-        counts[kernels.REJECTED] += cut + 1 - got
-        counts[kernels.EXCEEDED] += exc
-    aux[kernels.AUX_VMAX2] = vmax2
+    ``counts``, host arrays, updated as it updates them; ``istate[ROUNDS]`` counts reservation rounds), in
+    one launch of the resident kernel."""
+    if n_target <= 0:
+        return
+    assert batch == run.pi.shape[0]
+    run.tally[:] = 0
+    run.tally[_ROUND] = run.round
+    run.real[:] = 0.0
+    run.real[_VMAX2] = aux[kernels.AUX_VMAX2]
+    run.tally_dev.copy_to_device(run.tally)
+    run.real_dev.copy_to_device(run.real)
+    dev = (cuda.to_device(istate), cuda.to_device(counts))
+    args = run.args(n_target, margin, params, *dev)
+    kern.interval[_grid(kern, run, args), kern.threads](*args)
+    for host, d in ((run.tally, run.tally_dev), (run.real, run.real_dev), (istate, dev[0]), (counts, dev[1])):
+        d.copy_to_host(host)
+    run.round = int(run.tally[_ROUND])
+    aux[kernels.AUX_VMAX2] = run.real[_VMAX2]
 
 
 def device_intervals(kern: DeviceKernels, v, per_interval, params, temperature, rng, istate, aux, counts, scratch,
                      moments_out, hist_out, hist_row, sample, batch, margin):
     """The ``cuda`` backend over ``len(per_interval)`` intervals, as
-    :func:`~sonine.dsmc.kernels_halves.parallel_intervals`: the collisions on the device, then on the
-    host (``v`` and the counters are host arrays) the renormalisation and, with ``sample``, snapshot k
-    into ``moments_out[k]`` and ``hist_out[hist_row[k]]``."""
+    :func:`~sonine.dsmc.kernels_halves.parallel_intervals`: the collisions on the device (one launch an
+    interval), then on the host (``v`` and the counters are host arrays) the renormalisation and, with
+    ``sample``, snapshot k into ``moments_out[k]`` and ``hist_out[hist_row[k]]``."""
     run = DeviceRun(v, rng, batch)
     none = np.zeros(0)
     for k in range(per_interval.shape[0]):

@@ -346,6 +346,22 @@ def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
     return count, top
 
 
+@njit(inline="always")
+def count_batch(istate, counts, k0, cut, got, raised, phases, undone, exc):
+    """The counters after a batch of counters k0 .. k0+cut kept (``got`` accepted, ``exc`` exceedances
+    among them; ``raised``: cut at a raise; ``phases``: the scheduler's rounds; ``undone``: processed
+    proposals after the cut, undone): the next counter, the raises, batches, rounds and undone proposals
+    in ``istate``, the accepted and rejected proposals and the exceedances in ``counts``."""
+    istate[COUNTER] = k0 + cut + 1
+    istate[RAISES] += 1 if raised else 0
+    istate[BATCHES] += 1
+    istate[ROUNDS] += phases
+    istate[UNDONE] += undone
+    counts[ACCEPTED] += got
+    counts[REJECTED] += cut + 1 - got
+    counts[EXCEEDED] += exc
+
+
 @njit
 def close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate, counts):
     """The end of a processed batch (counters k0 ..): in index order, the cut (after the first accepted
@@ -374,14 +390,7 @@ def close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phas
                 v[pi[b], a] = saved[b, 0, a]
                 v[pj[b], a] = saved[b, 1, a]
             undone += 1
-    istate[COUNTER] = k0 + cut + 1
-    istate[RAISES] += 1 if raised else 0
-    istate[BATCHES] += 1
-    istate[ROUNDS] += phases
-    istate[UNDONE] += undone
-    counts[ACCEPTED] += got
-    counts[REJECTED] += cut + 1 - got
-    counts[EXCEEDED] += exc
+    count_batch(istate, counts, k0, cut, got, raised, phases, undone, exc)
     return got, vmax2
 
 
