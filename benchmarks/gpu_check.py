@@ -1,6 +1,6 @@
 """The cuda backend on a GPU: agreement with parallel after one batch, in ulps, and accepted collisions per second.
 
-    .venv/bin/python benchmarks/gpu_check.py [--sizes 1e6,1e7] [--cpp 3] [--agree-n 1e6] [--batches default,65535]
+    .venv/bin/python benchmarks/gpu_check.py [--sizes 1e6,1e7] [--cpp 3] [--agree-n 1e6] [--batches default,65535,1048576]
                                              [--dim 3] [--no-cpu] [--json]
 
 On a real GPU (numba-cuda, ``pip install 'sonine[gpu]'``).  In the CUDA simulator, slowly, at tiny N:
@@ -156,7 +156,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sizes", default="1e6,1e7", help="particle counts of the speed runs")
     ap.add_argument("--cpp", type=float, default=3.0, help="timed collisions per particle at each N")
     ap.add_argument("--agree-n", default="1e6", help="particles of the agreement check")
-    ap.add_argument("--batches", default="default,65535", help="batch sizes B of the speed runs")
+    ap.add_argument("--batches", default="default,65535,1048576", help="batch sizes B of the speed runs")
     ap.add_argument("--dim", type=int, default=3, choices=(2, 3))
     ap.add_argument("--no-cpu", action="store_true", help="no CPU baseline (parallel on all cores)")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")

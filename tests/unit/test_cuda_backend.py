@@ -187,6 +187,15 @@ def test_the_cli_without_a_visible_gpu_exits_2():
     assert done.stderr.strip().splitlines() == [f"sonine: error: {NO_GPU}"]
 
 
+def test_a_later_rounds_reservation_keys_are_below_every_earlier_key():
+    # the slots are never reset: a stale key must match no pending proposal, for every batch the backend takes
+    from sonine.dsmc import kernels_cuda
+    from sonine.dsmc import kernels_parallel as kp
+    for r in (1, 2, 1000, 2**37, 2**38 - 2):
+        later, earlier = kernels_cuda.reservation_base(r + 1), kernels_cuda.reservation_base(r)
+        assert 0 < later and later + kp.MAX_BATCH < earlier < np.iinfo(np.int64).max
+
+
 def test_a_binding_that_the_function_does_not_use_is_an_error():
     # a rule bound on a function that no longer calls it would be dropped without a word
     from sonine.dsmc import kernels_cuda

@@ -167,6 +167,32 @@ def test_the_same_bits_for_1_and_2_threads_and_as_one_by_one():
     assert two.istate[kp.BATCHES] < two.istate[kp.ROUNDS] <= 2 * two.istate[kp.BATCHES]
 
 
+def test_a_batch_of_more_than_65535_rounds_gives_the_same_bits():
+    # two particles: every proposal of a batch is on both, so the rounds' levels count its scheduled proposals, over
+    # 2^16 here (the level table was 16 bits wide once, and the batch at most 65535); elastic, so the acceptance
+    # stays near 1 (G is 2 max|v| SAFETY (1 + margin), and |g| = 2 |v|)
+    elastic = Smooth(1.0)
+    steps = np.array([70000])
+    batch = 80000
+    two_threads = min(2, numba.config.NUMBA_NUM_THREADS)
+    runs = {}
+    for name, threads in (("one-by-one", 1), ("halves", two_threads), ("rounds", two_threads), ("parts", two_threads)):
+        state = _start(2)
+        backend = Parallel(threads=threads, batch=batch, scheduler=name)
+        backend.prepare(state)
+        backend.advance(kernels_for(elastic), state, elastic.params(), steps)
+        runs[name] = state
+    ref = _start(2)
+    consumed, raises, vmax2 = _one_by_one(ref.v, steps, elastic.params(), ref.rng, batch, ref.aux, kp.MARGIN)
+    for state in runs.values():
+        np.testing.assert_array_equal(state.v, ref.v)
+        assert state.istate[kp.COUNTER] == consumed and state.istate[kp.RAISES] == raises
+        assert state.aux[kernels.AUX_VMAX2] == vmax2
+    assert runs["rounds"].istate[kp.BATCHES] == 1 and runs["rounds"].istate[kp.ROUNDS] > 65535
+    with pytest.raises(ValueError, match="batch must be an integer"):
+        Parallel(batch=kp.MAX_BATCH + 1)
+
+
 def test_four_and_twelve_threads_give_the_same_bits():
     # Numba's thread count is fixed at start-up (NUMBA_NUM_THREADS): more threads need a process of their own;
     # four run the rounds, twelve a part per thread (scheduler_for)

@@ -175,8 +175,8 @@ def _mark(touched, s):
     touched[s >> 6] |= np.uint64(1) << np.uint64(s & 63)
 #: Proposals ahead whose rows the screen and the rounds prefetch.
 PREFETCH = 16
-#: Largest batch (its rounds are numbered in 16 bits).
-MAX_BATCH = 65535
+#: Largest batch (the cuda backend numbers a batch's proposals in 24 bits of its reservation keys).
+MAX_BATCH = (1 << 24) - 1
 #: Rounds with fewer proposals than this run on the calling thread (no parallel launch).
 SERIAL_ROUND = 64
 # A parallel round runs in this many contiguous chunks (Numba spreads them over its threads).
@@ -306,8 +306,8 @@ def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
     """The rounds of a batch (see the module notes), in one serial pass in index order.
 
     ``touched`` (2^20 bits in uint64 words, cleared here) marks the slots of the proposals scheduled
-    so far in the batch, ``table`` (2^20 uint16) the level of the last one on each marked slot (levels
-    < 2^16: at most :data:`MAX_BATCH` proposals); an unmarked slot's entry is never read.  Fills
+    so far in the batch, ``table`` (2^20 int32) the level of the last one on each marked slot (levels
+    <= B); an unmarked slot's entry is never read.  Fills
     level[:count] and sched[:count] (the scheduled proposals, then sorted by round, each round in
     index order) and offsets (round r, r = 0, 1, ..., is sched[offsets[r]:offsets[r+1]]); returns
     (count, rounds)."""
@@ -321,8 +321,8 @@ def _levels(m, pi, pj, hit, touched, table, level, sched, offsets):
         wj = _marked(touched, sj)
         if (np.uint64(hit[b]) | wi | wj) == 0:
             continue  # a final rejection (level 1, failed at the batch start): not scheduled
-        li = np.int32(table[si]) if wi else 0
-        lj = np.int32(table[sj]) if wj else 0
+        li = table[si] if wi else np.int32(0)
+        lj = table[sj] if wj else np.int32(0)
         lvl = max(li, lj) + 1
         table[si] = lvl
         table[sj] = lvl
@@ -417,7 +417,7 @@ def collide_parallel(v, n_target, params, rng, istate, aux, counts, batch, margi
     saved = np.empty((batch, 2, dc))
     ebuf = np.zeros((_CHUNKS, dc))
     touched = np.zeros((_TMASK + 1) >> 6, np.uint64)
-    table = np.zeros(_TMASK + 1, np.uint16)
+    table = np.zeros(_TMASK + 1, np.int32)
     vmax2 = aux[AUX_VMAX2]
     acc = 0
     while acc < n_target:
