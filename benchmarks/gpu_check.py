@@ -1,9 +1,11 @@
 """The cuda backend on a GPU: agreement with parallel after one batch, in ulps, and accepted collisions per second.
 
-    .venv/bin/python benchmarks/gpu_check.py [--sizes 1e6,1e7] [--cpp 3] [--agree-n 1e6] [--batches default,65535,1048576]
-                                             [--dim 3] [--no-cpu] [--json]
+    .venv/bin/python benchmarks/gpu_check.py [--sizes 1e6,1e7] [--cpp 3] [--agree-n 1e6]
+                                             [--batches default,65535,1048576] [--closes device,host]
+                                             [--dim 3] [--no-cpu] [--json] [--json-out FILE]
 
-On a real GPU (numba-cuda, ``pip install 'sonine[gpu]'``).  In the CUDA simulator, slowly, at tiny N:
+On a real GPU (numba-cuda, ``pip install 'sonine[gpu]'``; on a lent machine whose image has numba-cuda,
+``benchmarks/device_check.sh`` runs it with ``PYTHONPATH=src``).  In the CUDA simulator, slowly, at tiny N:
 
     NUMBA_ENABLE_CUDASIM=1 .venv/bin/python benchmarks/gpu_check.py --sizes 256 --cpp 1 --agree-n 256 --batches default --no-cpu
 
@@ -15,12 +17,13 @@ Free cooling at eps = 0.5 from the Maxwellian start.
   the CPU kernel of ``parallel``; the largest difference of a velocity component in ulps (0 in the
   simulator; fused multiply-adds on a GPU give a few), the components that differ, those that differ
   by more than 2^20 ulps (a flipped acceptance: the chains part), and whether the counters agree;
-* speed: at each N and B, after a warm-up of one cpp, ``--cpp`` intervals of N/2 accepted collisions
-  as ``simulate`` runs them (renormalised on the host after each, no sampling): accepted collisions
-  per wall-clock second; "device" times the collisions alone (:func:`collide_device` on the device
-  state, no renormalisation or transfers); with the CPU baseline, ``parallel`` on all cores over
-  the same collisions.  B = ``default`` is :func:`~sonine.dsmc.parallel.default_batch` (the chain of
-  ``parallel``); another B is another chain with the same law.
+* speed: at each N, B and close, after a warm-up of one cpp, ``--cpp`` intervals of N/2 accepted
+  collisions as ``simulate`` runs them (one launch an interval, then the renormalisation on the
+  device or on the host, no sampling): accepted collisions per wall-clock second; "device" times the
+  collisions alone (one launch of :func:`collide_device` over all of them on the device state, no
+  renormalisation or transfers); with the CPU baseline (on the first close's rows), ``parallel`` on
+  all cores over the same collisions.  B = ``default`` is :func:`~sonine.dsmc.parallel.default_batch`
+  (the chain of ``parallel``); another B is another chain with the same law.
 """
 
 from __future__ import annotations
@@ -102,7 +105,7 @@ def agreement(n: int, d: int) -> dict:
                                     and gpu.istate[kp.COUNTER] == cpu.istate[kp.COUNTER]))
 
 
-def speed(n: int, d: int, cpp: float, batch, cpu: bool) -> dict:
+def speed(n: int, d: int, cpp: float, batch, cpu: bool, close: str = "device") -> dict:
     """Accepted collisions per second at N (see the module notes)."""
     from numba import cuda
 
@@ -110,7 +113,7 @@ def speed(n: int, d: int, cpp: float, batch, cpu: bool) -> dict:
 
     steps = np.full(max(1, round(cpp)), n // 2, dtype=np.int64)
     state = _start(n, d)
-    backend = Cuda(batch=batch)
+    backend = Cuda(batch=batch, close=close)
     backend.prepare(state)
     backend.advance(KERN, state, MODEL.params(), np.array([n // 2]))  # warm-up
     before = state.istate.copy()
@@ -130,7 +133,7 @@ def speed(n: int, d: int, cpp: float, batch, cpu: bool) -> dict:
                        state.counts, b, kp.MARGIN)
         cuda.synchronize()
         device = time.perf_counter() - t0
-    out = dict(n=n, batch=b, accepted=accepted, seconds=wall, rate=accepted / wall,
+    out = dict(n=n, batch=b, close=close, accepted=accepted, seconds=wall, rate=accepted / wall,
                device_rate=int(steps.sum()) / device, acceptance=accepted / proposals,
                rounds_per_batch=float(grown[kp.ROUNDS] / max(1, grown[kp.BATCHES])),
                raises=int(grown[kp.RAISES]), undone=int(grown[kp.UNDONE]))
@@ -157,16 +160,22 @@ def main(argv=None) -> int:
     ap.add_argument("--cpp", type=float, default=3.0, help="timed collisions per particle at each N")
     ap.add_argument("--agree-n", default="1e6", help="particles of the agreement check")
     ap.add_argument("--batches", default="default,65535,1048576", help="batch sizes B of the speed runs")
+    ap.add_argument("--closes", default="device,host", help="where the renormalisation runs in the speed runs")
     ap.add_argument("--dim", type=int, default=3, choices=(2, 3))
     ap.add_argument("--no-cpu", action="store_true", help="no CPU baseline (parallel on all cores)")
     ap.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    ap.add_argument("--json-out", help="also write the JSON object to this file")
     args = ap.parse_args(argv)
     require_gpu()
     report = dict(device=device_name(), dim=args.dim, compile_seconds=compile_seconds(args.dim))
     report["agreement"] = agreement(int(float(args.agree_n)), args.dim)
     batches = [None if b == "default" else int(b) for b in args.batches.split(",")]
-    report["speed"] = [speed(n, args.dim, args.cpp, b, not args.no_cpu) for n in _sizes(args.sizes) for b in batches
-                       if b is None or b <= kp.MAX_BATCH]
+    closes = args.closes.split(",")
+    report["speed"] = [speed(n, args.dim, args.cpp, b, not args.no_cpu and c == closes[0], c)
+                       for n in _sizes(args.sizes) for b in batches if b is None or b <= kp.MAX_BATCH for c in closes]
+    if args.json_out:
+        with open(args.json_out, "w") as f:
+            json.dump(report, f, indent=1)
     if args.json:
         print(json.dumps(report, indent=1))
         return 0
@@ -177,11 +186,11 @@ def main(argv=None) -> int:
           f"{a['batches']} batch(es)): max {a['max_ulps']} ulps, {a['components_differing']} of {a['components']} "
           f"components differ, {a['components_parted']} parted (> 2^20 ulps), max |dv| {a['max_abs']:.3g}, "
           f"counters {'agree' if a['counters_agree'] else 'DIFFER'}")
-    print(f"{'N':>10} {'B':>6} {'accepted/s':>12} {'device/s':>12} {'cpu/s':>12} {'acceptance':>10} "
+    print(f"{'N':>10} {'B':>7} {'close':>6} {'accepted/s':>12} {'device/s':>12} {'cpu/s':>12} {'acceptance':>10} "
           f"{'rounds/batch':>12} {'raises':>6} {'undone':>6}")
     for s in report["speed"]:
         cpu = f"{s['cpu_rate']:12.3e}" if "cpu_rate" in s else f"{'-':>12}"
-        print(f"{s['n']:>10} {s['batch']:>6} {s['rate']:12.3e} {s['device_rate']:12.3e} {cpu} {s['acceptance']:10.4f} "
+        print(f"{s['n']:>10} {s['batch']:>7} {s['close']:>6} {s['rate']:12.3e} {s['device_rate']:12.3e} {cpu} {s['acceptance']:10.4f} "
               f"{s['rounds_per_batch']:12.2f} {s['raises']:>6} {s['undone']:>6}")
     cpus = {(s["cpu_threads"], s["cpu_scheduler"]) for s in report["speed"] if "cpu_rate" in s}
     for threads, scheduler in sorted(cpus):

@@ -35,6 +35,12 @@ _CASES = {
     "raises": dict(n=16, d=3, steps=[8] * 8, calls=2, fast=2, batch=64, margin=0.0),
     "rule": dict(n=64, d=3, steps=[32], calls=1, renamed=True),
 }
+# The renormalisation and snapshots on the device (a GPU's default): the sums in another order than the host's
+# (a tree of 256 particles a leaf: N = 600 has three leaves)
+_DEVICE_CLOSE = {
+    "device-d3": dict(n=600, d=3, steps=[100, 100, 100], calls=2, close="device"),
+    "device-d2": dict(n=600, d=2, steps=[100, 100], calls=1, close="device"),
+}
 
 _CHILD = r'''
 import hashlib, json, math, sys
@@ -78,7 +84,8 @@ def run(backend, c, calls):
         backend.advance(kernels_for(model), s, model.params(), steps[part], moments[part], hist,
                         np.arange(done, done + part.size))
         done += part.size
-    return dict(v=hashlib.sha256(s.v.tobytes()).hexdigest(), istate=s.istate.tolist(), counts=s.counts.tolist(),
+    return dict(v=hashlib.sha256(s.v.tobytes()).hexdigest(), values=s.v.tolist(), istate=s.istate.tolist(),
+                counts=s.counts.tolist(),
                 aux=s.aux.tolist(), moments=moments.tolist(), hist=hist.tolist())
 
 def relax(d, seed, n, cpp):
@@ -97,7 +104,7 @@ job = json.loads(sys.argv[1])
 out = {}
 for name, c in job["cases"].items():
     kw = {k: c[k] for k in ("batch", "margin") if k in c}
-    out[name] = dict(parallel=run(Parallel(**kw), c, 1), cuda=run(Cuda(**kw), c, c["calls"]))
+    out[name] = dict(parallel=run(Parallel(**kw), c, 1), cuda=run(Cuda(close=c.get("close"), **kw), c, c["calls"]))
 runs = [sonine.simulate(0.5, 3, 64, 3, seed=9, backend=b, warmup_cpp=1) for b in ("parallel", "cuda")]
 out["simulate"] = [dict(backend=r.backend, batch_moments=r.batch_moments.tolist(), hist=r.histogram_counts.tolist(),
                         accepted=r.accepted_collisions) for r in runs]
@@ -116,7 +123,7 @@ def _simulated(cases, relax):
 
 @pytest.fixture(scope="module")
 def simulated():
-    return _simulated(_CASES, relax=(1, 2))
+    return _simulated({**_CASES, **_DEVICE_CLOSE}, relax=(1, 2))
 
 
 @pytest.mark.parametrize("case", sorted(_CASES))
@@ -129,6 +136,19 @@ def test_the_bits_of_the_parallel_backend_in_the_simulator(simulated, case):
     for slot in (0, 1, 2):
         assert gpu["istate"][slot] == par["istate"][slot], slot
     assert par["counts"][0] == sum(_CASES[case]["steps"]) and par["counts"][2] == 0
+
+
+@pytest.mark.parametrize("case", sorted(_DEVICE_CLOSE))
+def test_the_renormalisation_on_the_device_agrees_with_the_hosts_to_rounding(simulated, case):
+    par, gpu = simulated[case]["parallel"], simulated[case]["cuda"]
+    # the same chain (every acceptance decided alike: the same counts and counters), the state renormalised by
+    # sums in another order: the velocities within a few ulps of the host's, not the same bits
+    assert gpu["counts"] == par["counts"] and gpu["istate"][:3] == par["istate"][:3]
+    assert gpu["v"] != par["v"]
+    np.testing.assert_allclose(gpu["values"], par["values"], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(gpu["moments"], par["moments"], rtol=1e-12)
+    assert gpu["hist"] == par["hist"]
+    np.testing.assert_allclose(gpu["aux"], par["aux"], rtol=1e-13)
 
 
 def test_forced_raises_are_cut_and_undone_as_in_parallel(simulated):
@@ -157,6 +177,8 @@ def test_registered_and_checked():
         Cuda(batch=0)
     with pytest.raises(ValueError):
         Cuda(margin=1.5)
+    with pytest.raises(ValueError, match="close must be one of host, device"):
+        Cuda(close="gpu")
 
 
 def test_without_numba_cuda_one_line_naming_the_extra(monkeypatch, capsys):

@@ -1,14 +1,16 @@
 r"""The ``cuda`` backend: the chain of the ``parallel`` backend on an NVIDIA GPU (numba-cuda).
 
 The same proposals (Philox4x64-10 counters of the run's seed words), batches of the same B,
-the same majorant and cut after a raise or at the target count, the same rollback, and the
-renormalisation and sampling of ``parallel`` after each interval (on the host, with its CPU
-kernel).  A batch's proposals are scheduled on the device by deterministic reservations
-(an atomic minimum per particle) instead of the serial level pass; any such order gives the
-same bits (:mod:`sonine.dsmc.kernels_cuda`).  In the CUDA simulator
-(``NUMBA_ENABLE_CUDASIM=1`` before numba is imported) the velocities and every sampled
-moment are those of ``parallel`` bit for bit; on a GPU, fused multiply-adds can change the
-last bits of a collision (the same law).
+the same majorant and cut after a raise or at the target count, the same rollback.  An
+interval's batches run in one cooperative launch, scheduled on the device by deterministic
+reservations (an atomic minimum per particle) instead of the serial level pass; any such order
+gives the same bits (:mod:`sonine.dsmc.kernels_cuda`).  The renormalisation and sampling after
+each interval run on the device on a GPU (the formulas of ``parallel``, the sums in a tree),
+on the host with the CPU kernel of ``parallel`` in the simulator (``Cuda(close=...)`` chooses).
+In the CUDA simulator (``NUMBA_ENABLE_CUDASIM=1`` before numba is imported) the velocities
+and every sampled moment are then those of ``parallel`` bit for bit; on a GPU, fused
+multiply-adds can change the last bits of a collision and the tree the last bits of the
+renormalised state (the same law).
 
 Needs numba-cuda (``pip install 'sonine[gpu]'``) and a CUDA GPU, or the simulator (tiny N
 only: it runs every thread in Python).  Renormalised runs only, like ``parallel``.  The device
@@ -30,7 +32,7 @@ from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.parallel import Parallel, default_batch
 from sonine.dsmc.state import TEMPERATURE, RunState
 
-__all__ = ["Cuda", "NO_GPU", "NO_NUMBA_CUDA", "require_gpu"]
+__all__ = ["CLOSES", "Cuda", "NO_GPU", "NO_NUMBA_CUDA", "require_gpu"]
 
 #: The error without numba-cuda.
 NO_NUMBA_CUDA = "backend cuda needs numba-cuda: pip install 'sonine[gpu]'"
@@ -95,19 +97,30 @@ _NO_HIST = np.zeros((1, 0), dtype=np.int64)
 _NO_ROWS = np.zeros(1, dtype=np.int64)
 
 
+#: Where each interval's renormalisation (and snapshot) runs.
+CLOSES = ("host", "device")
+
+
 class Cuda:
     """The ``cuda`` backend (see the module notes).
 
     ``batch`` and ``margin``: those of :class:`~sonine.dsmc.parallel.Parallel`, checked as it checks
-    them; with the same values the chain is that of ``parallel``.
+    them; with the same values the chain is that of ``parallel``.  ``close``: where each interval's
+    renormalisation and snapshot run: ``"host"``, the CPU kernel of ``parallel`` (its bits; the velocities
+    cross the bus twice an interval), or ``"device"`` (:func:`~sonine.dsmc.kernels_cuda.close_device`: the
+    same formulas, the sums in another order, so the last bits of the renormalised state differ); None:
+    ``"device"`` on a GPU, ``"host"`` in the simulator, whose point is the bits of ``parallel``.
     """
 
     name = "cuda"
 
-    def __init__(self, batch: int | None = None, margin: float = kp.MARGIN):
+    def __init__(self, batch: int | None = None, margin: float = kp.MARGIN, close: str | None = None):
         self._chain = Parallel(batch=batch, margin=margin)
         self.batch = self._chain.batch
         self.margin = self._chain.margin
+        if close is not None and close not in CLOSES:
+            raise ParameterError(f"close must be one of {', '.join(CLOSES)}, got {close!r}")
+        self.close = close
 
     def prepare(self, state: RunState) -> None:
         """Check that a GPU (or the simulator) is there, and give the state the counters of ``parallel``."""
@@ -122,8 +135,9 @@ class Cuda:
 
         sample = moments is not None
         batch = self.batch if self.batch is not None else default_batch(state.particles)
+        on_device = self.close == "device" or (self.close is None and not _simulator())
         with _simulated():
             device_intervals(_device_kernels(kern.along), state.v, np.asarray(steps, dtype=np.int64), params,
                              TEMPERATURE, state.rng, state.istate, state.aux, state.counts, state.scratch,
                              moments if sample else _NO_MOMENTS, hist if sample else _NO_HIST,
-                             rows if sample else _NO_ROWS, sample, batch, self.margin)
+                             rows if sample else _NO_ROWS, sample, batch, self.margin, on_device)

@@ -105,8 +105,10 @@ __all__ = [
     "fast_intervals",
     "max_speed2",
     "normalise_power_sums",
+    "normalise_sums",
     "reference_intervals",
     "renormalise",
+    "shift_and_scale",
 ]
 
 #: Relative safety margin of the majorant against round-off in |g| <= |v_i| + |v_j|.
@@ -428,14 +430,32 @@ def _histogram(q, inv2t, inv_dc, hist):
 def normalise_power_sums(q, d, moments):
     """moments[m] = <c^(2m)>, m = 0..10, from q_k = |v_k|^2, with c^2 = v^2 / (2T) and
     T = sum q / (d N) measured on these velocities (eq:ckT), so that <c^2> = d/2 exactly."""
-    n = q.shape[0]
     _power_sums(q, 1.0, moments)
+    normalise_sums(moments, q.shape[0], d)
+
+
+@njit
+def normalise_sums(moments, n, d):
+    """moments[m] = <c^(2m)>, m = 0..10, in place, from moments[m] = sum_k q_k^m (m = 1..10) of N = ``n``
+    particles: c^2 = v^2 / (2T), T = sum q / (d N) (eq:ckT)."""
     inv2t = d * n / (2.0 * moments[1])
     f = 1.0 / n
     for m in range(1, 11):
         f *= inv2t
         moments[m] *= f
     moments[0] = 1.0
+
+
+@njit
+def shift_and_scale(sx, sy, sz, s2, n, d, temperature):
+    """From the sums of the velocity components (``sz`` = 0 for d = 2) and of |v|^2 of N = ``n`` particles:
+    the mean velocity (mx, my, mz), T = (sum v^2 - N |mean|^2) / (d N) before the renormalisation, and the
+    factor sqrt(``temperature`` / T) that takes it to ``temperature``."""
+    mx = sx / n
+    my = sy / n
+    mz = sz / n
+    t_old = (s2 - n * (mx * mx + my * my + mz * mz)) / (d * n)
+    return mx, my, mz, t_old, math.sqrt(temperature / t_old)
 
 
 @njit
@@ -453,11 +473,7 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
     """
     n, d = v.shape
     sx, sy, sz, s2 = _sums(v)
-    mx = sx / n
-    my = sy / n
-    mz = sz / n
-    t_old = (s2 - n * (mx * mx + my * my + mz * mz)) / (d * n)
-    scale = math.sqrt(temperature / t_old)
+    mx, my, mz, t_old, scale = shift_and_scale(sx, sy, sz, s2, n, d, temperature)
     do_flags = flags.shape[0] == n
     do_moments = moments.shape[0] == 11
     nb = hist.shape[0] - 1

@@ -345,8 +345,66 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
         real[_VMAX2] = vmax2
 
 
+#: Particles (or partial sums) per thread of each level of the close's sums: a tree fixed by N alone.
+FOLD = 256
+
+
+def _row_sums(v, out):
+    """Level 1 of the close's sums: out[c] = the sums of the velocity components and of |v|^2 over
+    particles c FOLD .. (c+1) FOLD - 1 (:func:`~sonine.dsmc.kernels._sums` on them)."""
+    c = cuda.grid(1)
+    if c < out.shape[0]:
+        lo = c * FOLD
+        sx, sy, sz, s2 = sums(v[lo:min(lo + FOLD, v.shape[0])])  # noqa: F821
+        out[c, 0] = sx
+        out[c, 1] = sy
+        out[c, 2] = sz
+        out[c, 3] = s2
+
+
+def _power_rows(q, inv2t, inv_dc, out, hist):
+    """Level 1 of a snapshot's sums: out[c, m] = sum q_k^m, m = 1..10, over particles c FOLD ..
+    (:func:`~sonine.dsmc.kernels._power_sums` on them), and their speeds counted into ``hist`` (the bins of
+    :func:`~sonine.dsmc.kernels._histogram`; nothing if it has no slot)."""
+    c = cuda.grid(1)
+    if c < out.shape[0]:
+        lo = c * FOLD
+        hi = min(lo + FOLD, q.shape[0])
+        power_sums(q[lo:hi], 1.0, out[c])  # noqa: F821
+        out[c, 0] = hi - lo
+        nb = hist.shape[0] - 1
+        if nb >= 0:
+            for k in range(lo, hi):
+                cuda.atomic.add(hist, np.int32(min(math.sqrt(q[k] * inv2t) * inv_dc, np.float64(nb))), 1)
+
+
+def _fold(rows, out):
+    """A further level: out[c, w] = sum of rows[r, w] over r = c FOLD .. (c+1) FOLD - 1, in order."""
+    c = cuda.grid(1)
+    if c < out.shape[0]:
+        for w in range(out.shape[1]):
+            s = 0.0
+            for r in range(c * FOLD, min((c + 1) * FOLD, rows.shape[0])):
+                s += rows[r, w]
+            out[c, w] = s
+
+
+def _rescale(v, mean, scale, q, peak):
+    """The renormalisation's pass: v_k = (v_k - mean) scale, q_k = |v_k|^2, peak[0] = max q_k."""
+    k = cuda.grid(1)
+    if k < v.shape[0]:
+        s = 0.0
+        for a in range(v.shape[1]):
+            x = (v[k, a] - mean[a]) * scale
+            v[k, a] = x
+            s += x * x
+        q[k] = s
+        cuda.atomic.max(peak, 0, s)
+
+
 class DeviceKernels(types.SimpleNamespace):
-    """The compiled kernel of one collision rule, ``interval``, and its threads per block ``threads``."""
+    """The compiled kernels of one collision rule: ``interval`` (a cooperative launch) and those of the close
+    (``row_sums``, ``power_rows``, ``fold``, ``rescale``), and their threads per block ``threads``."""
 
 
 def device_kernels(along, simulator: bool) -> DeviceKernels:
@@ -369,10 +427,15 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
     helpers = {"_partial": wrap(_partial), "reservation_base": wrap(reservation_base)}
     helpers["_find_cut"] = wrap(types.FunctionType(_find_cut.__code__, {**_find_cut.__globals__, **helpers},
                                                    _find_cut.__name__))
-    body = _interval
-    scope = {**body.__globals__, **bound, **helpers}
-    interval = cuda.jit(fastmath=False)(types.FunctionType(body.__code__, scope, body.__name__))
-    return DeviceKernels(interval=interval, threads=SIM_THREADS if simulator else THREADS)
+    bound["sums"] = device_function(kernels._sums, wrap, leaves, memo)
+    bound["power_sums"] = device_function(kernels._power_sums, wrap, leaves, memo)
+    scope = {**_interval.__globals__, **bound, **helpers}
+
+    def kernel(body):
+        return cuda.jit(fastmath=False)(types.FunctionType(body.__code__, scope, body.__name__))
+
+    return DeviceKernels(interval=kernel(_interval), row_sums=kernel(_row_sums), power_rows=kernel(_power_rows),
+                         fold=kernel(_fold), rescale=kernel(_rescale), threads=SIM_THREADS if simulator else THREADS)
 
 
 class DeviceRun:
@@ -401,6 +464,14 @@ class DeviceRun:
         self.real_dev = cuda.to_device(self.real)
         self.round = 0
         self.blocks = None
+        self._q = None
+
+    @property
+    def q(self):
+        """|v_k|^2 after a renormalisation on the device (allocated at first use)."""
+        if self._q is None:
+            self._q = cuda.device_array(self.v.shape[0], np.float64)
+        return self._q
 
     def args(self, n_target, margin, params, istate, counts) -> tuple:
         """The arguments of :func:`_interval` for ``n_target`` accepted collisions (``istate``, ``counts``:
@@ -446,20 +517,65 @@ def collide_device(kern: DeviceKernels, run: DeviceRun, n_target, params, istate
     aux[kernels.AUX_VMAX2] = run.real[_VMAX2]
 
 
+def _launch(kern: DeviceKernels, size: int) -> tuple:
+    return max(1, -(-size // kern.threads)), kern.threads
+
+
+def _folded(kern: DeviceKernels, rows) -> np.ndarray:
+    """The column sums of the device array ``rows`` by the close's tree (:data:`FOLD` rows a thread, level
+    after level): one host row."""
+    while rows.shape[0] > 1:
+        out = cuda.device_array((-(-rows.shape[0] // FOLD), rows.shape[1]), np.float64)
+        kern.fold[_launch(kern, out.shape[0])](rows, out)
+        rows = out
+    return rows.copy_to_host()[0]
+
+
+def close_device(kern: DeviceKernels, run: DeviceRun, temperature, aux, moments, hist_row) -> None:
+    """The end of an interval on the device: :func:`~sonine.dsmc.kernels_parallel._close_interval`'s
+    renormalisation (zero momentum, T = ``temperature``), bound of max|v|^2 and ln(T_before / T), and with
+    ``moments`` of length 11 its snapshot (``hist_row``: the speeds added).  The same formulas
+    (:func:`~sonine.dsmc.kernels.shift_and_scale`, :func:`~sonine.dsmc.kernels.normalise_sums`), the sums
+    over the particles added by a tree of :data:`FOLD` fixed by N (the bits of one device for every run,
+    not those of the host's sums in index order); only the sums cross the bus."""
+    n, d = run.v.shape
+    rows = cuda.device_array((-(-n // FOLD), 4), np.float64)
+    kern.row_sums[_launch(kern, rows.shape[0])](run.v, rows)
+    sx, sy, sz, s2 = _folded(kern, rows)
+    mx, my, mz, t_old, scale = kernels.shift_and_scale(sx, sy, sz, s2, n, d, temperature)
+    peak = cuda.to_device(np.zeros(1))
+    kern.rescale[_launch(kern, n)](run.v, cuda.to_device(np.array([mx, my, mz][:d])), scale, run.q, peak)
+    if moments.shape[0] == 11:
+        rows = cuda.device_array((-(-n // FOLD), 11), np.float64)
+        hist = cuda.to_device(np.zeros(hist_row.shape[0], np.int64))
+        kern.power_rows[_launch(kern, rows.shape[0])](run.q, 0.5 / temperature, aux[kernels.AUX_INV_DC], rows, hist)
+        moments[:] = _folded(kern, rows)
+        kernels.normalise_sums(moments, n, d)
+        hist_row += hist.copy_to_host()
+    aux[kernels.AUX_VMAX2] = peak.copy_to_host()[0]
+    aux[kernels.AUX_LOG_T] += math.log(t_old / temperature)
+
+
 def device_intervals(kern: DeviceKernels, v, per_interval, params, temperature, rng, istate, aux, counts, scratch,
-                     moments_out, hist_out, hist_row, sample, batch, margin):
+                     moments_out, hist_out, hist_row, sample, batch, margin, on_device):
     """The ``cuda`` backend over ``len(per_interval)`` intervals, as
     :func:`~sonine.dsmc.kernels_halves.parallel_intervals`: the collisions on the device (one launch an
-    interval), then on the host (``v`` and the counters are host arrays) the renormalisation and, with
-    ``sample``, snapshot k into ``moments_out[k]`` and ``hist_out[hist_row[k]]``."""
+    interval), then the renormalisation and, with ``sample``, snapshot k into ``moments_out[k]`` and
+    ``hist_out[hist_row[k]]``: with ``on_device`` by :func:`close_device`, else on the host with the CPU
+    kernel of ``parallel`` (its bits; the velocities cross the bus twice an interval).  ``v`` and the
+    counters are host arrays, current at the return."""
     run = DeviceRun(v, rng, batch)
     none = np.zeros(0)
     for k in range(per_interval.shape[0]):
-        if k:
-            run.v.copy_to_device(v)
         collide_device(kern, run, per_interval[k], params, istate, aux, counts, batch, margin)
+        moments = moments_out[k] if sample else none
+        hist = hist_out[hist_row[k]] if sample else hist_out[0]
+        if on_device:
+            close_device(kern, run, temperature, aux, moments, hist)
+            continue
         run.v.copy_to_host(v)
-        if sample:
-            kp._close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]])
-        else:
-            kp._close_interval(v, temperature, aux, scratch, none, hist_out[0])
+        kp._close_interval(v, temperature, aux, scratch, moments, hist)
+        if k + 1 < per_interval.shape[0]:
+            run.v.copy_to_device(v)
+    if on_device:
+        run.v.copy_to_host(v)
