@@ -52,7 +52,8 @@ snapshot included); a rate is the best of the three, accepted collisions over th
 chain on one thread, the rounds and the parts (``--parts``: 4, 16 and 64 parts a batch) on ``--threads``
 threads (default 1: their whole work on one core), medians of interleaved rounds; W = one-by-one /
 scheduler on one thread; their serial work (the rounds' level pass, timed alone; the parts'
-dependents, their share of the proposals times the one-by-one cost); and the speed-up over the
+dependents, their share of the proposals times the one-by-one cost; for both, the sums of the
+renormalisation after each interval, timed alone: they run on one thread); and the speed-up over the
 one-by-one chain that T threads would give if the rest spread evenly over them (over P of them at
 most for P parts), T = 4, 8, 16, 64 (:func:`schedulers`; an extrapolation, not a measurement, unless
 ``--threads`` is T).
@@ -81,6 +82,7 @@ import numba
 import numpy as np
 
 from sonine._jit import specialise
+from sonine.dsmc import kernels
 from sonine.dsmc import kernels_halves as kh
 from sonine.dsmc import kernels_parallel as kp
 from sonine.dsmc.backends import Fast, kernels_for
@@ -628,7 +630,7 @@ def _level_pass_ns(state, rounds: int = 20) -> float:
     pi, pj, pu = np.empty(batch, np.int64), np.empty(batch, np.int64), np.empty(batch)
     hit, post = np.empty(batch, np.uint8), np.empty(batch)
     touched = np.zeros((kp._TMASK + 1) >> 6, np.uint64)
-    table = np.zeros(kp._TMASK + 1, np.uint16)
+    table = np.zeros(kp._TMASK + 1, np.int32)
     level, sched = np.empty(batch, np.int32), np.empty(batch, np.int32)
     offsets = np.empty(batch + 2, np.int64)
     gmax = kp.majorant(state.aux[0], kp.MARGIN)
@@ -641,6 +643,18 @@ def _level_pass_ns(state, rounds: int = 20) -> float:
         if r:
             best = min(best, time.perf_counter() - t0)
     return best / batch * 1e9
+
+
+def _close_ns(state, rounds: int = 5) -> float:
+    """ns per accepted collision of the serial part of the renormalisation after each interval (one every N/2
+    collisions): its sums in index order (kernels._sums; the rescale after them runs on the threads), best
+    of ``rounds``."""
+    best = float("inf")
+    for _ in range(rounds + 1):
+        t0 = time.perf_counter()
+        kernels._sums(state.v)
+        best = min(best, time.perf_counter() - t0)
+    return best / (state.particles / 2) * 1e9
 
 
 def schedulers(n: int, threads: int = 1, parts=(4, 16, 64), rounds: int = 3) -> dict:
@@ -667,8 +681,10 @@ def schedulers(n: int, threads: int = 1, parts=(4, 16, 64), rounds: int = 3) -> 
     out = {"n": n, "threads": threads, **{k: float(np.median(v)) for k, v in rates.items()}}
     _, state = prepared("parallel-x1", n, scheduler="one-by-one")
     obo = 1e3 / out["one_by_one"]  # ns per accepted collision
-    serial = {"rounds": _level_pass_ns(state) * per_collision,
-              **{f"parts_{p}": shares[p] * obo for p in parts}}
+    close = _close_ns(state)
+    serial = {"rounds": _level_pass_ns(state) * per_collision + close,
+              **{f"parts_{p}": shares[p] * obo + close for p in parts}}
+    out["close_ns_per_collision"] = close
     out["serial_ns_per_collision"] = serial
     out["dependent_share"] = {str(p): shares[p] for p in parts}
     out["work"] = {k: out["one_by_one"] / out[k] for k in serial} if threads == 1 else {}
@@ -837,13 +853,14 @@ def main(argv=None) -> None:
     if "schedulers" in out:
         print("# 1e6 accepted collisions/s (medians of 3 interleaved): the one-by-one chain on 1 thread, the rounds "
               "and the parts on the given threads; W = one-by-one / scheduler on 1 thread; serial ns per collision "
-              "(the rounds' level pass; the parts' dependents); speed-up over one-by-one on T threads with the rest "
-              "spread evenly (an extrapolation)")
+              "(the rounds' level pass; the parts' dependents; both, the renormalisation's sums after each interval); "
+              "speed-up over one-by-one on T threads with the rest spread evenly (an extrapolation)")
         for row in out["schedulers"]:
             names = [k for k in row["serial_ns_per_collision"]]
             print(f"  N = {row['n']:>9}, {row['threads']} thread(s): one-by-one {row['one_by_one']:.2f}, "
                   + ", ".join(f"{k} {row[k]:.2f}" for k in names)
-                  + "; dependents " + ", ".join(f"{p} parts {x:.3f}" for p, x in row["dependent_share"].items()))
+                  + "; dependents " + ", ".join(f"{p} parts {x:.3f}" for p, x in row["dependent_share"].items())
+                  + f"; renormalisation's sums {row['close_ns_per_collision']:.1f} ns/collision")
             for k in names:
                 line = f"    {k:>9}: serial {row['serial_ns_per_collision'][k]:6.1f} ns/collision"
                 if row["work"]:

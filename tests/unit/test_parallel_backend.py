@@ -193,6 +193,29 @@ def test_a_batch_of_more_than_65535_rounds_gives_the_same_bits():
         Parallel(batch=kp.MAX_BATCH + 1)
 
 
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("n", [2, 63, 1000, 100_003])
+def test_the_renormalisation_on_the_threads_gives_the_bits_of_the_serial_one(d, n):
+    # _close_interval: the sums in index order, the rescale and the histogram a chunk per thread; against
+    # renormalise_classify (the fast backend's, serial) on the same state, with and without a snapshot
+    rng = np.random.default_rng(n + d)
+    v0 = rng.normal(size=(n, d)) * 1.7 + 0.3
+    for sample in (False, True):
+        moments = [np.zeros(11 if sample else 0) for _ in range(2)]
+        hists = [np.full(41 if sample else 0, 5, np.int64) for _ in range(2)]
+        aux = [np.array([0.0, 6.5, 0.0, 0.25]) for _ in range(2)]
+        v = [v0.copy(), v0.copy()]
+        t_old, vmax2, _ = kernels.renormalise_classify(v[0], 1.0, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
+                                                       moments[0], hists[0], aux[0][kernels.AUX_INV_DC], np.zeros(n))
+        kp._close_interval(v[1], 1.0, aux[1], np.zeros(n), moments[1], hists[1])
+        np.testing.assert_array_equal(v[1], v[0])
+        np.testing.assert_array_equal(moments[1], moments[0])
+        np.testing.assert_array_equal(hists[1], hists[0])
+        assert aux[1][kernels.AUX_VMAX2] == vmax2
+        assert aux[1][kernels.AUX_LOG_T] == 0.25 + math.log(t_old)
+        assert not sample or hists[1].sum() == 41 * 5 + n
+
+
 def test_four_and_twelve_threads_give_the_same_bits():
     # Numba's thread count is fixed at start-up (NUMBA_NUM_THREADS): more threads need a process of their own;
     # four run the rounds, twelve a part per thread (scheduler_for)

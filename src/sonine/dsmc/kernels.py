@@ -391,6 +391,13 @@ _HCOPIES = 4
 _HBLOCK = 256
 
 
+@njit(inline="always")
+def speed_bin(q, inv2t, inv_dc, fnb):
+    """The histogram's bin of a particle with |v|^2 = ``q``: floor(c / dc), c = sqrt(q inv2t) >= 0, capped at
+    ``fnb`` = nbins (the last slot) before the conversion."""
+    return np.int32(min(math.sqrt(q * inv2t) * inv_dc, fnb))
+
+
 @njit
 def _histogram(q, inv2t, inv_dc, hist):
     """hist[min(floor(sqrt(q_k inv2t) inv_dc), nbins)] += 1 for every k (len(hist) = nbins + 1).
@@ -407,8 +414,7 @@ def _histogram(q, inv2t, inv_dc, hist):
     for start in range(0, n, _HBLOCK):
         m = min(_HBLOCK, n - start)
         for k in range(m):
-            # floor(c / dc) (c >= 0), capped at nbins before the conversion
-            bins[k] = np.int32(min(math.sqrt(q[start + k] * inv2t) * inv_dc, fnb))
+            bins[k] = speed_bin(q[start + k], inv2t, inv_dc, fnb)
         k = 0
         while k + _HCOPIES <= m:  # _HCOPIES = 4 copies, unrolled
             part[bins[k]] += 1

@@ -395,7 +395,8 @@ def parallel_intervals(v, per_interval, params, temperature, rng, istate, aux, c
             collide_halves(v, per_interval[k], params, rng, istate, aux, counts, batch, margin, touched)
         else:
             collide_parallel(v, per_interval[k], params, rng, istate, aux, counts, batch, margin)
+        spread = scheduler != ONE_BY_ONE
         if sample:
-            _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]])
+            _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]], spread)
         else:
-            _close_interval(v, temperature, aux, scratch, np.zeros(0), hist_out[0])
+            _close_interval(v, temperature, aux, scratch, np.zeros(0), hist_out[0], spread)

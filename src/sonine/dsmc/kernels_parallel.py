@@ -120,7 +120,11 @@ from sonine.dsmc.kernels import (
     SAFETY,
     _pair_word,
     _prefetch_row,
+    _sums,
+    normalise_power_sums,
     renormalise_classify,
+    shift_and_scale,
+    speed_bin,
 )
 from sonine.dsmc.philox import block as _block
 from sonine.dsmc.philox import direction as _direction
@@ -503,11 +507,71 @@ def collide_sequential(v, n_target, params, rng, istate, aux, counts, batch, mar
     aux[AUX_VMAX2] = vmax2
 
 
+@njit(parallel=True)
+def _rescaled(v, mx, my, mz, scale, scratch):
+    """The renormalisation's pass over the particles, a chunk of them per thread: v_k = (v_k - mean) scale,
+    scratch[k] = |v_k|^2 (the operations of :func:`~sonine.dsmc.kernels.renormalise_classify`, each
+    particle's its own: the same bits); returns max |v_k|^2 (exact in any order)."""
+    n, d = v.shape
+    size = -(-n // _CHUNKS)
+    best = np.zeros(_CHUNKS)
+    for c in prange(_CHUNKS):
+        top = 0.0
+        for k in range(c * size, min(n, (c + 1) * size)):
+            x = (v[k, 0] - mx) * scale
+            y = (v[k, 1] - my) * scale
+            v[k, 0] = x
+            v[k, 1] = y
+            if d == 3:
+                z = (v[k, 2] - mz) * scale
+                v[k, 2] = z
+                q = x * x + y * y + z * z
+            else:
+                q = x * x + y * y
+            scratch[k] = q
+            top = max(top, q)
+        best[c] = top
+    return best.max()
+
+
+@njit(parallel=True)
+def _histogram_threads(q, inv2t, inv_dc, hist):
+    """hist[bin of q_k] += 1 for every k (:func:`~sonine.dsmc.kernels.speed_bin`), a chunk of the particles
+    per thread into a histogram of its own, then added: the counts of :func:`~sonine.dsmc.kernels._histogram`."""
+    n = q.shape[0]
+    nb1 = hist.shape[0]
+    fnb = np.float64(nb1 - 1)
+    size = -(-n // _CHUNKS)
+    part = np.zeros((_CHUNKS, nb1), np.int64)
+    for c in prange(_CHUNKS):
+        for k in range(c * size, min(n, (c + 1) * size)):
+            part[c, speed_bin(q[k], inv2t, inv_dc, fnb)] += 1
+    for c in range(_CHUNKS):
+        for b in range(nb1):
+            hist[b] += part[c, b]
+
+
 @njit
-def _close_interval(v, temperature, aux, scratch, moments, hist_row):
+def _close_interval(v, temperature, aux, scratch, moments, hist_row, spread=False):
     """Renormalise after an interval (zero momentum, T = ``temperature``; with ``moments`` of length
-    11 a snapshot into it and ``hist_row``), reset the bound of max|v|^2 and add ln(T_before / T)."""
-    t_old, vmax2, _ = renormalise_classify(v, temperature, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
-                                           moments, hist_row, aux[AUX_INV_DC], scratch)
+    11 a snapshot into it and ``hist_row``), reset the bound of max|v|^2 and add ln(T_before / T).
+
+    :func:`~sonine.dsmc.kernels.renormalise_classify`; with ``spread`` its operations, the same bits: its
+    sums (momentum, energy, the snapshot's powers) in index order on the calling thread, its passes over
+    single particles (the rescale, the histogram) on the threads (on one thread, a little slower)."""
+    if not spread:
+        t_old, vmax2, _ = renormalise_classify(v, temperature, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
+                                               moments, hist_row, aux[AUX_INV_DC], scratch)
+        aux[AUX_VMAX2] = vmax2
+        aux[AUX_LOG_T] += math.log(t_old / temperature)
+        return
+    n, d = v.shape
+    sx, sy, sz, s2 = _sums(v)
+    mx, my, mz, t_old, scale = shift_and_scale(sx, sy, sz, s2, n, d, temperature)
+    vmax2 = _rescaled(v, mx, my, mz, scale, scratch)
+    if moments.shape[0] == 11:
+        if hist_row.shape[0] > 0:
+            _histogram_threads(scratch[:n], 0.5 / temperature, aux[AUX_INV_DC], hist_row)
+        normalise_power_sums(scratch[:n], d, moments)
     aux[AUX_VMAX2] = vmax2
     aux[AUX_LOG_T] += math.log(t_old / temperature)

@@ -259,6 +259,6 @@ def parts_intervals(v, per_interval, params, temperature, rng, istate, aux, coun
     for k in range(per_interval.shape[0]):
         collide_parts(v, per_interval[k], params, rng, istate, aux, counts, batch, margin, parts, owner, epoch)
         if sample:
-            _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]])
+            _close_interval(v, temperature, aux, scratch, moments_out[k], hist_out[hist_row[k]], True)
         else:
-            _close_interval(v, temperature, aux, scratch, np.zeros(0), hist_out[0])
+            _close_interval(v, temperature, aux, scratch, np.zeros(0), hist_out[0], True)
