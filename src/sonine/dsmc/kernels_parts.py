@@ -57,7 +57,8 @@ B = N/16, 2.5-3.3 % at N = 1e6, B = 16384) and two parallel launches.  The round
 :func:`~sonine.dsmc.kernels_parallel.collide_parallel` do 1.7-2.0 times the chain's work, but their
 level pass over every proposal is serial (26-36 ns per collision), which caps them at four to six
 times the one-by-one chain on any number of threads; the parts' serial share is 4-14 ns per
-collision.  Spread over T threads, the parts draw level with the rounds at about T = 12, hence
+collision, and both add the renormalisation's sums after each interval (about 2 ns per collision;
+its rescale runs on the threads).  Spread over T threads, the parts draw level with the rounds at about T = 12, hence
 :data:`~sonine.dsmc.parallel.PARTS_FROM` (an extrapolation from one thread).
 """
 

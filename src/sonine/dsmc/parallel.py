@@ -111,7 +111,8 @@ def scheduler_for(threads: int) -> int:
     (:func:`~sonine.dsmc.kernels_parallel.collide_parallel`), in a part per thread from
     :data:`PARTS_FROM` on (:mod:`~sonine.dsmc.kernels_parts`).  On one thread the rounds do 1.7-2.0
     times the one-by-one chain's work, of it a serial level pass of 26-36 ns per collision; the
-    parts do 2.5-4.1 times its work, of it serially only their dependents (4-14 ns per collision):
+    parts do 2.5-4.1 times its work, of it serially only their dependents (4-14 ns per collision;
+    both add the renormalisation's sums, about 2 ns):
     spread over T threads, the parts draw level with the rounds at about T = 12 (``benchmarks/bench_parallel.py
     --schedulers``: an extrapolation from one thread).  The same bits either way."""
     if threads >= PARTS_FROM:
