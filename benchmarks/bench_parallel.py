@@ -222,7 +222,7 @@ def _one_by_one(v, intervals, per, params, rng, istate, aux, counts, scratch, ba
     """``intervals`` intervals of ``per`` accepted collisions of the one-by-one chain, renormalised after each."""
     for _ in range(intervals):
         kp.collide_sequential(v, per, params, rng, istate, aux, counts, batch, kp.MARGIN)
-        kp._close_interval(v, 1.0, aux, scratch, np.zeros(0), np.zeros(0, np.int64))
+        kp._close_interval(v, 1.0, aux, scratch, np.zeros(0), np.zeros(0, np.int64), False)
 
 
 @numba.njit(parallel=True, cache=True)
@@ -455,7 +455,7 @@ def _chain_ns(kernel, n: int, cpp: float, rounds: int) -> tuple[float, float]:
     def run(count):
         for _ in range(count):
             kernel(state.v, per, params, state.rng, state.istate, state.aux, state.counts, default_batch(n), kp.MARGIN)
-            kp._close_interval(state.v, 1.0, state.aux, state.scratch, np.zeros(0), np.zeros(0, np.int64))
+            kp._close_interval(state.v, 1.0, state.aux, state.scratch, np.zeros(0), np.zeros(0, np.int64), False)
 
     run(2)
     best = min(_seconds(run, int(cpp)) for _ in range(rounds))

@@ -218,6 +218,43 @@ def test_a_later_rounds_reservation_keys_are_below_every_earlier_key():
         assert 0 < later and later + kp.MAX_BATCH < earlier < np.iinfo(np.int64).max
 
 
+def _cut_by_definition(post, raising, need):
+    # close_batch's walk: after the first accepted proposal that raises or that is the need-th accepted
+    got = 0
+    for b in range(post.shape[0]):
+        if post[b] >= 0.0:
+            got += 1
+            if raising[b] or got == need:
+                return b, got, bool(raising[b])
+    return post.shape[0] - 1, got, False
+
+
+def test_the_devices_scan_for_the_cut_is_close_batchs():
+    # _find_cut (plain Python here, as in the simulator) with small chunks, so that its skips over ranges and
+    # chunks are exercised: random acceptances and raises, need before, at and past the batch's accepted total
+    import types
+
+    from sonine.dsmc import kernels_cuda
+    rng = np.random.default_rng(5)
+    for _ in range(3000):
+        chunk = int(rng.choice([1, 2, 3, 8]))
+        scope = {**kernels_cuda._find_cut.__globals__, "CHUNK": chunk}
+        find_cut = types.FunctionType(kernels_cuda._find_cut.__code__, scope, "_find_cut")
+        batch = int(rng.integers(1, 100))
+        accepted = rng.random(batch) < rng.choice([0.0, 0.1, 0.5, 1.0])
+        post = np.where(accepted, rng.random(batch), -1.0)
+        raising = accepted & (rng.random(batch) < rng.choice([0.0, 0.05, 0.5]))
+        first = int(np.flatnonzero(raising)[0]) if raising.any() else batch
+        need = int(rng.choice([1, max(1, accepted.sum()), accepted.sum() + 1, rng.integers(1, batch + 2)]))
+        chunks = np.array([accepted[c * chunk:(c + 1) * chunk].sum() for c in range(-(-batch // chunk))])
+        parts = int(rng.choice([1, 2, 5, kernels_cuda.THREADS]))
+        partials = np.array([kernels_cuda._partial(chunks, p, parts) for p in range(parts)])
+        tally = np.zeros(kernels_cuda.N_TALLY, np.int64)
+        find_cut(post, chunks, partials, parts, first, need, tally)
+        cut, got = int(tally[kernels_cuda._CUT]), int(tally[kernels_cuda._GOT])
+        assert (cut, got, cut == first) == _cut_by_definition(post, raising, need)
+
+
 def test_a_binding_that_the_function_does_not_use_is_an_error():
     # a rule bound on a function that no longer calls it would be dropped without a word
     from sonine.dsmc import kernels_cuda

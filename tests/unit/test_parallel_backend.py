@@ -207,7 +207,7 @@ def test_the_renormalisation_on_the_threads_gives_the_bits_of_the_serial_one(d, 
         v = [v0.copy(), v0.copy()]
         t_old, vmax2, _ = kernels.renormalise_classify(v[0], 1.0, 0.0, np.zeros(0, np.uint8), np.zeros(0, np.int64),
                                                        moments[0], hists[0], aux[0][kernels.AUX_INV_DC], np.zeros(n))
-        kp._close_interval(v[1], 1.0, aux[1], np.zeros(n), moments[1], hists[1])
+        kp._close_interval(v[1], 1.0, aux[1], np.zeros(n), moments[1], hists[1], True)
         np.testing.assert_array_equal(v[1], v[0])
         np.testing.assert_array_equal(moments[1], moments[0])
         np.testing.assert_array_equal(hists[1], hists[0])

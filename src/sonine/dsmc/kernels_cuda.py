@@ -66,13 +66,15 @@ synchronisations a batch of R rounds, and no transfer: the counter, the round nu
 bound of max|v|^2 go in and out once a launch.  In the simulator the grid is one block (its
 grid synchronisation is the block's).
 
-Per interval, the renormalisation (zero momentum, T = 1) and the sampled moments run on the
-host, with the CPU kernel of the ``parallel`` backend
-(:func:`~sonine.dsmc.kernels_parallel._close_interval`): its sums must be added in the same
-order to give the same bits, which a device reduction would not do.  The velocities cross
-the bus twice an interval (2 x 24 N bytes in d = 3: ~40 ms at N = 1e7) and the host pass
-takes ~3 ns per particle: about 7 ns a particle for N/2 collisions, so about 7e7 collisions/s
-at most whatever the device does (a calculation: ``benchmarks/gpu_check.py`` measures it).
+Per interval, the renormalisation (zero momentum, T = 1) and the sampled moments run either
+on the device (:func:`close_device`, a GPU's default: the formulas of the CPU kernel, the sums
+over the particles in a tree of :data:`FOLD` a leaf, so other last bits; only the sums cross
+the bus) or on the host, with the CPU kernel of the ``parallel`` backend
+(:func:`~sonine.dsmc.kernels_parallel._close_interval`), whose sums in index order give the
+bits of ``parallel``.  On the host the velocities cross the bus twice an interval (2 x 24 N
+bytes in d = 3: ~40 ms at N = 1e7) and the host pass takes ~3 ns per particle: about 7 ns a
+particle for N/2 collisions, so about 7e7 collisions/s at most whatever the device does (a
+calculation: ``benchmarks/gpu_check.py`` measures it).
 
 Floating point on a real GPU
 ----------------------------
@@ -181,15 +183,20 @@ CHUNK = 256
 # The kernel body: ``proposal_pair`` and ``process`` are bound to the retargeted engine functions
 # (:func:`device_kernels`); ``cuda`` is numba-cuda's module (the simulator's while a kernel runs there).
 
+def _chunk_range(count, p, parts):
+    """Range p (lo, hi) of ``parts`` contiguous ranges of ``count`` chunks."""
+    size = (count + parts - 1) // parts
+    lo = min(p * size, count)
+    return lo, min(lo + size, count)
+
+
 def _partial(chunks, p, parts):
-    """The accepted proposals in part p of ``parts`` contiguous ranges of the chunks, and the range."""
-    size = (chunks.shape[0] + parts - 1) // parts
-    lo = min(p * size, chunks.shape[0])
-    hi = min(lo + size, chunks.shape[0])
+    """The accepted proposals in range p of ``parts`` contiguous ranges of the chunks."""
+    lo, hi = _chunk_range(chunks.shape[0], p, parts)
     s = 0
     for c in range(lo, hi):
         s += chunks[c]
-    return s, lo, hi
+    return s
 
 
 def _find_cut(post, chunks, partials, parts, first_raise, need, tally):
@@ -200,7 +207,8 @@ def _find_cut(post, chunks, partials, parts, first_raise, need, tally):
     batch = post.shape[0]
     got = 0
     for p in range(parts):
-        s, lo, hi = _partial(chunks, p, parts)
+        lo, hi = _chunk_range(chunks.shape[0], p, parts)
+        s = partials[p]
         if got + s < need and min(hi * CHUNK, batch) <= first_raise:
             got += s
             continue
@@ -296,8 +304,7 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
         grid.sync()
         if cuda.blockIdx.x == 0:
             parts = cuda.blockDim.x
-            s, _, _ = _partial(chunks, cuda.threadIdx.x, parts)
-            partials[cuda.threadIdx.x] = s
+            partials[cuda.threadIdx.x] = _partial(chunks, cuda.threadIdx.x, parts)
             cuda.syncthreads()
             if cuda.threadIdx.x == 0:
                 _find_cut(post, chunks, partials, parts, tally[_RAISE], need, tally)
@@ -424,7 +431,9 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
              "majorant": device_function(kp.majorant, wrap, leaves, memo),
              "raises": device_function(kp.raises, wrap, leaves, memo),
              "count_batch": device_function(kp.count_batch, wrap, leaves, memo), "COUNTER": kp.COUNTER}
-    helpers = {"_partial": wrap(_partial), "reservation_base": wrap(reservation_base)}
+    helpers = {"_chunk_range": wrap(_chunk_range), "reservation_base": wrap(reservation_base)}
+    helpers["_partial"] = wrap(types.FunctionType(_partial.__code__, {**_partial.__globals__, **helpers},
+                                                  _partial.__name__))
     helpers["_find_cut"] = wrap(types.FunctionType(_find_cut.__code__, {**_find_cut.__globals__, **helpers},
                                                    _find_cut.__name__))
     bound["sums"] = device_function(kernels._sums, wrap, leaves, memo)
@@ -574,7 +583,7 @@ def device_intervals(kern: DeviceKernels, v, per_interval, params, temperature, 
             close_device(kern, run, temperature, aux, moments, hist)
             continue
         run.v.copy_to_host(v)
-        kp._close_interval(v, temperature, aux, scratch, moments, hist)
+        kp._close_interval(v, temperature, aux, scratch, moments, hist, False)
         if k + 1 < per_interval.shape[0]:
             run.v.copy_to_device(v)
     if on_device:

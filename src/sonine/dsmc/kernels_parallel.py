@@ -552,7 +552,7 @@ def _histogram_threads(q, inv2t, inv_dc, hist):
 
 
 @njit
-def _close_interval(v, temperature, aux, scratch, moments, hist_row, spread=False):
+def _close_interval(v, temperature, aux, scratch, moments, hist_row, spread):
     """Renormalise after an interval (zero momentum, T = ``temperature``; with ``moments`` of length
     11 a snapshot into it and ``hist_row``), reset the bound of max|v|^2 and add ln(T_before / T).
 
