@@ -47,7 +47,7 @@ The cut and the undo, on the device
 After the rounds, ``post[b]`` holds the larger new |v|^2 of each accepted proposal (-1 for a
 rejection).  The cut is that of :func:`~sonine.dsmc.kernels_parallel.close_batch`, in index
 order: after the first accepted proposal that raises the majorant or that is the need-th
-accepted.  The grid counts the accepted proposals per chunk of :data:`CHUNK` and takes the
+accepted.  The commits count the accepted proposals per chunk of :data:`CHUNK` and take the
 first raise by an atomic minimum of its index; block 0 sums the chunks per range (a thread a
 range), and one thread walks the ranges, then the chunks, then the proposals of one chunk,
 skipping what lies before both.  The largest new |v|^2 and the exceedances kept are an
@@ -60,8 +60,9 @@ One launch an interval
 ----------------------
 The whole interval, batch after batch, is one cooperative launch of :func:`_interval` (at
 most as many blocks as the device holds at once; every loop over a batch is grid-strided);
-``grid.sync()`` separates the steps: the draw, each commit and each reservation of a round,
-the counts for the cut, its scan, the tallies and marks, the undo.  That is 2 R + 4 grid
+``grid.sync()`` separates the steps: the draw, each commit and each reservation of a round
+(a commit also counts its accepted proposals per chunk and takes the first raise, for the
+cut), the cut's scan, the tallies and marks, the undo.  That is 2 R + 3 grid
 synchronisations a batch of R rounds, and no transfer: the counter, the round number and the
 bound of max|v|^2 go in and out once a launch.  In the simulator the grid is one block (its
 grid synchronisation is the block's).
@@ -279,6 +280,10 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
                 key = base + b
                 if res[pi[b]] == key and res[pj[b]] == key:
                     process(v, b, k0, pi, pj, pu, gmax, params, rng, post, over, saved, ebuf[b])  # noqa: F821
+                    if post[b] >= 0.0:  # for the cut: the accepted proposals per chunk, the first raise
+                        cuda.atomic.add(chunks, b // CHUNK, 1)
+                        if raises(post[b], gmax):  # noqa: F821
+                            cuda.atomic.min(tally, _RAISE, b)
                 else:
                     left[cuda.atomic.add(tally, _LEFT + slot, 1)] = b
             grid.sync()
@@ -295,13 +300,7 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
                 cuda.atomic.min(res, pi[b], base + b)
                 cuda.atomic.min(res, pj[b], base + b)
             grid.sync()
-        # 3. the cut: accepted proposals counted per chunk, the first raise, then the scan on block 0
-        for b in range(t, batch, stride):
-            if post[b] >= 0.0:
-                cuda.atomic.add(chunks, b // CHUNK, 1)
-                if raises(post[b], gmax):  # noqa: F821
-                    cuda.atomic.min(tally, _RAISE, b)
-        grid.sync()
+        # 3. the cut (the commits counted the accepted proposals per chunk and took the first raise): the scan
         if cuda.blockIdx.x == 0:
             parts = cuda.blockDim.x
             partials[cuda.threadIdx.x] = _partial(chunks, cuda.threadIdx.x, parts)
