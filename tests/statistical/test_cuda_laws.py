@@ -9,7 +9,10 @@ at p < 1e-4).  The whole-run
 statistics (the elastic gas relaxing to the Maxwellian) are in tests/unit/test_cuda_backend.py; the
 bits of whole runs equal those of ``parallel``, whose whole-run suite is test_parallel_laws.py.
 
-NUMBA_ENABLE_CUDASIM=1 must be set before numba is imported: the trials run in one child process.
+NUMBA_ENABLE_CUDASIM=1 must be set before numba is imported: the trials run in one child process.  With
+SONINE_CUDA_DEVICE=1 in the environment the child runs them on the machine's GPU instead, with the trial
+counts of the CPU suite (``benchmarks/device_check.sh`` does so): the same laws, where fused multiply-adds
+and the renormalisation on the device change the last bits.
 """
 
 import json
@@ -28,7 +31,9 @@ import numba_cuda  # noqa: F401  (the test extra installs sonine[gpu])
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_parallel_laws import _chi2_sf, _loss_cdf
 
-TRIALS = {3: 3000, 2: 2000}
+#: On a GPU (SONINE_CUDA_DEVICE=1) rather than in the simulator.
+ON_DEVICE = os.environ.get("SONINE_CUDA_DEVICE") == "1"
+TRIALS = {3: 12000, 2: 12000} if ON_DEVICE else {3: 3000, 2: 2000}
 
 # the simulator runs every GPU thread as a Python thread: the two simulator files share one xdist worker
 # (one after the other, rather than contending for the interpreter side by side)
@@ -51,7 +56,9 @@ print(json.dumps(out))
 
 @pytest.fixture(scope="module")
 def trials():
-    env = {**os.environ, "NUMBA_ENABLE_CUDASIM": "1"}
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_ENABLE_CUDASIM"}
+    if not ON_DEVICE:
+        env["NUMBA_ENABLE_CUDASIM"] = "1"
     done = subprocess.run([sys.executable, "-c", _CHILD, str(Path(__file__).resolve().parent),
                            json.dumps({str(d): n for d, n in TRIALS.items()}), str(EPS)],
                           env=env, capture_output=True, text=True, timeout=900)
