@@ -50,11 +50,12 @@ order: after the first accepted proposal that raises the majorant or that is the
 accepted.  The commits count the accepted proposals per chunk of :data:`CHUNK` and take the
 first raise by an atomic minimum of its index; block 0 sums the chunks per range (a thread a
 range), and one thread walks the ranges, then the chunks, then the proposals of one chunk,
-skipping what lies before both.  The largest new |v|^2 and the exceedances kept are an
-atomic maximum and sum (exact in any order).  The accepted proposals after the cut are
-undone: each particle takes back the saved row of the earliest undone proposal that touched
-it (a reservation again, on the undone proposals), which is the row before any of them,
-i.e. the state after the cut.
+skipping what lies before both.  The largest new |v|^2 and the exceedances kept are reduced
+in each block (shared memory), then an atomic maximum and sum a block (exact in any order;
+one a proposal on one word would queue at the memory).  The accepted proposals after the cut
+are undone: each particle takes back the saved row of the earliest undone proposal that
+touched it (a reservation again, on the undone proposals), which is the row before any of
+them, i.e. the state after the cut.
 
 One launch an interval
 ----------------------
@@ -228,6 +229,21 @@ def _find_cut(post, chunks, partials, parts, first_raise, need, tally):
     tally[_GOT] = got
 
 
+def _block_reduce(peaks, first, second):
+    """Over the block (its threads a power of two), in shared memory: peaks[0] = the maximum of ``peaks``,
+    first[0] and second[0] the sums of ``first`` and ``second``."""
+    tid = cuda.threadIdx.x
+    cuda.syncthreads()
+    step = cuda.blockDim.x // 2
+    while step > 0:
+        if tid < step:
+            peaks[tid] = max(peaks[tid], peaks[tid + step])
+            first[tid] += first[tid + step]
+            second[tid] += second[tid + step]
+        cuda.syncthreads()
+        step //= 2
+
+
 def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi, pj, pu, post, over, saved, ebuf, res, q0, q1,
               chunks):
     """``n_target`` accepted collisions of the chain on ``v``, batch after batch of B = len(pi) proposals, in
@@ -242,6 +258,9 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
     nu = np.uint64(v.shape[0])
     nm1 = np.uint64(v.shape[0] - 1)
     partials = cuda.shared.array(THREADS, np.int64)
+    peaks = cuda.shared.array(THREADS, np.float64)
+    exc_sums = cuda.shared.array(THREADS, np.int64)
+    after_sums = cuda.shared.array(THREADS, np.int64)
     k0 = istate[COUNTER]  # noqa: F821
     rnd = tally[_ROUND]
     vmax2 = real[_VMAX2]
@@ -314,16 +333,28 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
         raised = cut == tally[_RAISE]
         rnd += 1
         base = reservation_base(rnd)
+        top = -1.0
+        exc = 0
+        after = 0
         for b in range(t, batch, stride):
             if post[b] >= 0.0:
                 if b <= cut:
-                    cuda.atomic.max(real, _TOP, post[b])
-                    if over[b]:
-                        cuda.atomic.add(tally, _EXC, 1)
+                    top = max(top, post[b])
+                    exc += 1 if over[b] else 0
                 else:
-                    cuda.atomic.add(tally, _AFTER, 1)
+                    after += 1
                     cuda.atomic.min(res, pi[b], base + b)
                     cuda.atomic.min(res, pj[b], base + b)
+        # the block's maximum and sums in shared memory, then one atomic a block (not one a proposal on one word)
+        tid = cuda.threadIdx.x
+        peaks[tid] = top
+        exc_sums[tid] = exc
+        after_sums[tid] = after
+        _block_reduce(peaks, exc_sums, after_sums)
+        if tid == 0:
+            cuda.atomic.max(real, _TOP, peaks[0])
+            cuda.atomic.add(tally, _EXC, exc_sums[0])
+            cuda.atomic.add(tally, _AFTER, after_sums[0])
         grid.sync()
         # 5. each particle after the cut takes back the row saved by the earliest undone proposal on it
         top = real[_TOP]
@@ -353,6 +384,11 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
 
 #: Particles (or partial sums) per thread of each level of the close's sums: a tree fixed by N alone.
 FOLD = 256
+#: Most histogram slots of a snapshot on the device (a block counts them in shared memory; the default
+#: edges, :func:`sonine.stats.estimators.speed_edges`, have 601).
+HIST_SHARED = 1024
+#: Most blocks of the renormalisation's grid-strided pass (each adds one atomic maximum).
+RESCALE_BLOCKS = 1024
 
 
 def _row_sums(v, out):
@@ -371,17 +407,28 @@ def _row_sums(v, out):
 def _power_rows(q, inv2t, inv_dc, out, hist):
     """Level 1 of a snapshot's sums: out[c, m] = sum q_k^m, m = 1..10, over particles c FOLD ..
     (:func:`~sonine.dsmc.kernels._power_sums` on them), and their speeds counted into ``hist`` (the bins of
-    :func:`~sonine.dsmc.kernels._histogram`; nothing if it has no slot)."""
+    :func:`~sonine.dsmc.kernels._histogram`, at most :data:`HIST_SHARED`, counted per block in shared
+    memory; nothing if it has no slot)."""
     c = cuda.grid(1)
+    tid = cuda.threadIdx.x
+    nb1 = hist.shape[0]
+    local = cuda.shared.array(HIST_SHARED, np.int64)  # the block's counts, added to hist at the end
+    for b in range(tid, nb1, cuda.blockDim.x):
+        local[b] = 0
+    cuda.syncthreads()
     if c < out.shape[0]:
         lo = c * FOLD
         hi = min(lo + FOLD, q.shape[0])
         power_sums(q[lo:hi], 1.0, out[c])  # noqa: F821
         out[c, 0] = hi - lo
-        nb = hist.shape[0] - 1
-        if nb >= 0:
+        fnb = np.float64(nb1 - 1)
+        if nb1 > 0:
             for k in range(lo, hi):
-                cuda.atomic.add(hist, np.int32(min(math.sqrt(q[k] * inv2t) * inv_dc, np.float64(nb))), 1)
+                cuda.atomic.add(local, speed_bin(q[k], inv2t, inv_dc, fnb), 1)  # noqa: F821
+    cuda.syncthreads()
+    for b in range(tid, nb1, cuda.blockDim.x):
+        if local[b]:
+            cuda.atomic.add(hist, b, local[b])
 
 
 def _fold(rows, out):
@@ -396,16 +443,25 @@ def _fold(rows, out):
 
 
 def _rescale(v, mean, scale, q, peak):
-    """The renormalisation's pass: v_k = (v_k - mean) scale, q_k = |v_k|^2, peak[0] = max q_k."""
-    k = cuda.grid(1)
-    if k < v.shape[0]:
+    """The renormalisation's pass (grid-strided): v_k = (v_k - mean) scale, q_k = |v_k|^2, peak[0] = max q_k
+    (each block's maximum in shared memory, then one atomic maximum a block)."""
+    top = 0.0
+    for k in range(cuda.grid(1), v.shape[0], cuda.gridsize(1)):
         s = 0.0
         for a in range(v.shape[1]):
             x = (v[k, a] - mean[a]) * scale
             v[k, a] = x
             s += x * x
         q[k] = s
-        cuda.atomic.max(peak, 0, s)
+        top = max(top, s)
+    peaks = cuda.shared.array(THREADS, np.float64)
+    unused = cuda.shared.array(THREADS, np.int64)  # no sums here (the same array twice: no meaning)
+    tid = cuda.threadIdx.x
+    peaks[tid] = top
+    unused[tid] = 0
+    _block_reduce(peaks, unused, unused)
+    if tid == 0:
+        cuda.atomic.max(peak, 0, peaks[0])
 
 
 class DeviceKernels(types.SimpleNamespace):
@@ -430,13 +486,17 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
              "majorant": device_function(kp.majorant, wrap, leaves, memo),
              "raises": device_function(kp.raises, wrap, leaves, memo),
              "count_batch": device_function(kp.count_batch, wrap, leaves, memo), "COUNTER": kp.COUNTER}
-    helpers = {"_chunk_range": wrap(_chunk_range), "reservation_base": wrap(reservation_base)}
+    helpers = {"_chunk_range": wrap(_chunk_range), "reservation_base": wrap(reservation_base),
+               # it synchronises the block: a device function in the simulator too, where calling one hands it
+               # the simulated cuda module
+               "_block_reduce": cuda.jit(device=True)(_block_reduce)}
     helpers["_partial"] = wrap(types.FunctionType(_partial.__code__, {**_partial.__globals__, **helpers},
                                                   _partial.__name__))
     helpers["_find_cut"] = wrap(types.FunctionType(_find_cut.__code__, {**_find_cut.__globals__, **helpers},
                                                    _find_cut.__name__))
     bound["sums"] = device_function(kernels._sums, wrap, leaves, memo)
     bound["power_sums"] = device_function(kernels._power_sums, wrap, leaves, memo)
+    bound["speed_bin"] = device_function(kernels.speed_bin, wrap, leaves, memo)
     scope = {**_interval.__globals__, **bound, **helpers}
 
     def kernel(body):
@@ -552,8 +612,12 @@ def close_device(kern: DeviceKernels, run: DeviceRun, temperature, aux, moments,
     sx, sy, sz, s2 = _folded(kern, rows)
     mx, my, mz, t_old, scale = kernels.shift_and_scale(sx, sy, sz, s2, n, d, temperature)
     peak = cuda.to_device(np.zeros(1))
-    kern.rescale[_launch(kern, n)](run.v, cuda.to_device(np.array([mx, my, mz][:d])), scale, run.q, peak)
+    blocks = min(_launch(kern, n)[0], RESCALE_BLOCKS)
+    kern.rescale[blocks, kern.threads](run.v, cuda.to_device(np.array([mx, my, mz][:d])), scale, run.q, peak)
     if moments.shape[0] == 11:
+        if hist_row.shape[0] > HIST_SHARED:
+            raise ValueError(f"the device's snapshot takes at most {HIST_SHARED} histogram slots, "
+                             f"got {hist_row.shape[0]}")
         rows = cuda.device_array((-(-n // FOLD), 11), np.float64)
         hist = cuda.to_device(np.zeros(hist_row.shape[0], np.int64))
         kern.power_rows[_launch(kern, rows.shape[0])](run.q, 0.5 / temperature, aux[kernels.AUX_INV_DC], rows, hist)
