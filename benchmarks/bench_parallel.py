@@ -645,7 +645,7 @@ def _level_pass_ns(state, rounds: int = 20) -> float:
     return best / batch * 1e9
 
 
-def _close_ns(state, rounds: int = 5) -> float:
+def _renormalise_sums_ns(state, rounds: int = 5) -> float:
     """ns per accepted collision of the serial part of the renormalisation after each interval (one every N/2
     collisions): its sums in index order (kernels._sums; the rescale after them runs on the threads), best
     of ``rounds``."""
@@ -681,10 +681,10 @@ def schedulers(n: int, threads: int = 1, parts=(4, 16, 64), rounds: int = 3) -> 
     out = {"n": n, "threads": threads, **{k: float(np.median(v)) for k, v in rates.items()}}
     _, state = prepared("parallel-x1", n, scheduler="one-by-one")
     obo = 1e3 / out["one_by_one"]  # ns per accepted collision
-    close = _close_ns(state)
-    serial = {"rounds": _level_pass_ns(state) * per_collision + close,
-              **{f"parts_{p}": shares[p] * obo + close for p in parts}}
-    out["close_ns_per_collision"] = close
+    sums = _renormalise_sums_ns(state)
+    serial = {"rounds": _level_pass_ns(state) * per_collision + sums,
+              **{f"parts_{p}": shares[p] * obo + sums for p in parts}}
+    out["renormalise_sums_ns_per_collision"] = sums
     out["serial_ns_per_collision"] = serial
     out["dependent_share"] = {str(p): shares[p] for p in parts}
     out["work"] = {k: out["one_by_one"] / out[k] for k in serial} if threads == 1 else {}
@@ -860,7 +860,7 @@ def main(argv=None) -> None:
             print(f"  N = {row['n']:>9}, {row['threads']} thread(s): one-by-one {row['one_by_one']:.2f}, "
                   + ", ".join(f"{k} {row[k]:.2f}" for k in names)
                   + "; dependents " + ", ".join(f"{p} parts {x:.3f}" for p, x in row["dependent_share"].items())
-                  + f"; renormalisation's sums {row['close_ns_per_collision']:.1f} ns/collision")
+                  + f"; renormalisation's sums {row['renormalise_sums_ns_per_collision']:.1f} ns/collision")
             for k in names:
                 line = f"    {k:>9}: serial {row['serial_ns_per_collision'][k]:6.1f} ns/collision"
                 if row["work"]:

@@ -44,7 +44,7 @@ def _args_of(kc, params, n: int = 1000, batch: int = 64, d: int = 3) -> dict:
         "row_sums": (v, np.zeros((4, 4))),
         "power_rows": (np.zeros(n), 0.5, 10.0, np.zeros((4, 11)), np.zeros(41, np.int64)),
         "fold": (np.zeros((4, 11)), np.zeros((1, 11))),
-        "rescale": (v, np.zeros(d), 1.0, np.zeros(n), np.zeros(1)),
+        "rescale": (v, np.zeros(3), 1.0, np.zeros(n), np.zeros(1)),
     }
 
 

@@ -464,6 +464,21 @@ def shift_and_scale(sx, sy, sz, s2, n, d, temperature):
     return mx, my, mz, t_old, math.sqrt(temperature / t_old)
 
 
+@njit(inline="always")
+def shift_row(v, k, d, mx, my, mz, scale):
+    """Row k of ``v`` (d = 2 or 3 columns) less the mean (mx, my, mz), times ``scale``, in place; returns its
+    new |v_k|^2."""
+    x = (v[k, 0] - mx) * scale
+    y = (v[k, 1] - my) * scale
+    v[k, 0] = x
+    v[k, 1] = y
+    if d == 3:
+        z = (v[k, 2] - mz) * scale
+        v[k, 2] = z
+        return x * x + y * y + z * z
+    return x * x + y * y
+
+
 @njit
 def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hist, inv_dc, scratch):
     r"""Renormalise and, in the same pass, classify and sample.
@@ -487,15 +502,9 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
     # pass 2a: shift, scale, |v_k|^2 into scratch and the maximum (no branches, no stores but v, scratch)
     best0 = 0.0
     best1 = 0.0
-    if d == 3:
+    if d == 3:  # a loop for each d, the rows' length a constant in it
         for k in range(n):
-            x = (v[k, 0] - mx) * scale
-            y = (v[k, 1] - my) * scale
-            z = (v[k, 2] - mz) * scale
-            v[k, 0] = x
-            v[k, 1] = y
-            v[k, 2] = z
-            q = x * x + y * y + z * z
+            q = shift_row(v, k, 3, mx, my, mz, scale)
             scratch[k] = q
             if k % 2:
                 best1 = max(best1, q)
@@ -503,11 +512,7 @@ def renormalise_classify(v, temperature, v2_threshold, flags, flist, moments, hi
                 best0 = max(best0, q)
     else:
         for k in range(n):
-            x = (v[k, 0] - mx) * scale
-            y = (v[k, 1] - my) * scale
-            v[k, 0] = x
-            v[k, 1] = y
-            q = x * x + y * y
+            q = shift_row(v, k, 2, mx, my, mz, scale)
             scratch[k] = q
             if k % 2:
                 best1 = max(best1, q)

@@ -443,15 +443,12 @@ def _fold(rows, out):
 
 
 def _rescale(v, mean, scale, q, peak):
-    """The renormalisation's pass (grid-strided): v_k = (v_k - mean) scale, q_k = |v_k|^2, peak[0] = max q_k
+    """The renormalisation's pass (grid-strided): v_k = (v_k - mean) scale, q_k = |v_k|^2
+    (:func:`~sonine.dsmc.kernels.shift_row`; ``mean`` of length 3, its last 0 for d = 2), peak[0] = max q_k
     (each block's maximum in shared memory, then one atomic maximum a block)."""
     top = 0.0
     for k in range(cuda.grid(1), v.shape[0], cuda.gridsize(1)):
-        s = 0.0
-        for a in range(v.shape[1]):
-            x = (v[k, a] - mean[a]) * scale
-            v[k, a] = x
-            s += x * x
+        s = shift_row(v, k, v.shape[1], mean[0], mean[1], mean[2], scale)  # noqa: F821
         q[k] = s
         top = max(top, s)
     peaks = cuda.shared.array(THREADS, np.float64)
@@ -497,6 +494,7 @@ def device_kernels(along, simulator: bool) -> DeviceKernels:
     bound["sums"] = device_function(kernels._sums, wrap, leaves, memo)
     bound["power_sums"] = device_function(kernels._power_sums, wrap, leaves, memo)
     bound["speed_bin"] = device_function(kernels.speed_bin, wrap, leaves, memo)
+    bound["shift_row"] = device_function(kernels.shift_row, wrap, leaves, memo)
     scope = {**_interval.__globals__, **bound, **helpers}
 
     def kernel(body):
@@ -613,7 +611,7 @@ def close_device(kern: DeviceKernels, run: DeviceRun, temperature, aux, moments,
     mx, my, mz, t_old, scale = kernels.shift_and_scale(sx, sy, sz, s2, n, d, temperature)
     peak = cuda.to_device(np.zeros(1))
     blocks = min(_launch(kern, n)[0], RESCALE_BLOCKS)
-    kern.rescale[blocks, kern.threads](run.v, cuda.to_device(np.array([mx, my, mz][:d])), scale, run.q, peak)
+    kern.rescale[blocks, kern.threads](run.v, cuda.to_device(np.array([mx, my, mz])), scale, run.q, peak)
     if moments.shape[0] == 11:
         if hist_row.shape[0] > HIST_SHARED:
             raise ValueError(f"the device's snapshot takes at most {HIST_SHARED} histogram slots, "

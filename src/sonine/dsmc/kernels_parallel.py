@@ -124,6 +124,7 @@ from sonine.dsmc.kernels import (
     normalise_power_sums,
     renormalise_classify,
     shift_and_scale,
+    shift_row,
     speed_bin,
 )
 from sonine.dsmc.philox import block as _block
@@ -510,24 +511,16 @@ def collide_sequential(v, n_target, params, rng, istate, aux, counts, batch, mar
 @njit(parallel=True)
 def _rescaled(v, mx, my, mz, scale, scratch):
     """The renormalisation's pass over the particles, a chunk of them per thread: v_k = (v_k - mean) scale,
-    scratch[k] = |v_k|^2 (the operations of :func:`~sonine.dsmc.kernels.renormalise_classify`, each
-    particle's its own: the same bits); returns max |v_k|^2 (exact in any order)."""
+    scratch[k] = |v_k|^2 (:func:`~sonine.dsmc.kernels.shift_row`, as
+    :func:`~sonine.dsmc.kernels.renormalise_classify` does: the same bits); returns max |v_k|^2 (exact in
+    any order)."""
     n, d = v.shape
     size = -(-n // _CHUNKS)
     best = np.zeros(_CHUNKS)
     for c in prange(_CHUNKS):
         top = 0.0
         for k in range(c * size, min(n, (c + 1) * size)):
-            x = (v[k, 0] - mx) * scale
-            y = (v[k, 1] - my) * scale
-            v[k, 0] = x
-            v[k, 1] = y
-            if d == 3:
-                z = (v[k, 2] - mz) * scale
-                v[k, 2] = z
-                q = x * x + y * y + z * z
-            else:
-                q = x * x + y * y
+            q = shift_row(v, k, d, mx, my, mz, scale)
             scratch[k] = q
             top = max(top, q)
         best[c] = top
