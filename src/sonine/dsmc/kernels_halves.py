@@ -82,19 +82,14 @@ from numba import prange
 
 from sonine._jit import njit
 from sonine.dsmc.kernels import (
-    ACCEPTED,
     AUX_VMAX2,
-    EXCEEDED,
-    REJECTED,
     _fetch_add,
     _load_acquire,
     _store_release,
 )
 from sonine.dsmc.kernels_parallel import (
-    BATCHES,
     COUNTER,
     PREFETCH,
-    ROUNDS,
     _TMASK,
     _close_interval,
     _collide,
@@ -108,6 +103,7 @@ from sonine.dsmc.kernels_parallel import (
     close_batch,
     collide_parallel,
     collide_sequential,
+    count_batch,
     majorant,
     raises,
 )
@@ -366,12 +362,8 @@ def collide_halves(v, n_target, params, rng, istate, aux, counts, batch, margin,
             # no cut: every proposal of the batch stands, and close_batch's scan would find what the
             # parts counted (the same counters and bound)
             vmax2 = max(vmax2, peaks[0], peaks[1], peaks[2])
-            istate[COUNTER] = k0 + batch
-            istate[BATCHES] += 1
-            istate[ROUNDS] += phases
-            counts[ACCEPTED] += got
-            counts[REJECTED] += batch - got
-            counts[EXCEEDED] += summaries[0, _EXC] + summaries[1, _EXC] + summaries[2, _EXC]
+            count_batch(istate, counts, k0, batch - 1, got, False, phases, 0,
+                        summaries[0, _EXC] + summaries[1, _EXC] + summaries[2, _EXC])
         else:
             got, vmax2 = close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate,
                                      counts)

@@ -68,13 +68,11 @@ import numpy as np
 from numba import prange
 
 from sonine._jit import njit
-from sonine.dsmc.kernels import ACCEPTED, AUX_VMAX2, EXCEEDED, REJECTED, _fetch_min, _prefetch_slot
+from sonine.dsmc.kernels import AUX_VMAX2, _fetch_min, _prefetch_slot
 from sonine.dsmc.kernels_halves import _DEFERRED, _EXC, _GOT, _RAISED, _STOP, _part
 from sonine.dsmc.kernels_parallel import (
-    BATCHES,
     COUNTER,
     PREFETCH,
-    ROUNDS,
     _TMASK,
     _close_interval,
     _draw_range,
@@ -83,6 +81,7 @@ from sonine.dsmc.kernels_parallel import (
     _prefetch_pair,
     _process,
     close_batch,
+    count_batch,
     majorant,
     raises,
 )
@@ -236,12 +235,7 @@ def collide_parts(v, n_target, params, rng, istate, aux, counts, batch, margin, 
         if summaries[:, _RAISED].sum() == 0 and not draised and got < need:
             # no cut: every proposal of the batch stands, and close_batch's scan would find these counters
             vmax2 = max(vmax2, peaks.max(), dpeak)
-            istate[COUNTER] = k0 + batch
-            istate[BATCHES] += 1
-            istate[ROUNDS] += phases
-            counts[ACCEPTED] += got
-            counts[REJECTED] += batch - got
-            counts[EXCEEDED] += summaries[:, _EXC].sum() + dexc
+            count_batch(istate, counts, k0, batch - 1, got, False, phases, 0, summaries[:, _EXC].sum() + dexc)
         else:
             got, vmax2 = close_batch(v, k0, batch, need, gmax, vmax2, pi, pj, post, over, saved, phases, istate,
                                      counts)
