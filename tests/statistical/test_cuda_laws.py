@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-import numba_cuda  # noqa: F401  (the test extra installs sonine[gpu])
+import numba_cuda  # noqa: F401  (the test extra installs numba-cuda)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_parallel_laws import _chi2_sf, _loss_cdf

@@ -20,7 +20,7 @@ from sonine.dsmc.backends import BACKENDS
 from sonine.dsmc.cuda import NO_GPU, NO_NUMBA_CUDA, Cuda
 from sonine.dsmc.engine import final_velocities
 
-import numba_cuda  # noqa: E402,F401  (the test extra installs sonine[gpu]; without it these tests fail, never skip)
+import numba_cuda  # noqa: E402,F401  (the test extra installs numba-cuda; without it these tests fail, never skip)
 
 # the simulator runs every GPU thread as a Python thread: the two simulator files share one xdist worker
 # (one after the other, rather than contending for the interpreter side by side)
@@ -262,3 +262,44 @@ def test_a_binding_that_the_function_does_not_use_is_an_error():
     from sonine.dsmc.rules import smooth_along
     with pytest.raises(ValueError, match="refers to no global named along"):
         kernels_cuda.device_function(kp._process, lambda f: f, {}, along=smooth_along)
+
+
+def test_the_warning_for_a_small_grid_is_silenced_and_a_host_copy_warning_is_not():
+    # on a GPU numba-cuda warns at every launch of fewer than 128 blocks (a small batch, the close's last levels);
+    # the simulator never does, so the filter is tested on the warnings themselves
+    import warnings
+
+    from numba.core.errors import NumbaPerformanceWarning
+
+    from sonine.dsmc.kernels_cuda import quiet_small_grids
+    with pytest.warns(NumbaPerformanceWarning) as seen:
+        with quiet_small_grids():
+            warnings.warn(NumbaPerformanceWarning("Grid size 1 will likely result in GPU under-utilization due to "
+                                                  "low occupancy."))
+            warnings.warn(NumbaPerformanceWarning("Host array used in CUDA kernel will incur copy overhead to/from "
+                                                  "device."))
+    # (Numba may wrap a message in a terminal highlight)
+    assert len(seen) == 1 and "Host array used in CUDA kernel" in str(seen[0].message)
+    with pytest.warns(NumbaPerformanceWarning, match="Grid size"):  # outside it, the warning stands
+        warnings.warn(NumbaPerformanceWarning("Grid size 1 will likely result in GPU under-utilization."))
+
+
+def test_a_simulated_blocks_threads_that_miss_a_shared_array_at_once_get_one_array():
+    # numba-cuda's simulator allocates a shared array at its call site's first lookup: two threads that both
+    # missed kept an array each (a block reduction then read garbage); _SharedOnce holds a miss until the store
+    import threading
+
+    from sonine.dsmc.kernels_cuda import _SharedOnce
+    arrays = _SharedOnce()
+    assert arrays.get("site") is None  # thread A misses and holds the lock until its store
+    found = []
+    b = threading.Thread(target=lambda: found.append(arrays.get("site")))
+    b.start()
+    b.join(0.2)
+    assert b.is_alive() and not found  # thread B waits for A's array instead of making its own
+    mine = np.zeros(4)
+    arrays["site"] = mine
+    b.join(5)
+    assert not b.is_alive() and found[0] is mine
+    assert arrays.get("site") is mine and arrays.get("other") is None  # a hit does not wait; a new site misses
+    arrays["other"] = np.ones(1)

@@ -92,19 +92,23 @@ Python, one IEEE operation at a time, and give the bits of ``parallel``
 
 from __future__ import annotations
 
+import contextlib
 import math
+import threading
 import types
+import warnings
 
 import numpy as np
 from numba import cuda
 from numba.core.dispatcher import Dispatcher
+from numba.core.errors import NumbaPerformanceWarning
 from numba.core.extending import _Intrinsic
 
 from sonine.dsmc import kernels
 from sonine.dsmc import kernels_parallel as kp
 
 __all__ = ["CHUNK", "DeviceKernels", "DeviceRun", "SIM_THREADS", "THREADS", "collide_device", "device_function",
-           "device_intervals", "device_kernels", "reservation_base"]
+           "device_intervals", "device_kernels", "quiet_small_grids", "reservation_base"]
 
 #: Threads per block of every kernel on a GPU.
 THREADS = 128
@@ -466,10 +470,56 @@ class DeviceKernels(types.SimpleNamespace):
     (``row_sums``, ``power_rows``, ``fold``, ``rescale``), and their threads per block ``threads``."""
 
 
+class _SharedOnce(dict):
+    """The shared arrays of one simulated block (numba-cuda's ``FakeCUDAShared._allocations``, keyed by call
+    site), their first allocation made atomic.  ``FakeCUDAShared.array`` looks its call site up and, on a
+    miss, stores a new array; two threads of a block that both miss keep an array each, and a block
+    reduction then reads an element the other thread wrote into its own copy (seen: a garbage exceedance
+    count about once in 10^4 launches).  Here a miss holds a lock until its array is stored, so the threads
+    wait for it and then find it."""
+
+    def __init__(self):
+        super().__init__()
+        self._miss = threading.Lock()
+
+    def get(self, key, default=None):
+        if key in self:
+            return dict.get(self, key, default)
+        self._miss.acquire()
+        if key in self:  # stored while this thread waited
+            self._miss.release()
+            return dict.get(self, key, default)
+        return default  # released by the store that follows
+
+    def __setitem__(self, key, value):
+        dict.__setitem__(self, key, value)
+        if self._miss.locked():
+            self._miss.release()
+
+
+def _simulator_shared_once() -> None:
+    """Give every simulated block's shared arrays :class:`_SharedOnce` (once a process)."""
+    from numba.cuda.simulator import kernelapi
+
+    shared = kernelapi.FakeCUDAShared
+    if getattr(shared, "_sonine_once", False):
+        return
+    init = shared.__init__
+
+    def __init__(self, *args, **kwargs):
+        init(self, *args, **kwargs)
+        self._allocations = _SharedOnce()
+
+    shared.__init__ = __init__
+    shared._sonine_once = True
+
+
 def device_kernels(along, simulator: bool) -> DeviceKernels:
     """The kernel of the rule ``along``: the engine's proposal and processing functions retargeted to the
     device (:func:`device_function`), compiled without fastmath."""
     if simulator:
+        _simulator_shared_once()
+
         def wrap(f):
             return f
         leaves = {id(kernels._mulhilo): _mulhilo_python}
@@ -531,6 +581,16 @@ class DeviceRun:
         self.round = 0
         self.blocks = None
         self._q = None
+        self._params = None
+
+    def params(self, params):
+        """The model's parameters on the device: copied when they change (a transient's model may change them
+        between intervals), not at every launch (a host array in a launch is copied each time, with numba-cuda's
+        warning)."""
+        host = np.ascontiguousarray(params, dtype=np.float64)
+        if self._params is None or not np.array_equal(self._params[0], host):
+            self._params = (host.copy(), cuda.to_device(host))
+        return self._params[1]
 
     @property
     def q(self):
@@ -546,6 +606,18 @@ class DeviceRun:
                 self.tally_dev, self.real_dev,
                 self.pi, self.pj, self.pu, self.post, self.over, self.saved, self.ebuf, self.res, *self.queues,
                 self.chunks)
+
+
+@contextlib.contextmanager
+def quiet_small_grids():
+    """numba-cuda's warning for a launch of fewer than 128 blocks (``NumbaPerformanceWarning``, "Grid size ...")
+    silenced: a small batch (N < 2^18) and the last levels of the close's tree are such launches by design, and the
+    warning would reach the user's stderr at every interval (an error under ``-W error``).  Its other performance
+    warnings (a host array copied at a launch) still show."""
+    with warnings.catch_warnings():
+        # .*: Numba's messages may open with a terminal highlight
+        warnings.filterwarnings("ignore", message=".*Grid size", category=NumbaPerformanceWarning)
+        yield
 
 
 def _grid(kern: DeviceKernels, run: DeviceRun, args) -> int:
@@ -575,8 +647,9 @@ def collide_device(kern: DeviceKernels, run: DeviceRun, n_target, params, istate
     run.tally_dev.copy_to_device(run.tally)
     run.real_dev.copy_to_device(run.real)
     dev = (cuda.to_device(istate), cuda.to_device(counts))
-    args = run.args(n_target, margin, params, *dev)
-    kern.interval[_grid(kern, run, args), kern.threads](*args)
+    args = run.args(n_target, margin, run.params(params), *dev)
+    with quiet_small_grids():
+        kern.interval[_grid(kern, run, args), kern.threads](*args)
     for host, d in ((run.tally, run.tally_dev), (run.real, run.real_dev), (istate, dev[0]), (counts, dev[1])):
         d.copy_to_host(host)
     run.round = int(run.tally[_ROUND])
@@ -604,26 +677,27 @@ def close_device(kern: DeviceKernels, run: DeviceRun, temperature, aux, moments,
     (:func:`~sonine.dsmc.kernels.shift_and_scale`, :func:`~sonine.dsmc.kernels.normalise_sums`), the sums
     over the particles added by a tree of :data:`FOLD` fixed by N (the bits of one device for every run,
     not those of the host's sums in index order); only the sums cross the bus."""
-    n, d = run.v.shape
-    rows = cuda.device_array((-(-n // FOLD), 4), np.float64)
-    kern.row_sums[_launch(kern, rows.shape[0])](run.v, rows)
-    sx, sy, sz, s2 = _folded(kern, rows)
-    mx, my, mz, t_old, scale = kernels.shift_and_scale(sx, sy, sz, s2, n, d, temperature)
-    peak = cuda.to_device(np.zeros(1))
-    blocks = min(_launch(kern, n)[0], RESCALE_BLOCKS)
-    kern.rescale[blocks, kern.threads](run.v, cuda.to_device(np.array([mx, my, mz])), scale, run.q, peak)
-    if moments.shape[0] == 11:
-        if hist_row.shape[0] > HIST_SHARED:
-            raise ValueError(f"the device's snapshot takes at most {HIST_SHARED} histogram slots, "
-                             f"got {hist_row.shape[0]}")
-        rows = cuda.device_array((-(-n // FOLD), 11), np.float64)
-        hist = cuda.to_device(np.zeros(hist_row.shape[0], np.int64))
-        kern.power_rows[_launch(kern, rows.shape[0])](run.q, 0.5 / temperature, aux[kernels.AUX_INV_DC], rows, hist)
-        moments[:] = _folded(kern, rows)
-        kernels.normalise_sums(moments, n, d)
-        hist_row += hist.copy_to_host()
-    aux[kernels.AUX_VMAX2] = peak.copy_to_host()[0]
-    aux[kernels.AUX_LOG_T] += math.log(t_old / temperature)
+    with quiet_small_grids():  # the tree's last levels are launches of a few blocks
+        n, d = run.v.shape
+        rows = cuda.device_array((-(-n // FOLD), 4), np.float64)
+        kern.row_sums[_launch(kern, rows.shape[0])](run.v, rows)
+        sx, sy, sz, s2 = _folded(kern, rows)
+        mx, my, mz, t_old, scale = kernels.shift_and_scale(sx, sy, sz, s2, n, d, temperature)
+        peak = cuda.to_device(np.zeros(1))
+        blocks = min(_launch(kern, n)[0], RESCALE_BLOCKS)
+        kern.rescale[blocks, kern.threads](run.v, cuda.to_device(np.array([mx, my, mz])), scale, run.q, peak)
+        if moments.shape[0] == 11:
+            if hist_row.shape[0] > HIST_SHARED:
+                raise ValueError(f"the device's snapshot takes at most {HIST_SHARED} histogram slots, "
+                                 f"got {hist_row.shape[0]}")
+            rows = cuda.device_array((-(-n // FOLD), 11), np.float64)
+            hist = cuda.to_device(np.zeros(hist_row.shape[0], np.int64))
+            kern.power_rows[_launch(kern, rows.shape[0])](run.q, 0.5 / temperature, aux[kernels.AUX_INV_DC], rows, hist)
+            moments[:] = _folded(kern, rows)
+            kernels.normalise_sums(moments, n, d)
+            hist_row += hist.copy_to_host()
+        aux[kernels.AUX_VMAX2] = peak.copy_to_host()[0]
+        aux[kernels.AUX_LOG_T] += math.log(t_old / temperature)
 
 
 def device_intervals(kern: DeviceKernels, v, per_interval, params, temperature, rng, istate, aux, counts, scratch,
