@@ -269,7 +269,7 @@ def test_the_warning_for_a_small_grid_is_silenced_and_a_host_copy_warning_is_not
     # the simulator never does, so the filter is tested on the warnings themselves
     import warnings
 
-    from numba.core.errors import NumbaPerformanceWarning
+    from numba.cuda.core.errors import NumbaPerformanceWarning  # numba-cuda's own class (not numba's)
 
     from sonine.dsmc.kernels_cuda import quiet_small_grids
     with pytest.warns(NumbaPerformanceWarning) as seen:
@@ -284,22 +284,36 @@ def test_the_warning_for_a_small_grid_is_silenced_and_a_host_copy_warning_is_not
         warnings.warn(NumbaPerformanceWarning("Grid size 1 will likely result in GPU under-utilization."))
 
 
-def test_a_simulated_blocks_threads_that_miss_a_shared_array_at_once_get_one_array():
-    # numba-cuda's simulator allocates a shared array at its call site's first lookup: two threads that both
-    # missed kept an array each (a block reduction then read garbage); _SharedOnce holds a miss until the store
+def test_a_simulated_blocks_threads_that_reach_a_shared_array_at_once_get_one_array(monkeypatch):
+    # numba-cuda's simulator looks a shared array's call site up and, on a miss, stores a new one: two threads that
+    # missed at once kept an array each (a block reduction then read garbage).  Here the allocation is made slow,
+    # so that every thread reaches the call while the first is still allocating: all must get the first's array.
     import threading
+    import time
+    import types
 
-    from sonine.dsmc.kernels_cuda import _SharedOnce
-    arrays = _SharedOnce()
-    assert arrays.get("site") is None  # thread A misses and holds the lock until its store
-    found = []
-    b = threading.Thread(target=lambda: found.append(arrays.get("site")))
-    b.start()
-    b.join(0.2)
-    assert b.is_alive() and not found  # thread B waits for A's array instead of making its own
-    mine = np.zeros(4)
-    arrays["site"] = mine
-    b.join(5)
-    assert not b.is_alive() and found[0] is mine
-    assert arrays.get("site") is mine and arrays.get("other") is None  # a hit does not wait; a new site misses
-    arrays["other"] = np.ones(1)
+    from numba.cuda.simulator import kernelapi
+
+    from sonine.dsmc import kernels_cuda
+    kernels_cuda._simulator_shared_once()
+
+    def slow_empty(shape, dtype):
+        time.sleep(0.05)  # the other threads run meanwhile
+        return np.empty(shape, dtype)
+
+    monkeypatch.setattr(kernels_cuda, "np", types.SimpleNamespace(empty=slow_empty))
+    shared = kernelapi.FakeCUDAShared(0)
+    got = [None] * 4
+    start = threading.Barrier(4)
+
+    def thread(t):
+        start.wait()
+        got[t] = shared.array(8, np.int64)  # one call site for every thread
+
+    threads = [threading.Thread(target=thread, args=(t,)) for t in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    assert all(a is got[0] for a in got) and got[0].shape == (8,)
+    assert shared.array(8, np.int64) is not got[0]  # another call site, another array

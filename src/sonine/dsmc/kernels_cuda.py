@@ -94,6 +94,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 import threading
 import types
 import warnings
@@ -101,7 +102,6 @@ import warnings
 import numpy as np
 from numba import cuda
 from numba.core.dispatcher import Dispatcher
-from numba.core.errors import NumbaPerformanceWarning
 from numba.core.extending import _Intrinsic
 
 from sonine.dsmc import kernels
@@ -470,47 +470,41 @@ class DeviceKernels(types.SimpleNamespace):
     (``row_sums``, ``power_rows``, ``fold``, ``rescale``), and their threads per block ``threads``."""
 
 
-class _SharedOnce(dict):
-    """The shared arrays of one simulated block (numba-cuda's ``FakeCUDAShared._allocations``, keyed by call
-    site), their first allocation made atomic.  ``FakeCUDAShared.array`` looks its call site up and, on a
-    miss, stores a new array; two threads of a block that both miss keep an array each, and a block
-    reduction then reads an element the other thread wrote into its own copy (seen: a garbage exceedance
-    count about once in 10^4 launches).  Here a miss holds a lock until its array is stored, so the threads
-    wait for it and then find it."""
-
-    def __init__(self):
-        super().__init__()
-        self._miss = threading.Lock()
-
-    def get(self, key, default=None):
-        if key in self:
-            return dict.get(self, key, default)
-        self._miss.acquire()
-        if key in self:  # stored while this thread waited
-            self._miss.release()
-            return dict.get(self, key, default)
-        return default  # released by the store that follows
-
-    def __setitem__(self, key, value):
-        dict.__setitem__(self, key, value)
-        if self._miss.locked():
-            self._miss.release()
+#: One lock for the simulator's shared-array lookups (its threads are Python threads: little to contend for).
+_SHARED_LOCK = threading.Lock()
 
 
 def _simulator_shared_once() -> None:
-    """Give every simulated block's shared arrays :class:`_SharedOnce` (once a process)."""
+    """Make the simulator's static shared arrays allocated once a launch (once a process).
+
+    numba-cuda's ``FakeCUDAShared.array`` keys a launch's shared arrays by the caller's file and line, looks
+    the key up and, on a miss, stores a new array, without a lock: two threads of a block that miss at once
+    keep an array each, and a block reduction then reads an element that the other thread wrote into its
+    own copy (seen: a garbage exceedance count about once in 10^4 launches).  Here the lookup and the store
+    are one step under a lock; dynamic shared memory (shape 0) and the other cases go to numba-cuda's own."""
     from numba.cuda.simulator import kernelapi
 
     shared = kernelapi.FakeCUDAShared
     if getattr(shared, "_sonine_once", False):
         return
-    init = shared.__init__
+    own = shared.array
 
-    def __init__(self, *args, **kwargs):
-        init(self, *args, **kwargs)
-        self._allocations = _SharedOnce()
+    def array(self, shape, dtype, alignment=None):
+        if shape == 0 or alignment is not None:
+            return own(self, shape, dtype, alignment)
+        caller = sys._getframe(1)
+        site = (caller.f_code.co_filename, caller.f_lineno)  # numba-cuda's key: the call site
+        with _SHARED_LOCK:
+            found = self._allocations.get(site)
+            if found is None:
+                # a Numba type as the simulator takes it (its own modules)
+                if isinstance(dtype, kernelapi.types.Type):
+                    dtype = kernelapi.numpy_support.as_dtype(dtype)
+                found = np.empty(shape, dtype)
+                self._allocations[site] = found
+        return found
 
-    shared.__init__ = __init__
+    shared.array = array
     shared._sonine_once = True
 
 
@@ -584,12 +578,12 @@ class DeviceRun:
         self._params = None
 
     def params(self, params):
-        """The model's parameters on the device: copied when they change (a transient's model may change them
-        between intervals), not at every launch (a host array in a launch is copied each time, with numba-cuda's
-        warning)."""
+        """The model's parameters on the device: copied at the first launch of this call and again only if
+        their bytes change, not at every launch (a host array in a launch is copied each time, with
+        numba-cuda's warning)."""
         host = np.ascontiguousarray(params, dtype=np.float64)
-        if self._params is None or not np.array_equal(self._params[0], host):
-            self._params = (host.copy(), cuda.to_device(host))
+        if self._params is None or self._params[0] != host.tobytes():
+            self._params = (host.tobytes(), cuda.to_device(host))
         return self._params[1]
 
     @property
@@ -613,10 +607,11 @@ def quiet_small_grids():
     """numba-cuda's warning for a launch of fewer than 128 blocks (``NumbaPerformanceWarning``, "Grid size ...")
     silenced: a small batch (N < 2^18) and the last levels of the close's tree are such launches by design, and the
     warning would reach the user's stderr at every interval (an error under ``-W error``).  Its other performance
-    warnings (a host array copied at a launch) still show."""
+    warnings (a host array copied at a launch) still show.  Matched by its message: numba-cuda raises a
+    ``NumbaPerformanceWarning`` class of its own (``numba.cuda.core.errors``), not numba's."""
     with warnings.catch_warnings():
         # .*: Numba's messages may open with a terminal highlight
-        warnings.filterwarnings("ignore", message=".*Grid size", category=NumbaPerformanceWarning)
+        warnings.filterwarnings("ignore", message=".*Grid size .* will likely result in GPU under-utilization")
         yield
 
 
