@@ -308,8 +308,13 @@ def throughput(sizes=SIZES, batch=None, rounds: int = 3, with_ceiling: bool = Tr
     return out
 
 
+#: A control below this (2.0 on an idle 2-core machine) says the second core was busy with other work.
+FREE_CONTROL = 1.8
+
+
 def format_throughput(out: dict) -> str:
-    """The table of :func:`throughput` (rates in 1e6 accepted collisions per wall second)."""
+    """The table of :func:`throughput` (rates in 1e6 accepted collisions per wall second), with a warning line
+    when the control says that the second core was not free at the start or the end."""
     lines = ["# parallel backend against fast, d = 3, eps = 0.5, free cooling renormalised every cpp, no sampling: "
              "accepted collisions per wall-clock second (1e6/s), best of 3 interleaved rounds; 2 jobs/1: aggregate "
              "rate of two single-threaded fast processes at once over one (the machine's ceiling for x2/x1); "
@@ -320,6 +325,11 @@ def format_throughput(out: dict) -> str:
              f"{'N':>9} {'fast':>7} {'par_x1':>7} {'par_x2':>7} {'x1/fast':>8} {'x2/x1':>6} {'2 jobs/1':>8} "
              f"{'2 thr/1':>7} "
              f"{'acc_par':>8} {'rounds/batch':>12} {'raises':>6} {'undone/coll':>11}"]
+    low = min(out["control_start"], out["control_end"])
+    if low < FREE_CONTROL:
+        lines.insert(2, f"# WARNING: the control fell to {low:.2f} (below {FREE_CONTROL}): the second core was not "
+                        "free for part of the run, so the two-thread columns and the ceilings measure the host as much "
+                        "as the backend; run again on an idle machine")
     for r in out["rows"]:
         c = r["counters"]["parallel-x2"]
         ceil = f"{r['ceiling']['ratio']:8.2f}" if r["ceiling"] else f"{'-':>8}"
