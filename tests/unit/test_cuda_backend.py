@@ -36,7 +36,7 @@ _CASES = {
     "rule": dict(n=64, d=3, steps=[32], calls=1, renamed=True),
 }
 # The renormalisation and snapshots on the device (a GPU's default): the sums in another order than the host's
-# (a tree of 256 particles a leaf: N = 600 has three leaves)
+# (a tree of 32 particles a leaf and 256 sums a node: N = 600 has 19 leaves, then one node)
 _DEVICE_CLOSE = {
     "device-d3": dict(n=600, d=3, steps=[100, 100, 100], calls=2, close="device"),
     "device-d2": dict(n=600, d=2, steps=[100, 100], calls=1, close="device"),

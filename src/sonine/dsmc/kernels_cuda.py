@@ -70,7 +70,7 @@ grid synchronisation is the block's).
 
 Per interval, the renormalisation (zero momentum, T = 1) and the sampled moments run either
 on the device (:func:`close_device`, a GPU's default: the formulas of the CPU kernel, the sums
-over the particles in a tree of :data:`FOLD` a leaf, so other last bits; only the sums cross
+over the particles in a tree of :data:`LEAF` a leaf, so other last bits; only the sums cross
 the bus) or on the host, with the CPU kernel of the ``parallel`` backend
 (:func:`~sonine.dsmc.kernels_parallel._close_interval`), whose sums in index order give the
 bits of ``parallel``.  On the host the velocities cross the bus twice an interval (2 x 24 N
@@ -386,7 +386,10 @@ def _interval(v, n_target, margin, params, rng, istate, counts, tally, real, pi,
         real[_VMAX2] = vmax2
 
 
-#: Particles (or partial sums) per thread of each level of the close's sums: a tree fixed by N alone.
+#: Particles per thread of the first level of the close's sums (few enough that N = 1e6 gives 31250
+#: threads: with 256 a thread it gave 3907, 31 blocks for an H100's 132 multiprocessors).
+LEAF = 32
+#: Partial sums per thread of each further level: with LEAF, a tree fixed by N alone.
 FOLD = 256
 #: Most histogram slots of a snapshot on the device (a block counts them in shared memory; the default
 #: edges, :func:`sonine.stats.estimators.speed_edges`, have 601).
@@ -397,11 +400,11 @@ RESCALE_BLOCKS = 1024
 
 def _row_sums(v, out):
     """Level 1 of the close's sums: out[c] = the sums of the velocity components and of |v|^2 over
-    particles c FOLD .. (c+1) FOLD - 1 (:func:`~sonine.dsmc.kernels._sums` on them)."""
+    particles c LEAF .. (c+1) LEAF - 1 (:func:`~sonine.dsmc.kernels._sums` on them)."""
     c = cuda.grid(1)
     if c < out.shape[0]:
-        lo = c * FOLD
-        sx, sy, sz, s2 = sums(v[lo:min(lo + FOLD, v.shape[0])])  # noqa: F821
+        lo = c * LEAF
+        sx, sy, sz, s2 = sums(v[lo:min(lo + LEAF, v.shape[0])])  # noqa: F821
         out[c, 0] = sx
         out[c, 1] = sy
         out[c, 2] = sz
@@ -409,7 +412,7 @@ def _row_sums(v, out):
 
 
 def _power_rows(q, inv2t, inv_dc, out, hist):
-    """Level 1 of a snapshot's sums: out[c, m] = sum q_k^m, m = 1..10, over particles c FOLD ..
+    """Level 1 of a snapshot's sums: out[c, m] = sum q_k^m, m = 1..10, over particles c LEAF ..
     (:func:`~sonine.dsmc.kernels._power_sums` on them), and their speeds counted into ``hist`` (the bins of
     :func:`~sonine.dsmc.kernels._histogram`, at most :data:`HIST_SHARED`, counted per block in shared
     memory; nothing if it has no slot)."""
@@ -421,8 +424,8 @@ def _power_rows(q, inv2t, inv_dc, out, hist):
         local[b] = 0
     cuda.syncthreads()
     if c < out.shape[0]:
-        lo = c * FOLD
-        hi = min(lo + FOLD, q.shape[0])
+        lo = c * LEAF
+        hi = min(lo + LEAF, q.shape[0])
         power_sums(q[lo:hi], 1.0, out[c])  # noqa: F821
         out[c, 0] = hi - lo
         fnb = np.float64(nb1 - 1)
@@ -670,11 +673,11 @@ def close_device(kern: DeviceKernels, run: DeviceRun, temperature, aux, moments,
     renormalisation (zero momentum, T = ``temperature``), bound of max|v|^2 and ln(T_before / T), and with
     ``moments`` of length 11 its snapshot (``hist_row``: the speeds added).  The same formulas
     (:func:`~sonine.dsmc.kernels.shift_and_scale`, :func:`~sonine.dsmc.kernels.normalise_sums`), the sums
-    over the particles added by a tree of :data:`FOLD` fixed by N (the bits of one device for every run,
-    not those of the host's sums in index order); only the sums cross the bus."""
+    over the particles added by a tree of :data:`LEAF` and :data:`FOLD` fixed by N (the bits of one device
+    for every run, not those of the host's sums in index order); only the sums cross the bus."""
     with quiet_small_grids():  # the tree's last levels are launches of a few blocks
         n, d = run.v.shape
-        rows = cuda.device_array((-(-n // FOLD), 4), np.float64)
+        rows = cuda.device_array((-(-n // LEAF), 4), np.float64)
         kern.row_sums[_launch(kern, rows.shape[0])](run.v, rows)
         sx, sy, sz, s2 = _folded(kern, rows)
         mx, my, mz, t_old, scale = kernels.shift_and_scale(sx, sy, sz, s2, n, d, temperature)
@@ -685,7 +688,7 @@ def close_device(kern: DeviceKernels, run: DeviceRun, temperature, aux, moments,
             if hist_row.shape[0] > HIST_SHARED:
                 raise ValueError(f"the device's snapshot takes at most {HIST_SHARED} histogram slots, "
                                  f"got {hist_row.shape[0]}")
-            rows = cuda.device_array((-(-n // FOLD), 11), np.float64)
+            rows = cuda.device_array((-(-n // LEAF), 11), np.float64)
             hist = cuda.to_device(np.zeros(hist_row.shape[0], np.int64))
             kern.power_rows[_launch(kern, rows.shape[0])](run.q, 0.5 / temperature, aux[kernels.AUX_INV_DC], rows, hist)
             moments[:] = _folded(kern, rows)
